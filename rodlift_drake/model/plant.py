@@ -1,0 +1,135 @@
+"""The UAV + rod plant: internal force T (6a)-(6b) and vector field X (9b)-(11).
+
+State x = (p, r, P, R, v, omega, V, Omega) in R^36 (4), rotations row-major,
+angular velocities in body frames. Inputs: UAV-manipulator u = (U, tau, tau_m)
+(5); UAV-slung-manipulator u = (U, tau) with tau_m = 0 (15).
+Symbolic (CasADi SX); the numeric facade is in ``rodlift_drake.model``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from rodlift_drake.model.geometry import E3, I3, flat3, mat3, proj, skew
+
+STATE_SIZE = 36
+#: name -> (start, stop) in x
+STATE_SLICES = {
+    "p": (0, 3),
+    "r": (3, 12),
+    "P": (12, 15),
+    "R": (15, 24),
+    "v": (24, 27),
+    "omega": (27, 30),
+    "V": (30, 33),
+    "Omega": (33, 36),
+}
+INPUT_SIZES = {"manipulator": 7, "slung": 4}
+
+
+@dataclass(frozen=True)
+class PhysicalConstants:
+    """Symbolic view of the parameter vector (layout ``rodlift_drake.params.FIELDS``)."""
+
+    m: ca.SX
+    M: ca.SX
+    jxy: ca.SX
+    jzz: ca.SX
+    J: ca.SX  # 3x3 diagonal
+    l: ca.SX  # noqa: E741
+    g: ca.SX
+
+    @classmethod
+    def of(cls, pv: ca.SX) -> PhysicalConstants:
+        return cls(
+            m=pv[0], M=pv[1], jxy=pv[2], jzz=pv[3], J=ca.diag(pv[4:7]), l=pv[7], g=pv[8]
+        )
+
+    @property
+    def gamma(self) -> ca.SX:
+        """(6b)."""
+        return 1 + self.jxy / (self.m * self.l**2) * (self.m + self.M) / self.M
+
+    @property
+    def j(self) -> ca.SX:
+        """Rod inertia (1)."""
+        return ca.diag(ca.vertcat(self.jxy, self.jxy, self.jzz))
+
+    @property
+    def k(self) -> ca.SX:
+        """k = jxy / (l m), offset of the flat output of problem 2 (Remark 7)."""
+        return self.jxy / (self.l * self.m)
+
+
+@dataclass(frozen=True)
+class StateParts:
+    """Named blocks of x (rotation matrices as 3x3)."""
+
+    p: ca.SX
+    r: ca.SX
+    P: ca.SX
+    R: ca.SX
+    v: ca.SX
+    omega: ca.SX
+    V: ca.SX
+    Omega: ca.SX
+
+    @classmethod
+    def of(cls, x: ca.SX) -> StateParts:
+        part = {k: x[a:b] for k, (a, b) in STATE_SLICES.items()}
+        part["r"] = mat3(part["r"])
+        part["R"] = mat3(part["R"])
+        return cls(**part)
+
+    def vector(self) -> ca.SX:
+        return ca.vertcat(
+            self.p, flat3(self.r), self.P, flat3(self.R), self.v, self.omega, self.V, self.Omega
+        )
+
+
+def split_input(u: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(U, tau, tau_m) from u of length 7, or of length 4 with tau_m = 0 (15)."""
+    if u.shape[0] == 7:
+        return u[0], u[1:4], u[4:7]
+    if u.shape[0] == 4:
+        return u[0], u[1:4], ca.SX.zeros(3)
+    raise ValueError(f"u must have 7 (manipulator) or 4 (slung) entries, got {u.shape[0]}")
+
+
+def tension(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
+    """Internal force T(x, u) on the rod, inertial frame (6a)."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    U, _, tau_m = split_input(u)
+    w = s.omega
+    axial = E3.T @ w
+    inner = (c.jxy / (c.m * c.l**2) * I3 + c.M / (c.m + c.M) * (E3 @ E3.T)) @ (
+        c.m / c.M * U * (s.r.T @ s.R @ E3) + c.m * c.l * (w.T @ proj(E3) @ w) * E3
+    ) + (skew(E3) @ tau_m - c.jzz * axial * (proj(E3) @ w)) / c.l
+    return s.r @ inner / c.gamma
+
+
+def accelerations(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
+    """(v', omega', V', Omega') of (11), 12 numbers."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    U, tau, tau_m = split_input(u)
+    T = tension(x, u, pv)
+    j = c.j
+    v_dot = T / c.m - c.g * E3
+    # j and J are diagonal: j^{-1} b is an entrywise division.
+    omega_dot = (tau_m + c.l * skew(E3) @ s.r.T @ T - skew(s.omega) @ j @ s.omega) / ca.diag(j)
+    V_dot = (U * s.R @ E3 - T) / c.M - c.g * E3
+    Omega_dot = (tau - s.R.T @ s.r @ tau_m - skew(s.Omega) @ c.J @ s.Omega) / ca.diag(c.J)
+    return ca.vertcat(v_dot, omega_dot, V_dot, Omega_dot)
+
+
+def vector_field(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
+    """X(x, u) of (9b): kinematics (10) and dynamics (11), 36 numbers."""
+    s = StateParts.of(x)
+    kinematics = ca.vertcat(
+        s.v, flat3(s.r @ skew(s.omega)), s.V, flat3(s.R @ skew(s.Omega))
+    )
+    return ca.vertcat(kinematics, accelerations(x, u, pv))

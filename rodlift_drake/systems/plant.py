@@ -1,0 +1,106 @@
+"""The UAV + rod plant as a Drake LeafSystem (paper (9b)-(11), (6a)).
+
+::
+
+                  +---------+
+    u ----------> |  Plant  | ----> x        (36: p, r, P, R, v, omega, V, Omega)
+    (U,tau,tau_m) |         | ----> tension  (3: T of (6a), inertial frame)
+    or (U,tau)    +---------+
+
+Continuous state: z = (p, q_r, q_R, v, omega, Omega), 20 numbers (rod position
+and velocity, unit quaternions of rod and UAV, body angular velocities). The
+output x builds r, R from the normalised quaternions, so they are orthonormal
+to machine precision at every step, and reconstructs P = p + l r e3 and
+V = v + l r S(omega) e3, so the joint constraint (3) and its rate (7) hold
+exactly. The vector field is ``rodlift_drake.model.embedding.internal_derivative``,
+derived from X (9b). Quaternion norms are invariant under the exact flow; the
+embedding normalises them, so integration error in |q| never reaches x.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import BasicVector_, Context, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
+from rodlift_drake.model.functions import check_system, plant_functions
+from rodlift_drake.model.plant import INPUT_SIZES, STATE_SIZE
+from rodlift_drake.params import Params
+from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
+
+
+def hover_state(params: Params) -> np.ndarray:
+    """The paper's x(0) = (0, I, l e3, I, 0, 0, 0, 0) (Sec. 7)."""
+    x = np.zeros(STATE_SIZE)
+    x[3:12] = np.eye(3).ravel()
+    x[12:15] = [0.0, 0.0, params.l]
+    x[15:24] = np.eye(3).ravel()
+    return x
+
+
+@TemplateSystem.define("Plant_", T_list=[float, AutoDiffXd])
+def Plant_(T):
+    class Impl(LeafSystem_[T]):
+        """UAV + rod on a ball joint; ``system`` is "manipulator" (u of size 7)
+        or "slung" (u of size 4, tau_m = 0); ``x0`` the default initial state
+        (36 numbers, validated; the paper's hover state if omitted)."""
+
+        def _construct(self, system: str = "manipulator", params: Params | None = None,
+                       x0: np.ndarray | None = None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            check_system(system)
+            if params is None:
+                raise ValueError("Plant needs params (rodlift_drake.params.Params)")
+            self.system = system
+            self.params = params
+            self.x0 = hover_state(params) if x0 is None else np.asarray(x0, dtype=float)
+            self._pv = params.vector()
+            fns = plant_functions(system)
+            self._zdot = CasadiEvaluator(fns["zdot"], varying=(0, 1))
+            self._x_of_z = CasadiEvaluator(fns["x_of_z"], varying=(0,))
+            self._tension = CasadiEvaluator(fns["T"], varying=(0, 1))
+            z0 = state_to_internal(self.x0, params.l)
+            # 11 generalized positions (p, q_r, q_R), 9 velocities (v, omega, Omega).
+            self.DeclareContinuousState(BasicVector_[T](z0), 11, 9, 0)
+            self.DeclareVectorInputPort("u", INPUT_SIZES[system])
+            self.DeclareVectorOutputPort(
+                "x", STATE_SIZE, self._calc_x, prerequisites_of_calc={self.xc_ticket()}
+            )
+            self.DeclareVectorOutputPort(
+                "tension", 3, self._calc_tension,
+                prerequisites_of_calc={self.xc_ticket(), self.input_port_ticket(self.get_input_port(0).get_index())},
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.system, other.params, other.x0, converter=converter)
+
+        def _z(self, context):
+            return context.get_continuous_state_vector().CopyToVector()
+
+        def _state(self, context):
+            return self._x_of_z(self._z(context), self._pv)[0]
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            u = self.get_input_port(0).Eval(context)
+            zdot = self._zdot(self._z(context), u, self._pv)[0]
+            derivatives.get_mutable_vector().SetFromVector(zdot)
+
+        def _calc_x(self, context, output):
+            output.SetFromVector(self._state(context))
+
+        def _calc_tension(self, context, output):
+            u = self.get_input_port(0).Eval(context)
+            output.SetFromVector(self._tension(self._state(context), u, self._pv)[0])
+
+        def SetStateFromX(self, context: Context, x: np.ndarray) -> None:
+            """Set the continuous state from a 36-number x (validated: rotations
+            projected if within 1e-6 of orthonormal, joint constraint checked)."""
+            z = state_to_internal(x, self.params.l)
+            context.SetContinuousState(z)
+
+    return Impl
+
+
+Plant = Plant_[None]
