@@ -3,40 +3,196 @@
 Every consumer (numeric facade, Drake systems, analysis, FMU code generation)
 takes its functions from here, so each formula is written once, in the
 symbolic modules, and evaluated everywhere from the same graph.
+
+Signatures (``pv`` the 9 constants, ``gv`` the gains, ``jet`` the reference jet
+of the problem: problem 1 (p*, ..., p*^(4), r*, ..., r*^(4)), 30 numbers;
+problem 2 (p*, ..., p*^(6)), 21 numbers):
+  X(x, u, pv), T(x, u, pv), zdot(z, u, pv), x_of_z(z, pv)      plant (6a), (9b)
+  f(x, pv) -> y, h(y, pv) -> x, ubar(x, v, pv, gv) -> u, Y(y, v, pv)
+  flatness_<s1><s2>(jet, pv) -> (y*, v*)
+  controller(y, jet, gv, pv) -> (v, V, W, W_stated, n_d, r_d)
+  reference_jet(t, rp) -> jet                                  paper family
 """
 
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
+from types import ModuleType
 
 import casadi as ca
 
-from rodlift_drake.model import embedding, plant
+from rodlift_drake.model import embedding, manipulator, plant, references, slung
+from rodlift_drake.model.calculus import Jet
+from rodlift_drake.model.gains import GAIN_FIELDS, GAIN_SIZE, LAWS, paper_laws
 from rodlift_drake.params import PARAM_SIZE
 
+OPTIONS = {"cse": True}
 
-def check_system(system: str) -> None:
-    if system not in plant.INPUT_SIZES:
-        raise ValueError(
-            f"system must be one of {sorted(plant.INPUT_SIZES)}, got {system!r}"
-        )
+
+@dataclass(frozen=True)
+class Problem:
+    """What differs between the two problems."""
+
+    name: str
+    module: ModuleType
+    input_size: int
+    jet_order: int
+    has_axis_reference: bool
+
+    @property
+    def jet_size(self) -> int:
+        return 3 * (self.jet_order + 1) * (2 if self.has_axis_reference else 1)
+
+    def jets(self, order: int | None = None) -> list[Jet]:
+        k = self.jet_order if order is None else order
+        jets = [Jet("p_ref", k)]
+        if self.has_axis_reference:
+            jets.append(Jet("r_ref", k))
+        return jets
+
+
+PROBLEMS = {
+    "manipulator": Problem("manipulator", manipulator, 7, manipulator.JET_ORDER, True),
+    "slung": Problem("slung", slung, 4, slung.JET_ORDER, False),
+}
+
+
+def check_system(system: str) -> Problem:
+    if system not in PROBLEMS:
+        raise ValueError(f"problem/system must be one of {sorted(PROBLEMS)}, got {system!r}")
+    return PROBLEMS[system]
+
+
+def stacked(jets: list[Jet]) -> ca.SX:
+    return ca.vertcat(*(j.sym for j in jets))
+
+
+def check_laws(problem: str, laws: dict[str, str] | None) -> tuple[tuple[str, str], ...]:
+    """Complete and validate a law choice; returns a hashable form."""
+    chosen = {**paper_laws(problem), **(laws or {})}
+    unknown = sorted(set(chosen) - {"uav_attitude", "rod_axis"})
+    if unknown:
+        raise ValueError(f"laws: unknown loop(s) {unknown}; loops are uav_attitude, rod_axis")
+    for loop, law in chosen.items():
+        if law not in LAWS:
+            raise ValueError(f"laws.{loop} must be one of {list(LAWS)}, got {law!r}")
+    return tuple(sorted(chosen.items()))
 
 
 @functools.cache
 def plant_functions(system: str) -> dict[str, ca.Function]:
     """X(x,u,p) (9b), T(x,u,p) (6a), and the internal z'(z,u,p), x(z,p)."""
-    check_system(system)
+    prob = check_system(system)
     x = ca.SX.sym("x", plant.STATE_SIZE)
-    u = ca.SX.sym("u", plant.INPUT_SIZES[system])
+    u = ca.SX.sym("u", prob.input_size)
     z = ca.SX.sym("z", embedding.INTERNAL_SIZE)
     pv = ca.SX.sym("params", PARAM_SIZE)
     return {
-        "X": ca.Function("X", [x, u, pv], [plant.vector_field(x, u, pv)], ["x", "u", "params"], ["xdot"]),
-        "T": ca.Function("T", [x, u, pv], [plant.tension(x, u, pv)], ["x", "u", "params"], ["T"]),
-        "zdot": ca.Function(
-            "zdot", [z, u, pv], [embedding.internal_derivative(z, u, pv)], ["z", "u", "params"], ["zdot"]
-        ),
-        "x_of_z": ca.Function(
-            "x_of_z", [z, pv], [embedding.internal_to_state(z, pv)], ["z", "params"], ["x"]
-        ),
+        "X": ca.Function("X", [x, u, pv], [plant.vector_field(x, u, pv)],
+                         ["x", "u", "params"], ["xdot"], OPTIONS),
+        "T": ca.Function("T", [x, u, pv], [plant.tension(x, u, pv)],
+                         ["x", "u", "params"], ["T"], OPTIONS),
+        "zdot": ca.Function("zdot", [z, u, pv], [embedding.internal_derivative(z, u, pv)],
+                            ["z", "u", "params"], ["zdot"], OPTIONS),
+        "x_of_z": ca.Function("x_of_z", [z, pv], [embedding.internal_to_state(z, pv)],
+                              ["z", "params"], ["x"], OPTIONS),
     }
+
+
+def _input_transform(prob: Problem, x: ca.SX, v: ca.SX, pv: ca.SX, gv: ca.SX) -> ca.SX:
+    idx = {name: i for i, name in enumerate(GAIN_FIELDS)}
+    k_psi = gv[idx["yaw.k_psi"]]
+    if prob.name == "manipulator":
+        return manipulator.input_transform(x, v, pv, k_psi, gv[idx["spin.k_spin"]])
+    return slung.input_transform(x, v, pv, k_psi)
+
+
+@functools.cache
+def transform_functions(problem: str) -> dict[str, ca.Function]:
+    """f, h, ubar, Y and, for problem 2, r^T n, for ``problem``."""
+    prob = check_system(problem)
+    mod = prob.module
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    y = ca.SX.sym("y", 18)
+    v = ca.SX.sym("v", prob.input_size)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    out = {
+        "f": ca.Function("f", [x, pv], [mod.state_transform(x, pv)], ["x", "params"], ["y"],
+                         OPTIONS),
+        "h": ca.Function("h", [y, pv], [mod.inverse_transform(y, pv)], ["y", "params"], ["x"],
+                         OPTIONS),
+        "ubar": ca.Function("ubar", [x, v, pv, gv], [_input_transform(prob, x, v, pv, gv)],
+                            ["x", "v", "params", "gains"], ["u"], OPTIONS),
+        "Y": ca.Function("Y", [y, v, pv], [mod.transformed_field(y, v, pv)],
+                         ["y", "v", "params"], ["ydot"], OPTIONS),
+    }
+    if prob.name == "slung":
+        out["alignment"] = ca.Function("alignment", [x], [slung.alignment(x)], ["x"], ["rTn"])
+    return out
+
+
+@functools.cache
+def flatness_function(problem: str, s1: int = 1, s2: int = 1, order: int | None = None
+                      ) -> ca.Function:
+    """(jet, pv) -> (y*_{s1,s2}, v*); ``order`` the jet order (default: the problem's)."""
+    prob = check_system(problem)
+    if s1 not in (1, -1) or s2 not in (1, -1):
+        raise ValueError(f"sign pair must be +-1, got ({s1}, {s2})")
+    jets = prob.jets(order)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    ys, vs = prob.module.flatness(*jets, pv, s1, s2)
+    return ca.Function(f"flatness_{problem}", [stacked(jets), pv], [ys, vs],
+                       ["jet", "params"], ["y_star", "v_star"], OPTIONS)
+
+
+CONTROLLER_OUTPUTS = ("v", "V", "W", "W_stated", "n_d", "r_d")
+
+
+@functools.cache
+def controller_expressions(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
+                           ) -> tuple[list[ca.SX], dict[str, ca.SX]]:
+    """Symbolic inputs [y, jet, gv, pv] and outputs of v_cl (Assumptions 12, 20)."""
+    prob = check_system(problem)
+    jets = prob.jets()
+    y = ca.SX.sym("y", 18)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    out = prob.module.controller(y, *jets, gv, pv, dict(laws), cascade)
+    return [y, stacked(jets), gv, pv], out
+
+
+@functools.cache
+def controller_function(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True,
+                        outputs: tuple[str, ...] = CONTROLLER_OUTPUTS) -> ca.Function:
+    """(y, jet, gv, pv) -> the chosen ``outputs`` of ``CONTROLLER_OUTPUTS``:
+    v, V, W (dV/dt along Y), W_stated, n_d, r_d."""
+    inputs, out = controller_expressions(problem, laws, cascade)
+    return ca.Function(f"controller_{problem}", inputs, [out[k] for k in outputs],
+                       ["y", "jet", "gains", "params"], list(outputs), OPTIONS)
+
+
+@functools.cache
+def feasibility_function(problem: str) -> ca.Function:
+    """(jet, pv) -> margins: problem 1 (32b); problem 2 (62b), (62c) for s1 = +, -."""
+    prob = check_system(problem)
+    jets = prob.jets()
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    margins = prob.module.feasibility_margins(*jets, pv)
+    return ca.Function(f"feasibility_{problem}", [stacked(jets), pv], [margins],
+                       ["jet", "params"], ["margins"], OPTIONS)
+
+
+@functools.cache
+def reference_jet_function(problem: str, order: int | None = None) -> ca.Function:
+    """(t, rp) -> jet of the paper's reference family, in the problem's jet layout."""
+    prob = check_system(problem)
+    k = prob.jet_order if order is None else order
+    fam = references.family_jet_function(k)
+    t = ca.SX.sym("t")
+    rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
+    p_jet, r_jet = fam(t, rp)
+    jet = ca.vertcat(p_jet, r_jet) if prob.has_axis_reference else p_jet
+    return ca.Function(f"reference_{problem}", [t, rp], [jet], ["t", "reference"], ["jet"],
+                       OPTIONS)

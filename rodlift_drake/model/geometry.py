@@ -67,3 +67,18 @@ def quat_rate(q: ca.SX, omega_body: ca.SX) -> ca.SX:
 
 def unit(a: ca.SX) -> ca.SX:
     return a / ca.norm_2(a)
+
+
+def frame_with_axis(a: ca.SX) -> ca.SX:
+    """A rotation whose third column is the unit vector a (a representative for
+    the inverse maps h (24b), (47), which are defined up to rotations about the
+    third axis). Minimal rotation from e3 for a_z > -1/2, else from -e3
+    followed by a half-turn about e1, so it is smooth away from a_z = -1/2."""
+    def minimal_from(b: ca.SX, target: ca.SX) -> ca.SX:
+        k = cross(b, target)
+        c = b.T @ target
+        return I3 + skew(k) + skew(k) @ skew(k) / (1 + c)
+
+    up = minimal_from(E3, a)
+    down = minimal_from(-E3, a) @ ca.diag(ca.DM([1.0, -1.0, -1.0]))
+    return ca.if_else(a[2] > -0.5, up, down)

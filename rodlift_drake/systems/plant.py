@@ -24,7 +24,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, Context, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
+from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.functions import check_system, plant_functions
 from rodlift_drake.model.plant import INPUT_SIZES, STATE_SIZE
 from rodlift_drake.params import Params
@@ -62,8 +62,8 @@ def Plant_(T):
             self._x_of_z = CasadiEvaluator(fns["x_of_z"], varying=(0,))
             self._tension = CasadiEvaluator(fns["T"], varying=(0, 1))
             z0 = state_to_internal(self.x0, params.l)
-            # 11 generalized positions (p, q_r, q_R), 9 velocities (v, omega, Omega).
-            self.DeclareContinuousState(BasicVector_[T](z0), 11, 9, 0)
+            # All 20 as "misc" continuous state: quaternion rates are not velocities.
+            self.DeclareContinuousState(BasicVector_[T](z0))
             self.DeclareVectorInputPort("u", INPUT_SIZES[system])
             self.DeclareVectorOutputPort(
                 "x", STATE_SIZE, self._calc_x, prerequisites_of_calc={self.xc_ticket()}

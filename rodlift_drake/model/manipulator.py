@@ -1,0 +1,190 @@
+"""Problem 1, the UAV-manipulator (paper Sec. 5): y = (p_cm, v_cm, n, varpi, r, w).
+
+- f (24a) and its inverse h (24b, row 1 corrected: p = p_cm - l M/(m+M) r);
+- the input transform u = ubar_x(v) (28a)-(28c), tau_psi = -k_psi e3^T Omega
+  (Remark 13), optional spin damping of the rod by the axial joint torque;
+- the transformed field Y = (Y1, Y2) (29)-(30);
+- the flatness maps (31), (33), (34): y*_{s1,s2}(t), v*(t) from the jets of p*, r*;
+- the closed-loop law v_cl (Assumption 12, CONTROL.md): VTOL tracking of p_cm*
+  with the UAV attitude on S^2, sphere tracking of r* by the joint torque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import casadi as ca
+
+from rodlift_drake.model.calculus import Flow, Jet
+from rodlift_drake.model.gains import GainSymbols
+from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
+from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
+from rodlift_drake.model.plant import PhysicalConstants, StateParts
+
+BLOCKS = ("p_cm", "v_cm", "n", "varpi", "r", "w")
+JET_ORDER = 4  # (32a): p_cm* in C^4, so p* and r* to order 4
+
+
+def split(y: ca.SX) -> dict[str, ca.SX]:
+    return {name: y[3 * i : 3 * i + 3] for i, name in enumerate(BLOCKS)}
+
+
+def state_transform(x: ca.SX, pv: ca.SX) -> ca.SX:
+    """f([x]) of (24a)."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    n = s.R @ E3
+    r = s.r @ E3
+    return ca.vertcat(
+        (c.m * s.p + c.M * s.P) / (c.m + c.M),
+        (c.m * s.v + c.M * s.V) / (c.m + c.M),
+        n,
+        proj(n) @ s.R @ s.Omega,
+        r,
+        proj(r) @ s.r @ s.omega,
+    )
+
+
+def inverse_transform(y: ca.SX, pv: ca.SX) -> ca.SX:
+    """A representative of h(y) (24b, corrected row 1)."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    rbar, Rbar = frame_with_axis(b["r"]), frame_with_axis(b["n"])
+    lever = skew(b["w"]) @ b["r"]
+    mu_rod, mu_uav = c.M / (c.m + c.M), c.m / (c.m + c.M)
+    return StateParts(
+        p=b["p_cm"] - c.l * mu_rod * b["r"],
+        r=rbar,
+        P=b["p_cm"] + c.l * mu_uav * b["r"],
+        R=Rbar,
+        v=b["v_cm"] - c.l * mu_rod * lever,
+        omega=rbar.T @ b["w"],
+        V=b["v_cm"] + c.l * mu_uav * lever,
+        Omega=Rbar.T @ b["varpi"],
+    ).vector()
+
+
+def input_transform(
+    x: ca.SX, v: ca.SX, pv: ca.SX, k_psi: ca.SX, k_spin: ca.SX
+) -> ca.SX:
+    """u = ubar_x(v) = ubar_1 o ubar_2 (28a)-(28c), v = (U, tau, tau_m) transformed.
+
+    tau_psi = -k_psi e3^T Omega (Remark 13). The axial joint torque, which
+    ubar_2 leaves at 0, is -k_spin jzz e3^T omega (damps the rod's spin,
+    Proposition 1; 0 in the paper); ubar_1 compensates it on the UAV like the rest."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    U, tau, tau_m = v[0], v[1:4], v[4:7]
+    axial = E3.T @ s.omega
+    # ubar_2 (28b)
+    tau_m = (
+        c.l**2 * c.m * c.M / (c.m + c.M) * c.gamma * proj(E3) @ s.r.T @ tau_m
+        - skew(E3) @ (c.m * c.l * U * (s.r.T @ s.R @ E3) + c.jzz * axial * s.omega)
+        - k_spin * c.jzz * axial * E3
+    )
+    # ubar_1 (28a)
+    tau_psi = -k_psi * (E3.T @ s.Omega)
+    yaw_rate = E3.T @ s.Omega
+    tau_uav = (
+        c.J @ (proj(E3) @ s.R.T @ tau + tau_psi * E3 + yaw_rate * skew(s.Omega) @ E3)
+        + s.R.T @ s.r @ tau_m
+        + skew(s.Omega) @ c.J @ s.Omega
+    )
+    return ca.vertcat((c.m + c.M) * U, tau_uav, tau_m)
+
+
+def transformed_rates(
+    y: ca.SX, pv: ca.SX, U: ca.SX | None = None, tau: ca.SX | None = None,
+    tau_m: ca.SX | None = None,
+) -> dict[str, ca.SX]:
+    """The rows of Y (29)-(30) that the given inputs determine."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    rates = {
+        "p_cm": b["v_cm"],
+        "n": skew(b["varpi"]) @ b["n"],
+        "r": skew(b["w"]) @ b["r"],
+    }
+    if U is not None:
+        rates["v_cm"] = U * b["n"] - c.g * E3
+    if tau is not None:
+        rates["varpi"] = proj(b["n"]) @ tau
+    if tau_m is not None:
+        rates["w"] = proj(b["r"]) @ tau_m
+    return rates
+
+
+def transformed_field(y: ca.SX, v: ca.SX, pv: ca.SX) -> ca.SX:
+    """Y(y, v) of (29)-(30)."""
+    rates = transformed_rates(y, pv, U=v[0], tau=v[1:4], tau_m=v[4:7])
+    return ca.vertcat(*(rates[k] for k in BLOCKS))
+
+
+def desired_cm(p_jet: Jet, r_jet: Jet, pv: ca.SX, k: int) -> ca.SX:
+    """p_cm*^(k) = p*^(k) + l M/(m+M) r*^(k) (31)."""
+    c = PhysicalConstants.of(pv)
+    return p_jet[k] + c.l * c.M / (c.m + c.M) * r_jet[k]
+
+
+def flatness(p_jet: Jet, r_jet: Jet, pv: ca.SX, s1: int, s2: int) -> tuple[ca.SX, ca.SX]:
+    """(y*_{s1,s2}, v*_{s1}) of (33a)-(34b); s1 the UAV branch, s2 the rod branch."""
+    c = PhysicalConstants.of(pv)
+    flow = Flow([p_jet, r_jet], {})
+    a = desired_cm(p_jet, r_jet, pv, 2) + c.g * E3
+    norm_a = ca.norm_2(a)
+    varpi = skew(a) @ flow.d(a) / norm_a**2
+    r0, r1, r2 = r_jet[0], r_jet[1], r_jet[2]
+    y = ca.vertcat(
+        desired_cm(p_jet, r_jet, pv, 0),
+        desired_cm(p_jet, r_jet, pv, 1),
+        s1 * a / norm_a,
+        varpi,
+        s2 * r0,
+        skew(r0) @ r1,
+    )
+    v = ca.vertcat(s1 * norm_a, flow.d(varpi), skew(r0) @ r2)
+    return y, v
+
+
+def feasibility_margins(p_jet: Jet, r_jet: Jet, pv: ca.SX) -> ca.SX:
+    """(32b): |p_cm*'' + g e3|, which must stay away from 0."""
+    c = PhysicalConstants.of(pv)
+    return ca.norm_2(desired_cm(p_jet, r_jet, pv, 2) + c.g * E3)
+
+
+def controller(
+    y: ca.SX, p_jet: Jet, r_jet: Jet, gv: ca.SX, pv: ca.SX, laws: Mapping[str, str],
+    cascade: bool = True,
+) -> dict[str, ca.SX]:
+    """v_cl(t, y) (Assumption 12) and its Lyapunov function.
+
+    Returns v (7), V, W (exact dV/dt along Y(y, v_cl)), W_stated (the
+    backstepping certificate where the laws state one, else NaN), n_d, r_d."""
+    c = PhysicalConstants.of(pv)
+    k = GainSymbols(gv)
+    flow = Flow([p_jet, r_jet], split(y))
+    desired = tuple(desired_cm(p_jet, r_jet, pv, i) for i in range(3))
+
+    def rates_given_thrust(U: ca.SX) -> dict[str, ca.SX]:
+        return transformed_rates(y, pv, U=U)
+
+    tp = thrust_propelled(
+        flow, ("p_cm", "v_cm", "n", "varpi"), desired, c.g, k.position, k.uav_attitude,
+        laws["uav_attitude"], cascade, rates_given_thrust,
+    )
+    b = split(y)
+    rod_flow = tp.flow
+    if laws["rod_axis"] == "backstepping":
+        rod = sphere_backstepping(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis)
+    elif laws["rod_axis"] == "pd":
+        rod = sphere_pd(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis)
+    else:
+        raise ValueError(f"rod_axis law must be 'backstepping' or 'pd', got {laws['rod_axis']!r}")
+    v = ca.vertcat(tp.thrust, tp.torque, rod.torque)
+    closed = flow.with_rates(**transformed_rates(y, pv, U=v[0], tau=v[1:4], tau_m=v[4:7]))
+    V = tp.V + rod.V
+    stated = tp.W + rod.W if (tp.W is not None and rod.W is not None) else ca.SX(float("nan"))
+    return {
+        "v": v, "V": V, "W": closed.d(V), "W_stated": stated, "n_d": tp.goal, "r_d": rod.goal,
+    }
+

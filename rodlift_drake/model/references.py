@@ -1,0 +1,77 @@
+"""Reference trajectories and their jets (paper Sec. 7 and (31)-(34), (62)-(64)).
+
+The paper's family, every number a parameter:
+  p*(t) = (c_x + R cos th, c_y + R sin th, z0 + A cos(w_z t)),  th = w t + phi,
+  r*(t) = (-sin(a) sin th, sin(a) cos th, cos(a)),
+with w = 2 pi / period, w_z = 2 pi / z_period (0 for an infinite period). The
+printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is a = arccos(sqrt(3/7)) =
+49.1066 deg (CONTROL.md). A hover reference is the same family with R = A = w = 0.
+Jets (p*, p*', ..., p*^(K)) come from exact symbolic differentiation in t.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import casadi as ca
+
+#: Layout of the reference parameter vector.
+REFERENCE_FIELDS = (
+    "center_x",
+    "center_y",
+    "height",
+    "radius",
+    "z_amplitude",
+    "omega",
+    "omega_z",
+    "tilt",
+    "phase",
+)
+REFERENCE_UNITS = ("m", "m", "m", "m", "m", "rad/s", "rad/s", "rad", "rad")
+REFERENCE_SIZE = len(REFERENCE_FIELDS)
+
+
+def family(t: ca.SX, rp: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(p*(t), r*(t)) of the paper's family for parameters ``rp``."""
+    cx, cy, z0, radius, amp, om, om_z, tilt, phase = (rp[i] for i in range(REFERENCE_SIZE))
+    th = om * t + phase
+    p = ca.vertcat(cx + radius * ca.cos(th), cy + radius * ca.sin(th), z0 + amp * ca.cos(om_z * t))
+    r = ca.vertcat(-ca.sin(tilt) * ca.sin(th), ca.sin(tilt) * ca.cos(th), ca.cos(tilt))
+    return p, r
+
+
+def time_jet(expr: ca.SX, t: ca.SX, order: int) -> ca.SX:
+    """(e, e', ..., e^(order)) stacked, by exact differentiation in t."""
+    parts = [expr]
+    for _ in range(order):
+        parts.append(ca.jacobian(parts[-1], t))
+    return ca.vertcat(*parts)
+
+
+@functools.cache
+def family_jet_function(order: int) -> ca.Function:
+    """(t, rp) -> (p* jet, r* jet), each 3 (order + 1) numbers."""
+    t = ca.SX.sym("t")
+    rp = ca.SX.sym("reference", REFERENCE_SIZE)
+    p, r = family(t, rp)
+    return ca.Function(
+        f"reference_jet_{order}",
+        [t, rp],
+        [time_jet(p, t, order), time_jet(r, t, order)],
+        ["t", "reference"],
+        ["p_jet", "r_jet"],
+    )
+
+
+def unit_jet(d_jet: ca.SX, order: int) -> ca.SX:
+    """Jet of d/|d| from the jet of d (exact: d/|d| of the Taylor polynomial of d,
+    differentiated at 0), for user-given axis trajectories that are not unit."""
+    s = ca.SX.sym("s")
+    poly = sum(
+        (d_jet[3 * k : 3 * k + 3] * s**k / math.factorial(k) for k in range(order + 1)),
+        ca.SX.zeros(3),
+    )
+    jet = time_jet(poly / ca.norm_2(poly), s, order)
+    return ca.substitute(jet, s, ca.SX(0))
+

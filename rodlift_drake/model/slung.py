@@ -1,0 +1,231 @@
+"""Problem 2, the UAV-slung-manipulator (paper Sec. 6, tau_m = 0, e3^T omega = 0):
+y = (p_c, v_c, r, w, n, varpi), k = jxy / (l m).
+
+- f (46), h (47) on the quotient (Assumption 18: no rod spin);
+- T^cl (50, corrected), U_3d^cl (53), U^cl (56), input transform (59, corrected);
+- the transformed field Y (60); (61) is an identity of it (tested, not used);
+- the flatness maps (EQUATIONS.md, since the paper's (63) is missing):
+  a = p*'' + g e3, rho = a/|a|, q = K a + s1 rho'', K = (m+M)/(gamma l M),
+  y* = (p*, p*', s1 rho, S(a)a'/|a|^2, s2 q/|q|, S(q)q'/|q|^2), v* = (s1|a|, varpi*');
+- the closed-loop law v_cl (Assumption 20, CONTROL.md): VTOL tracking of p* with
+  the rod axis as thrust direction, then the UAV axis n tracking U_3d^cl/|U_3d^cl|.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import casadi as ca
+
+from rodlift_drake.model.calculus import Flow, Jet
+from rodlift_drake.model.gains import GainSymbols
+from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
+from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
+from rodlift_drake.model.plant import PhysicalConstants, StateParts
+
+BLOCKS = ("p_c", "v_c", "r", "w", "n", "varpi")
+JET_ORDER = 6  # (62a): p* in C^6
+
+
+def split(y: ca.SX) -> dict[str, ca.SX]:
+    return {name: y[3 * i : 3 * i + 3] for i, name in enumerate(BLOCKS)}
+
+
+def state_transform(x: ca.SX, pv: ca.SX) -> ca.SX:
+    """f([x]) of (46)."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    r = s.r @ E3
+    n = s.R @ E3
+    return ca.vertcat(
+        s.p - c.k * r,
+        s.v - c.k * s.r @ skew(s.omega) @ E3,
+        r,
+        proj(r) @ s.r @ s.omega,
+        n,
+        proj(n) @ s.R @ s.Omega,
+    )
+
+
+def inverse_transform(y: ca.SX, pv: ca.SX) -> ca.SX:
+    """A representative of h(y) (47), with e3^T omega = 0."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    rtil, Rtil = frame_with_axis(b["r"]), frame_with_axis(b["n"])
+    lever = skew(b["w"]) @ b["r"]
+    return StateParts(
+        p=b["p_c"] + c.k * b["r"],
+        r=rtil,
+        P=b["p_c"] + (c.k + c.l) * b["r"],
+        R=Rtil,
+        v=b["v_c"] + c.k * lever,
+        omega=rtil.T @ b["w"],
+        V=b["v_c"] + (c.k + c.l) * lever,
+        Omega=Rtil.T @ b["varpi"],
+    ).vector()
+
+
+def tension_cl(y: ca.SX, U_tp: ca.SX, tau_tp: ca.SX, pv: ca.SX) -> ca.SX:
+    """T^cl(y_tp, v_tp) of (50), corrected: m (U_tp - k w^T w) r - (jxy/l) S(r) tau_tp."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    return c.m * (U_tp - c.k * b["w"].T @ b["w"]) * b["r"] - c.jxy / c.l * skew(b["r"]) @ tau_tp
+
+
+def tension_gain(pv: ca.SX) -> ca.SX:
+    """A_T of (52), in the rod frame."""
+    c = PhysicalConstants.of(pv)
+    return (c.m + c.M) / c.m * ca.DM.eye(3) + c.M * c.l**2 / c.jxy * proj(E3)
+
+
+def thrust_vector_cl(y: ca.SX, U_tp: ca.SX, tau_tp: ca.SX, pv: ca.SX) -> ca.SX:
+    """U_3d^cl(y_tp, v_tp) of (53): the UAV thrust vector that makes T = T^cl,
+    lM gamma (((m+M)/M) U_tp/(l gamma) - w^T w) r - S(r) tau_tp)."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    return (
+        c.l * c.M * c.gamma
+        * (((c.m + c.M) / c.M * U_tp / (c.l * c.gamma) - b["w"].T @ b["w"]) * b["r"]
+           - skew(b["r"]) @ tau_tp)
+    )
+
+
+def thrust_cl(x: ca.SX, U_tp: ca.SX, pv: ca.SX) -> ca.SX:
+    """U^cl(x, U_tp) of (56): ((m+M) U_tp - l M gamma w^T w) / ((r e3)^T (R e3))."""
+    c = PhysicalConstants.of(pv)
+    y = state_transform(x, pv)
+    b = split(y)
+    return ((c.m + c.M) * U_tp - c.l * c.M * c.gamma * b["w"].T @ b["w"]) / (b["r"].T @ b["n"])
+
+
+def alignment(x: ca.SX) -> ca.SX:
+    """r^T n = (r e3)^T (R e3); the controller's domain is r^T n > 0 (57), Assumption 20."""
+    s = StateParts.of(x)
+    return (s.r @ E3).T @ (s.R @ E3)
+
+
+def input_transform(x: ca.SX, v: ca.SX, pv: ca.SX, k_psi: ca.SX) -> ca.SX:
+    """u = ubar_x(v) of (59), corrected, v = (U_tp, tau), tau_psi = -k_psi e3^T Omega."""
+    c = PhysicalConstants.of(pv)
+    s = StateParts.of(x)
+    U_tp, tau = v[0], v[1:4]
+    yaw_rate = E3.T @ s.Omega
+    tau_uav = (
+        c.J @ (proj(E3) @ s.R.T @ tau - k_psi * yaw_rate * E3 + yaw_rate * skew(s.Omega) @ E3)
+        + skew(s.Omega) @ c.J @ s.Omega
+    )
+    return ca.vertcat(thrust_cl(x, U_tp, pv), tau_uav)
+
+
+def transformed_rates(
+    y: ca.SX, pv: ca.SX, U_tp: ca.SX | None = None, tau: ca.SX | None = None
+) -> dict[str, ca.SX]:
+    """The rows of Y (60) that the given inputs determine."""
+    c = PhysicalConstants.of(pv)
+    b = split(y)
+    rates = {
+        "p_c": b["v_c"],
+        "r": skew(b["w"]) @ b["r"],
+        "n": skew(b["varpi"]) @ b["n"],
+    }
+    if U_tp is not None:
+        rates["v_c"] = U_tp * b["r"] - c.g * E3
+        star = (
+            ((c.m + c.M) / (c.gamma * c.l * c.M) * U_tp - b["w"].T @ b["w"])
+            / (b["r"].T @ b["n"])
+        )
+        rates["w"] = star * skew(b["r"]) @ b["n"]
+    if tau is not None:
+        rates["varpi"] = proj(b["n"]) @ tau
+    return rates
+
+
+def transformed_field(y: ca.SX, v: ca.SX, pv: ca.SX) -> ca.SX:
+    """Y(y, v) of (60)."""
+    rates = transformed_rates(y, pv, U_tp=v[0], tau=v[1:4])
+    return ca.vertcat(*(rates[k] for k in BLOCKS))
+
+
+def axis_jet_terms(p_jet: Jet, pv: ca.SX) -> dict[str, ca.SX]:
+    """a = p*'' + g e3, rho = a/|a| and its derivatives, exact on the jet."""
+    c = PhysicalConstants.of(pv)
+    flow = Flow([p_jet], {})
+    a = p_jet[2] + c.g * E3
+    rho = a / ca.norm_2(a)
+    rho1 = flow.d(rho)
+    return {"a": a, "rho": rho, "rho1": rho1, "rho2": flow.d(rho1), "flow": flow}
+
+
+def flatness(p_jet: Jet, pv: ca.SX, s1: int, s2: int) -> tuple[ca.SX, ca.SX]:
+    """(y*_{s1,s2}, v*_{s1}); s1 the rod branch, s2 the UAV branch."""
+    c = PhysicalConstants.of(pv)
+    t = axis_jet_terms(p_jet, pv)
+    flow = t["flow"]
+    a = t["a"]
+    q = (c.m + c.M) / (c.gamma * c.l * c.M) * a + s1 * t["rho2"]
+    varpi = skew(q) @ flow.d(q) / ca.sumsqr(q)
+    y = ca.vertcat(
+        p_jet[0],
+        p_jet[1],
+        s1 * t["rho"],
+        skew(a) @ flow.d(a) / ca.sumsqr(a),
+        s2 * q / ca.norm_2(q),
+        varpi,
+    )
+    v = ca.vertcat(s1 * ca.norm_2(a), flow.d(varpi))
+    return y, v
+
+
+def feasibility_margins(p_jet: Jet, pv: ca.SX) -> ca.SX:
+    """(62b) |p*'' + g e3| and (62c) |U_3d^cl(y*, v*)| / (gamma l M) = |q_{s1}| for
+    s1 = + and s1 = - (EQUATIONS.md: the bracket of (62c) is |q|^2)."""
+    c = PhysicalConstants.of(pv)
+    t = axis_jet_terms(p_jet, pv)
+    K = (c.m + c.M) / (c.gamma * c.l * c.M)
+    return ca.vertcat(
+        ca.norm_2(t["a"]), ca.norm_2(K * t["a"] + t["rho2"]), ca.norm_2(K * t["a"] - t["rho2"])
+    )
+
+
+def controller(
+    y: ca.SX, p_jet: Jet, gv: ca.SX, pv: ca.SX, laws: Mapping[str, str], cascade: bool = True
+) -> dict[str, ca.SX]:
+    """v_cl(t, y) (Assumption 20). Returns v = (U_tp, tau), U_3d (53), V, W (exact
+    dV/dt along Y(y, v_cl)), W_stated (backstepping on both loops: the layers'
+    certificates plus the interconnection term, else NaN), n_d, r_d."""
+    c = PhysicalConstants.of(pv)
+    k = GainSymbols(gv)
+    b = split(y)
+    flow = Flow([p_jet], b)
+    desired = (p_jet[0], p_jet[1], p_jet[2])
+
+    def rates_given_thrust(U_tp: ca.SX) -> dict[str, ca.SX]:
+        return transformed_rates(y, pv, U_tp=U_tp)
+
+    tp = thrust_propelled(
+        flow, ("p_c", "v_c", "r", "w"), desired, c.g, k.position, k.rod_axis,
+        laws["rod_axis"], cascade, rates_given_thrust,
+    )
+    U_tp, tau_tp = tp.thrust, tp.torque
+    U3d = thrust_vector_cl(y, U_tp, tau_tp, pv)
+    if laws["uav_attitude"] == "backstepping":
+        uav = sphere_backstepping(tp.flow, b["n"], b["varpi"], U3d, k.uav_attitude)
+    elif laws["uav_attitude"] == "pd":
+        uav = sphere_pd(tp.flow, b["n"], b["varpi"], U3d, k.uav_attitude)
+    else:
+        raise ValueError(
+            f"uav_attitude law must be 'backstepping' or 'pd', got {laws['uav_attitude']!r}"
+        )
+    v = ca.vertcat(U_tp, uav.torque)
+    closed = flow.with_rates(**transformed_rates(y, pv, U_tp=U_tp, tau=uav.torque))
+    V = tp.V + uav.V
+    if tp.W is not None and uav.W is not None:
+        # the rod layer assumed w' = Pi(r) tau_tp; the rest of (61) couples the loops
+        coupling = closed.rates["w"] - proj(b["r"]) @ tau_tp
+        stated = tp.W + uav.W + ca.jtimes(tp.V, b["w"], coupling)
+    else:
+        stated = ca.SX(float("nan"))
+    return {
+        "v": v, "U3d": U3d, "V": V, "W": closed.d(V), "W_stated": stated,
+        "n_d": uav.goal, "r_d": tp.goal,
+    }

@@ -1,0 +1,234 @@
+"""Reference trajectories p*(t), r*(t) as the controller consumes them: jets.
+
+- ``PaperReference``: the paper's family (Sec. 7), every number a parameter;
+  exact derivatives of any order from ``rodlift_drake.model.references``.
+- ``HoverReference``: fixed p*, fixed r* (the same family at rest).
+- ``TrajectoryReference``: user trajectories, Drake ``Trajectory`` objects
+  (``PiecewisePolynomial``, ``BsplineTrajectory``, ...) or any object with
+  ``jet(t, order) -> (order+1, 3) array``; a non-unit axis trajectory d(t) is
+  used as d/|d| with its exact jet.
+
+``check_reference`` rejects, before a run, a reference that is not smooth
+enough (C^4 for problem 1, C^6 for problem 2, (32a), (62a)) or infeasible
+((32b); (62b), (62c)), naming the first violating time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from rodlift_drake.model.functions import check_system, feasibility_function
+from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
+
+#: The printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is this tilt from vertical.
+PAPER_TILT_DEG = math.degrees(math.acos(math.sqrt(3.0 / 7.0)))
+
+
+class Reference:
+    """Base: ``jets(t, order)`` -> (p* jet (order+1, 3), r* jet (order+1, 3) or None)."""
+
+    start_time = 0.0
+    end_time = math.inf
+
+    def jets(self, t: float, order: int) -> tuple[np.ndarray, np.ndarray | None]:
+        raise NotImplementedError
+
+    def jet_vector(self, problem: str, t: float) -> np.ndarray:
+        """The controller's jet input for ``problem`` at time t."""
+        prob = check_system(problem)
+        p_jet, r_jet = self.jets(t, prob.jet_order)
+        if not prob.has_axis_reference:
+            return p_jet.reshape(-1)
+        if r_jet is None:
+            raise ValueError("problem 'manipulator' needs an axis reference r*(t); this one has none")
+        return np.concatenate([p_jet.reshape(-1), r_jet.reshape(-1)])
+
+    def family_vector(self) -> np.ndarray | None:
+        """Parameters of the analytic family (FMU, code generation), if it is one."""
+        return None
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": type(self).__name__}
+
+
+class FamilyReference(Reference):
+    """A member of the paper's analytic family, given by its parameter vector."""
+
+    def __init__(self, vector: Sequence[float], description: dict[str, Any]):
+        vec = np.asarray(vector, dtype=float).reshape(-1)
+        if vec.size != REFERENCE_SIZE or not np.all(np.isfinite(vec)):
+            raise ValueError(f"reference parameters must be {REFERENCE_SIZE} finite numbers")
+        self._vector = vec
+        self._description = description
+
+    def jets(self, t: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+        p, r = family_jet_function(order)(t, self._vector)
+        return np.asarray(p).reshape(order + 1, 3), np.asarray(r).reshape(order + 1, 3)
+
+    def family_vector(self) -> np.ndarray:
+        return self._vector.copy()
+
+    def describe(self) -> dict[str, Any]:
+        return dict(self._description)
+
+
+def _frequency(period: float, name: str) -> float:
+    if not (period > 0):
+        raise ValueError(f"reference.{name} must be > 0 (use .inf for no motion), got {period!r}")
+    return 0.0 if math.isinf(period) else 2.0 * math.pi / period
+
+
+class PaperReference(FamilyReference):
+    """p*(t) = (c_x + R cos th, c_y + R sin th, z0 + A cos(2 pi t/Tz)), th = 2 pi t/T + phi;
+    r*(t) = (-sin a sin th, sin a cos th, cos a), a = tilt (Sec. 7, printed formula:
+    R = 2, z0 = 0.2, A = 0.2, T = 8, Tz = 4, a = 49.1066 deg)."""
+
+    def __init__(self, radius: float = 2.0, height: float = 0.2, z_amplitude: float = 0.2,
+                 period: float = 8.0, z_period: float = 4.0, tilt_deg: float = PAPER_TILT_DEG,
+                 phase_deg: float = 0.0, center_xy: Sequence[float] = (0.0, 0.0)):
+        desc = {"type": "paper", "radius": radius, "height": height, "z_amplitude": z_amplitude,
+                "period": period, "z_period": z_period, "tilt_deg": tilt_deg,
+                "phase_deg": phase_deg, "center_xy": list(center_xy)}
+        for name in ("radius", "height", "z_amplitude", "tilt_deg", "phase_deg"):
+            if not math.isfinite(float(desc[name])):
+                raise ValueError(f"reference.{name} must be finite, got {desc[name]!r}")
+        if radius < 0 or z_amplitude < 0:
+            raise ValueError("reference.radius and reference.z_amplitude must be >= 0")
+        vec = [center_xy[0], center_xy[1], height, radius, z_amplitude,
+               _frequency(period, "period"), _frequency(z_period, "z_period"),
+               math.radians(tilt_deg), math.radians(phase_deg)]
+        super().__init__(vec, desc)
+
+
+class HoverReference(FamilyReference):
+    """Fixed p* and fixed unit r* (hover)."""
+
+    def __init__(self, position: Sequence[float] = (0.0, 0.0, 0.0),
+                 axis: Sequence[float] = (0.0, 0.0, 1.0)):
+        pos = np.asarray(position, dtype=float).reshape(-1)
+        ax = np.asarray(axis, dtype=float).reshape(-1)
+        if pos.size != 3 or ax.size != 3 or not np.all(np.isfinite(np.r_[pos, ax])):
+            raise ValueError("hover reference: position and axis must be 3 finite numbers each")
+        if np.linalg.norm(ax) < 1e-9:
+            raise ValueError("hover reference: axis must be a non-zero vector")
+        ax = ax / np.linalg.norm(ax)
+        tilt = math.acos(max(-1.0, min(1.0, ax[2])))
+        phase = math.atan2(-ax[0], ax[1]) if np.hypot(ax[0], ax[1]) > 0 else 0.0
+        vec = [pos[0], pos[1], pos[2], 0.0, 0.0, 0.0, 0.0, tilt, phase]
+        super().__init__(vec, {"type": "hover", "position": pos.tolist(), "axis": ax.tolist()})
+
+
+class TrajectoryReference(Reference):
+    """User trajectories: ``position`` p*(t) and, for problem 1, ``axis`` r*(t)
+    (normalised; its jet is that of d/|d|). Each is a Drake ``Trajectory`` or an
+    object with ``jet(t, order)``."""
+
+    def __init__(self, position: Any, axis: Any | None = None):
+        self.position = position
+        self.axis = axis
+        starts, ends = [], []
+        for traj in (position, axis):
+            if traj is not None and hasattr(traj, "start_time"):
+                starts.append(float(traj.start_time()))
+                ends.append(float(traj.end_time()))
+        self.start_time = max(starts, default=-math.inf)
+        self.end_time = min(ends, default=math.inf)
+        self._normalise: dict[int, ca.Function] = {}
+
+    @staticmethod
+    def _jet_of(traj: Any, t: float, order: int) -> np.ndarray:
+        if hasattr(traj, "jet"):
+            jet = np.asarray(traj.jet(t, order), dtype=float)
+        else:
+            jet = np.array([np.asarray(traj.EvalDerivative(t, k)).reshape(-1) if k else
+                            np.asarray(traj.value(t)).reshape(-1) for k in range(order + 1)])
+        if jet.shape != (order + 1, 3):
+            raise ValueError(f"trajectory jet must have shape ({order + 1}, 3), got {jet.shape}")
+        return jet
+
+    def jets(self, t: float, order: int) -> tuple[np.ndarray, np.ndarray | None]:
+        p_jet = self._jet_of(self.position, t, order)
+        if self.axis is None:
+            return p_jet, None
+        d_jet = self._jet_of(self.axis, t, order)
+        if np.linalg.norm(d_jet[0]) < 1e-9:
+            raise ValueError(f"axis reference r*(t) vanishes at t = {t:.6g} s")
+        if order not in self._normalise:
+            sym = ca.SX.sym("d", 3 * (order + 1))
+            self._normalise[order] = ca.Function("unit_jet", [sym], [unit_jet(sym, order)])
+        r_jet = np.asarray(self._normalise[order](d_jet.reshape(-1))).reshape(order + 1, 3)
+        return p_jet, r_jet
+
+    def break_times(self) -> list[float]:
+        """Interior times where a piecewise trajectory may lose smoothness."""
+        times: set[float] = set()
+        for traj in (self.position, self.axis):
+            if traj is None:
+                continue
+            if hasattr(traj, "get_segment_times"):
+                times.update(float(s) for s in traj.get_segment_times())
+            elif hasattr(traj, "basis"):
+                times.update(float(s) for s in traj.basis().knots())
+        return sorted(s for s in times if self.start_time < s < self.end_time)
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "trajectory", "position": type(self.position).__name__,
+                "axis": None if self.axis is None else type(self.axis).__name__}
+
+
+def check_reference(problem: str, reference: Reference, params_vector: np.ndarray,
+                    duration: float, dt: float = 1e-3, min_relative: float = 0.1) -> None:
+    """Reject ``reference`` before a run of ``duration`` seconds.
+
+    Smoothness: the jet up to the problem's order must be continuous at every
+    break of a piecewise trajectory (relative jump above 1e-6). Feasibility, on a
+    grid of step ``dt``: (32b) |p_cm*'' + g e3| (problem 1), (62b) |p*'' + g e3|
+    and (62c) |U_3d^cl(y*_+, v*_+)| / (gamma l M) (problem 2) must stay above
+    ``min_relative`` times their hover values (g, and g (m+M)/(gamma l M))."""
+    prob = check_system(problem)
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be finite and > 0, got {duration!r}")
+    if reference.start_time > 0 or reference.end_time < duration:
+        raise ValueError(
+            f"reference is defined on [{reference.start_time:g}, {reference.end_time:g}] s, "
+            f"which does not cover the run [0, {duration:g}] s"
+        )
+    if isinstance(reference, TrajectoryReference):
+        for tb in reference.break_times():
+            if tb > duration:
+                break
+            eps = 1e-7 * max(1.0, abs(tb))
+            left = reference.jet_vector(problem, tb - eps)
+            right = reference.jet_vector(problem, tb + eps)
+            jump = np.abs(left - right).max() / max(1.0, np.abs(left).max())
+            if not jump < 1e-5:
+                raise ValueError(
+                    f"reference is not smooth enough for problem {problem!r}: its derivatives "
+                    f"up to order {prob.jet_order} jump at t = {tb:.6g} s (relative jump "
+                    f"{jump:.3g}); (32a)/(62a) need C^{prob.jet_order}"
+                )
+    times = np.arange(0.0, duration + 0.5 * dt, dt)
+    jets = np.array([reference.jet_vector(problem, t) for t in times])
+    if not np.all(np.isfinite(jets)):
+        bad = times[np.flatnonzero(~np.all(np.isfinite(jets), axis=1))[0]]
+        raise ValueError(f"reference jet is not finite at t = {bad:.6g} s")
+    margins_fn = feasibility_function(problem).map(len(times))
+    margins = np.asarray(margins_fn(jets.T, np.tile(params_vector, (len(times), 1)).T))
+    m, M, jxy, _, _, _, _, l, g = params_vector  # noqa: E741
+    gamma = 1 + jxy / (m * l**2) * (m + M) / M
+    hover = [g] if prob.name == "manipulator" else [g, g * (m + M) / (gamma * l * M)]
+    names = (["(32b) |p_cm*'' + g e3|"] if prob.name == "manipulator"
+             else ["(62b) |p*'' + g e3|", "(62c) |U_3d^cl(y*_+, v*_+)|/(gamma l M)"])
+    for row, (name, scale) in enumerate(zip(names, hover, strict=True)):
+        low = np.flatnonzero(margins[row] < min_relative * scale)
+        if low.size:
+            i = low[0]
+            raise ValueError(
+                f"infeasible reference: {name} = {margins[row, i]:.4g} at t = {times[i]:.6g} s, "
+                f"below {min_relative:g} x its hover value {scale:.4g}"
+            )

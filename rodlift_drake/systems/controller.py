@@ -1,0 +1,153 @@
+"""The flatness-based reference and the tracking controller of Fig. 4 as LeafSystems.
+
+::
+
+    +-------------------+ ----> jet      (reference jet the controller needs)
+    | FlatnessReference | ----> y_star   (y*_{+,+}(t), (33)-(34) or EQUATIONS.md Sec. 3)
+    +-------------------+ ----> v_star   (v*_+(t))
+
+                   +------------+ ----> v         (v_cl(t, y), Assumptions 12 / 20)
+    y -----------> | Controller | ----> lyapunov  (V, W = dV/dt along Y, W_stated)
+    jet ---------> |            | ----> goals     (n_d, r_d: the tracked unit vectors)
+                   +------------+
+
+``FlatnessReference`` is time-driven (it reads the context time). With
+AutoDiffXd its outputs carry no gradient (time is not a differentiated
+variable in Drake's Linearize / FirstOrderTaylorApproximation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from rodlift_drake.model.functions import (
+    check_laws,
+    check_system,
+    controller_function,
+    flatness_function,
+)
+from rodlift_drake.params import Params
+from rodlift_drake.reference import Reference
+from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
+
+
+def _constant(T, values: np.ndarray) -> np.ndarray:
+    if T is float:
+        return values
+    return np.array([AutoDiffXd(float(v)) for v in values], dtype=object)
+
+
+@TemplateSystem.define("FlatnessReference_", T_list=[float, AutoDiffXd])
+def FlatnessReference_(T):
+    class Impl(LeafSystem_[T]):
+        """Reference jets and the stable equilibrium y*_{+,+}(t), v*_+(t)."""
+
+        def _construct(self, problem: str = "manipulator", reference: Reference | None = None,
+                       params: Params | None = None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            prob = check_system(problem)
+            if reference is None or params is None:
+                raise ValueError("FlatnessReference needs a reference and params")
+            self.problem, self.reference, self.params = problem, reference, params
+            self._pv = params.vector()
+            self._flat = flatness_function(problem, 1, 1)
+            time_only = {self.time_ticket()}
+            self.DeclareVectorOutputPort("jet", prob.jet_size, self._calc_jet,
+                                         prerequisites_of_calc=time_only)
+            self.DeclareVectorOutputPort("y_star", 18, self._calc_y_star,
+                                         prerequisites_of_calc=time_only)
+            self.DeclareVectorOutputPort("v_star", prob.input_size, self._calc_v_star,
+                                         prerequisites_of_calc=time_only)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.problem, other.reference, other.params,
+                            converter=converter)
+
+        def _time(self, context) -> float:
+            t = context.get_time()
+            return t if T is float else t.value()
+
+        def _jet(self, context) -> np.ndarray:
+            return self.reference.jet_vector(self.problem, self._time(context))
+
+        def _calc_jet(self, context, output):
+            output.SetFromVector(_constant(T, self._jet(context)))
+
+        def _calc_y_star(self, context, output):
+            y_star = np.asarray(self._flat(self._jet(context), self._pv)[0]).reshape(-1)
+            output.SetFromVector(_constant(T, y_star))
+
+        def _calc_v_star(self, context, output):
+            v_star = np.asarray(self._flat(self._jet(context), self._pv)[1]).reshape(-1)
+            output.SetFromVector(_constant(T, v_star))
+
+    return Impl
+
+
+FlatnessReference = FlatnessReference_[None]
+
+
+@TemplateSystem.define("Controller_", T_list=[float, AutoDiffXd])
+def Controller_(T):
+    class Impl(LeafSystem_[T]):
+        """v_cl(t, y) for the chosen problem, laws and gains (CONTROL.md)."""
+
+        def _construct(self, problem: str = "manipulator", params: Params | None = None,
+                       gains: np.ndarray | None = None, laws: dict | None = None,
+                       cascade: bool = True, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            prob = check_system(problem)
+            if params is None or gains is None:
+                raise ValueError("Controller needs params and gains")
+            self.problem, self.params = problem, params
+            self.gains = np.asarray(gains, dtype=float)
+            self.laws = dict(check_laws(problem, laws))
+            self.cascade = cascade
+            self._pv = params.vector()
+            key = check_laws(problem, self.laws)
+            # v alone on the hot path; V, W and the goals only when asked for
+            self._law = CasadiEvaluator(
+                controller_function(problem, key, cascade, outputs=("v",)), varying=(0, 1)
+            )
+            self._diagnostics = CasadiEvaluator(
+                controller_function(problem, key, cascade,
+                                    outputs=("V", "W", "W_stated", "n_d", "r_d")),
+                varying=(0, 1),
+            )
+            y = self.DeclareVectorInputPort("y", 18)
+            jet = self.DeclareVectorInputPort("jet", prob.jet_size)
+            deps = {y.ticket(), jet.ticket()}
+            self.DeclareVectorOutputPort("v", prob.input_size, self._calc_v,
+                                         prerequisites_of_calc=deps)
+            self.DeclareVectorOutputPort("lyapunov", 3, self._calc_lyapunov,
+                                         prerequisites_of_calc=deps)
+            self.DeclareVectorOutputPort("goals", 6, self._calc_goals,
+                                         prerequisites_of_calc=deps)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.problem, other.params, other.gains, other.laws,
+                            other.cascade, converter=converter)
+
+        def _inputs(self, context):
+            y = self.get_input_port(0).Eval(context)
+            jet = self.get_input_port(1).Eval(context)
+            return y, jet, self.gains, self._pv
+
+        def _calc_v(self, context, output):
+            output.SetFromVector(self._law(*self._inputs(context))[0])
+
+        def _calc_lyapunov(self, context, output):
+            out = self._diagnostics(*self._inputs(context))
+            output.SetFromVector(np.concatenate(out[:3]))
+
+        def _calc_goals(self, context, output):
+            out = self._diagnostics(*self._inputs(context))
+            output.SetFromVector(np.concatenate(out[3:]))
+
+    return Impl
+
+
+Controller = Controller_[None]

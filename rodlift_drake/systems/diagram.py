@@ -1,0 +1,95 @@
+"""Closed-loop Diagram of the paper's Fig. 4, for either problem.
+
+::
+
+            +-------------------+ jet
+            | FlatnessReference |-----------------+
+            +-------------------+                 v
+                                 y  +------------+  v   +----------------+  u
+     +--------+ x  +----------------+   | Controller |----->| InputTransform |----+
+  +->| Plant  |--->| StateTransform |-->+------------+      +----------------+    |
+  |  +--------+ |  +----------------+                         ^ x                 |
+  |             +---------------------------------------------+                   |
+  +-------------------------------------------------------------------------------+
+
+The plant runs with the true constants; StateTransform, FlatnessReference,
+Controller and InputTransform with the constants the controller believes
+(``controller_params``, for mismatch studies). Loggers record x, u, y, y*,
+(V, W, W_stated) and the internal force T at ``log_period``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from rodlift_drake.params import Params
+from rodlift_drake.reference import Reference
+from rodlift_drake.systems.controller import Controller, FlatnessReference
+from rodlift_drake.systems.plant import Plant, hover_state
+from rodlift_drake.systems.transforms import InputTransform, StateTransform
+
+
+@dataclass
+class ClosedLoopConfig:
+    """Everything the closed-loop Diagram is built from."""
+
+    problem: str
+    plant_params: Params
+    controller_params: Params
+    gains: np.ndarray
+    reference: Reference
+    laws: dict[str, str] = field(default_factory=dict)
+    cascade: bool = True
+    x0: np.ndarray | None = None
+    log_period: float = 0.01
+
+
+@dataclass
+class ClosedLoop:
+    diagram: Diagram
+    plant: Plant
+    controller: Controller
+    loggers: dict[str, VectorLogSink]
+
+
+def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> ClosedLoop:
+    """The Diagram Plant -> StateTransform -> Controller <- FlatnessReference;
+    Controller -> InputTransform <- Plant; InputTransform -> Plant."""
+    problem, pc = config.problem, config.controller_params
+    x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0))
+    f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc))
+    ref = builder.AddNamedSystem("flatness_reference",
+                                 FlatnessReference(problem, config.reference, pc))
+    ctrl = builder.AddNamedSystem(
+        "controller", Controller(problem, pc, config.gains, config.laws, config.cascade)
+    )
+    ubar = builder.AddNamedSystem("input_transform", InputTransform(problem, pc, config.gains))
+    builder.Connect(plant.GetOutputPort("x"), f.GetInputPort("x"))
+    builder.Connect(f.GetOutputPort("y"), ctrl.GetInputPort("y"))
+    builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
+    builder.Connect(ctrl.GetOutputPort("v"), ubar.GetInputPort("v"))
+    builder.Connect(plant.GetOutputPort("x"), ubar.GetInputPort("x"))
+    builder.Connect(ubar.GetOutputPort("u"), plant.GetInputPort("u"))
+    loggers = {}
+    if with_loggers:
+        ports = {
+            "x": plant.GetOutputPort("x"),
+            "u": ubar.GetOutputPort("u"),
+            "y": f.GetOutputPort("y"),
+            "y_star": ref.GetOutputPort("y_star"),
+            "lyapunov": ctrl.GetOutputPort("lyapunov"),
+            "tension": plant.GetOutputPort("tension"),
+        }
+        for name, port in ports.items():
+            sink = LogVectorOutput(port, builder, config.log_period)
+            sink.set_name(f"log_{name}")
+            loggers[name] = sink
+    diagram = builder.Build()
+    diagram.set_name(f"rodlift_{problem}_closed_loop")
+    return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)

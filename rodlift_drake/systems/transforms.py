@@ -1,0 +1,92 @@
+"""State and input transforms of Fig. 4 as Drake LeafSystems.
+
+::
+
+               +----------------+                 +-----------------+
+    x -------> | StateTransform | ----> y   x --> |                 |
+               +----------------+           v --> | InputTransform  | ----> u
+                                                  +-----------------+
+
+``StateTransform``: y = f([x]) ((24a) for "manipulator", (46) for "slung").
+``InputTransform``: u = ubar_x(v) ((28c) with tau_psi = -k_psi e3^T Omega, or (59)).
+Both evaluate ``rodlift_drake.model.functions.transform_functions`` with the
+constants the controller believes (``params``), float or AutoDiffXd.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from rodlift_drake.model.functions import check_system, transform_functions
+from rodlift_drake.params import Params
+from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
+
+
+@TemplateSystem.define("StateTransform_", T_list=[float, AutoDiffXd])
+def StateTransform_(T):
+    class Impl(LeafSystem_[T]):
+        """y = f([x]) of the chosen problem; input port ``x``, output port ``y``."""
+
+        def _construct(self, problem: str = "manipulator", params: Params | None = None,
+                       converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            check_system(problem)
+            if params is None:
+                raise ValueError("StateTransform needs params")
+            self.problem, self.params = problem, params
+            self._pv = params.vector()
+            self._f = CasadiEvaluator(transform_functions(problem)["f"], varying=(0,))
+            x = self.DeclareVectorInputPort("x", 36)
+            self.DeclareVectorOutputPort(
+                "y", 18, self._calc_y, prerequisites_of_calc={x.ticket()}
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.problem, other.params, converter=converter)
+
+        def _calc_y(self, context, output):
+            x = self.get_input_port(0).Eval(context)
+            output.SetFromVector(self._f(x, self._pv)[0])
+
+    return Impl
+
+
+StateTransform = StateTransform_[None]
+
+
+@TemplateSystem.define("InputTransform_", T_list=[float, AutoDiffXd])
+def InputTransform_(T):
+    class Impl(LeafSystem_[T]):
+        """u = ubar_x(v); input ports ``x`` (36) and ``v``, output port ``u``."""
+
+        def _construct(self, problem: str = "manipulator", params: Params | None = None,
+                       gains: np.ndarray | None = None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            prob = check_system(problem)
+            if params is None or gains is None:
+                raise ValueError("InputTransform needs params and gains")
+            self.problem, self.params = problem, params
+            self.gains = np.asarray(gains, dtype=float)
+            self._pv = params.vector()
+            self._ubar = CasadiEvaluator(transform_functions(problem)["ubar"], varying=(0, 1))
+            x = self.DeclareVectorInputPort("x", 36)
+            v = self.DeclareVectorInputPort("v", prob.input_size)
+            self.DeclareVectorOutputPort(
+                "u", prob.input_size, self._calc_u, prerequisites_of_calc={x.ticket(), v.ticket()}
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.problem, other.params, other.gains, converter=converter)
+
+        def _calc_u(self, context, output):
+            x = self.get_input_port(0).Eval(context)
+            v = self.get_input_port(1).Eval(context)
+            output.SetFromVector(self._ubar(x, v, self._pv, self.gains)[0])
+
+    return Impl
+
+
+InputTransform = InputTransform_[None]
