@@ -53,8 +53,10 @@ class Params:
 
     def __post_init__(self) -> None:
         try:
+            if isinstance(self.J, str) or any(isinstance(v, (bool, str)) for v in self.J):
+                raise TypeError
             j_tuple = tuple(float(v) for v in self.J)
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:
             raise ValueError(f"Params.J must be three numbers, got {self.J!r}") from exc
         if len(j_tuple) != 3:
             raise ValueError(f"Params.J must have three diagonal entries, got {len(j_tuple)}")
@@ -62,6 +64,8 @@ class Params:
         for name in ("m", "M", "jxy", "jzz", "l", "g"):
             value = getattr(self, name)
             try:
+                if isinstance(value, (bool, str)):
+                    raise TypeError
                 value = float(value)
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"Params.{name} must be a number, got {value!r}") from exc

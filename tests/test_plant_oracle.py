@@ -1,0 +1,227 @@
+"""The model's vector field X (9b)-(11) and tension T (6a) against an independent
+Drake MultibodyPlant of the two bodies and the ball joint
+(``rodlift_drake.systems.multibody_oracle``); kinematics (10), tangency (7),
+Proposition 1, and the numeric facade's argument checks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+from scipy.spatial.transform import Rotation
+
+from rodlift_drake.model import tension, vector_field
+from rodlift_drake.params import paper
+from rodlift_drake.systems.multibody_oracle import build_oracle
+from rodlift_drake.systems.plant import hover_state
+
+E3 = np.array([0.0, 0.0, 1.0])
+N_STATES = 120
+TOL = 1e-9
+VALID_J = (0.1, 0.12, 0.2)
+CASES = [(system, J) for system in ("manipulator", "slung") for J in ("paper", "valid")]
+
+
+def skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def params_of(system, J):
+    p = paper(system)
+    return p if J == "paper" else p.replace(J=VALID_J)
+
+
+def random_state(params, rng, r=None, R=None):
+    """A random point of the constrained state space X (3)."""
+    r = Rotation.random(random_state=rng).as_matrix() if r is None else r
+    R = Rotation.random(random_state=rng).as_matrix() if R is None else R
+    p = rng.uniform(-3.0, 3.0, 3)
+    v = rng.normal(0.0, 1.5, 3)
+    omega = rng.normal(0.0, 2.0, 3)
+    Omega = rng.normal(0.0, 2.0, 3)
+    P = p + params.l * r @ E3
+    V = v + params.l * r @ skew(omega) @ E3
+    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
+
+
+def random_input(params, nu, rng):
+    u = rng.normal(0.0, 1.0, nu)
+    u[0] = (params.m + params.M) * params.g * rng.uniform(0.2, 2.0)
+    return u
+
+
+def rel_err(a, ref):
+    return float(np.max(np.abs(np.asarray(a) - ref)) / max(1.0, np.max(np.abs(ref))))
+
+
+@pytest.fixture(scope="module")
+def max_errors():
+    errors: dict = {}
+    yield errors
+    print("\n[oracle] max relative errors (model vs MultibodyPlant):")
+    for key, val in sorted(errors.items()):
+        print(f"  {key[0]:12s} J={key[1]:5s} {key[2]:28s} {val:.3g}")
+
+
+@pytest.mark.parametrize("system,J", CASES)
+def test_vector_field_and_tension_match_multibody_oracle(system, J, max_errors):
+    params = params_of(system, J)
+    nu = 7 if system == "manipulator" else 4
+    oracle = build_oracle(params)
+    assert oracle.inertia_check_skipped == (J == "paper")
+    rng = np.random.default_rng(1000 + CASES.index((system, J)))
+    worst = {"accelerations": 0.0, "tension": 0.0, "reaction torque": 0.0, "Newton": 0.0}
+    for _ in range(N_STATES):
+        x = random_state(params, rng)
+        u = random_input(params, nu, rng)
+        ref_acc = oracle.accelerations(x, u)
+        ref_T, ref_torque = oracle.joint_reaction(x, u)
+        worst["accelerations"] = max(
+            worst["accelerations"], rel_err(vector_field(x, u, params)[24:], ref_acc)
+        )
+        worst["tension"] = max(worst["tension"], rel_err(tension(x, u, params), ref_T))
+        # An ideal ball joint transmits no torque.
+        worst["reaction torque"] = max(worst["reaction torque"], rel_err(ref_torque, np.zeros(3)))
+        # Oracle self-consistency: rod's Newton law (8a), m v' = T - m g e3.
+        newton = params.m * (ref_acc[0:3] + params.g * E3)
+        worst["Newton"] = max(worst["Newton"], rel_err(newton, ref_T))
+    for name, err in worst.items():
+        max_errors[(system, J, name)] = err
+        assert err < TOL, f"{name}: {err:.3g}"
+
+
+@pytest.mark.parametrize("system", ["manipulator", "slung"])
+def test_oracle_proposition_1(system):
+    """e3^T omega' = e3^T tau_m / jzz in the multibody model (Prop. 1)."""
+    params = paper(system)
+    nu = 7 if system == "manipulator" else 4
+    oracle = build_oracle(params)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x = random_state(params, rng)
+        u = random_input(params, nu, rng)
+        expected = u[6] / params.jzz if nu == 7 else 0.0
+        assert abs(oracle.accelerations(x, u)[5] - expected) < 1e-9 * max(1.0, abs(expected))
+
+
+def test_oracle_rebases_the_ball_joint_at_the_rpy_singularity():
+    """A relative rotation r^T R with pitch pi/2 (gimbal lock of fixed-frame RPY)
+    is handled: the joint frame is re-based so the joint's rpy is 0."""
+    params = paper("manipulator")
+    oracle = build_oracle(params)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        r = Rotation.random(random_state=rng).as_matrix()
+        rel = Rotation.from_euler("xyz", [rng.uniform(-1, 1), np.pi / 2, rng.uniform(-1, 1)])
+        x = random_state(params, rng, r=r, R=r @ rel.as_matrix())
+        u = random_input(params, 7, rng)
+        acc = oracle.accelerations(x, u)
+        np.testing.assert_allclose(oracle.ball_joint.get_angles(oracle.context), 0.0, atol=0)
+        assert rel_err(vector_field(x, u, params)[24:], acc) < TOL
+        assert rel_err(tension(x, u, params), oracle.joint_reaction(x, u)[0]) < TOL
+        # q' = N(q) v exists only away from the singularity.
+        oracle.plant.EvalTimeDerivatives(oracle.context)
+    # Control: without re-basing (F aligned with the rod) this configuration is singular.
+    oracle.joint_frame.SetPoseInParentFrame(oracle.context, RigidTransform([0.0, 0.0, params.l]))
+    oracle.ball_joint.set_angles(oracle.context, [0.3, np.pi / 2, -0.2])
+    with pytest.raises(RuntimeError, match="singularity"):
+        oracle.plant.EvalTimeDerivatives(oracle.context)
+
+
+def test_drake_refuses_the_paper_inertia_without_skipping():
+    J = paper("manipulator").J
+    assert not RotationalInertia(*J).CouldBePhysicallyValid()
+    with pytest.raises(RuntimeError, match="IsPhysicallyValid"):
+        SpatialInertia.MakeFromCentralInertia(1.4, np.zeros(3), RotationalInertia(*J))
+
+
+def test_oracle_rejects_a_state_off_the_constraint():
+    params = paper("manipulator")
+    oracle = build_oracle(params)
+    x = hover_state(params)
+    x[12] += 1e-3
+    with pytest.raises(ValueError, match="P = p"):
+        oracle.set_state(x)
+    x = hover_state(params)
+    x[30] += 1e-3
+    with pytest.raises(ValueError, match="V = v"):
+        oracle.set_state(x)
+
+
+def test_hover_is_an_equilibrium():
+    for system, nu in (("manipulator", 7), ("slung", 4)):
+        params = paper(system)
+        u = np.zeros(nu)
+        u[0] = (params.m + params.M) * params.g
+        x = hover_state(params)
+        np.testing.assert_allclose(vector_field(x, u, params), 0.0, atol=1e-13)
+        np.testing.assert_allclose(tension(x, u, params), [0, 0, params.m * params.g], atol=1e-13)
+        np.testing.assert_allclose(build_oracle(params).accelerations(x, u), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("system,J", CASES)
+def test_kinematics_and_tangency(system, J):
+    """Rows (10) of X, and X(x, u) in T_x X (7): delta r in T_r SO(3), delta R in
+    T_R SO(3), dp + l dr e3 - dP = 0, dv + l dr S(omega) e3 + l r S(domega) e3 - dV = 0."""
+    params = params_of(system, J)
+    nu = 7 if system == "manipulator" else 4
+    rng = np.random.default_rng(5)
+    l = params.l
+    for _ in range(N_STATES):
+        x = random_state(params, rng)
+        u = random_input(params, nu, rng)
+        xd = vector_field(x, u, params)
+        r, R = x[3:12].reshape(3, 3), x[15:24].reshape(3, 3)
+        v, omega, V, Omega = x[24:27], x[27:30], x[30:33], x[33:36]
+        dp, dr, dP, dR = xd[0:3], xd[3:12].reshape(3, 3), xd[12:15], xd[15:24].reshape(3, 3)
+        dv, domega, dV = xd[24:27], xd[27:30], xd[30:33]
+        np.testing.assert_allclose(dp, v, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(dP, V, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(dr, r @ skew(omega), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(dR, R @ skew(Omega), rtol=0, atol=1e-13)
+        for rot, drot in ((r, dr), (R, dR)):
+            sym = rot.T @ drot + drot.T @ rot
+            assert np.max(np.abs(sym)) < 1e-13
+        assert rel_err(dp + l * dr @ E3 - dP, np.zeros(3)) < 1e-13
+        joint_acc = dv + l * dr @ skew(omega) @ E3 + l * r @ skew(domega) @ E3 - dV
+        assert rel_err(joint_acc, np.zeros(3)) < 1e-11 * max(1.0, np.max(np.abs(dV)))
+
+
+# --- numeric facade -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("fn", [vector_field, tension])
+def test_facade_argument_errors(fn):
+    params = paper("manipulator")
+    x = hover_state(params)
+    u = np.zeros(7)
+    with pytest.raises(ValueError, match=r"\bx\b.*36"):
+        fn(x[:35], u, params)
+    with pytest.raises(ValueError, match=r"\bx\b.*36"):
+        fn(np.zeros(37), u, params)
+    with pytest.raises(ValueError, match=r"\bu\b.*7 or 4"):
+        fn(x, np.zeros(5), params)
+    with pytest.raises(ValueError, match=r"\bu\b.*7 or 4"):
+        fn(x, np.zeros(8), params)
+    bad_x = x.copy()
+    bad_x[20] = np.nan
+    with pytest.raises(ValueError, match=r"\bx\b.*non-finite.*\[20\]"):
+        fn(bad_x, u, params)
+    bad_u = u.copy()
+    bad_u[3] = np.inf
+    with pytest.raises(ValueError, match=r"\bu\b.*non-finite.*\[3\]"):
+        fn(x, bad_u, params)
+    with pytest.raises(ValueError, match=r"\bx\b.*numeric"):
+        fn(["a"] * 36, u, params)
+    with pytest.raises(ValueError, match="params"):
+        fn(x, u, params.vector())
+
+
+def test_facade_accepts_lists_and_both_input_sizes():
+    params = paper("slung")
+    x = hover_state(params).tolist()
+    u4 = [(params.m + params.M) * params.g, 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(vector_field(x, u4, params), vector_field(x, u4 + [0.0] * 3, params))
+    np.testing.assert_allclose(tension(x, u4, params), tension(x, u4 + [0.0] * 3, params))

@@ -1,0 +1,319 @@
+"""The Drake ``Plant`` system (rodlift_drake.systems.plant): initial state and
+``SetStateFromX`` validation, d/dt of output x against X (9b), tension output
+against (6a), and ``Linearize`` / ``FirstOrderTaylorApproximation`` against
+central finite differences of the float Plant's time derivatives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
+from scipy.spatial.transform import Rotation
+
+from rodlift_drake.model import tension, vector_field
+from rodlift_drake.params import paper
+from rodlift_drake.systems.plant import Plant, hover_state
+
+E3 = np.array([0.0, 0.0, 1.0])
+SYSTEMS = [("manipulator", 7), ("slung", 4)]
+
+
+def skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def random_state(params, rng):
+    r = Rotation.random(random_state=rng).as_matrix()
+    R = Rotation.random(random_state=rng).as_matrix()
+    p = rng.uniform(-2.0, 2.0, 3)
+    v, omega, Omega = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.5, 3), rng.normal(0.0, 1.5, 3)
+    P = p + params.l * r @ E3
+    V = v + params.l * r @ skew(omega) @ E3
+    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
+
+
+def random_input(params, nu, rng):
+    u = rng.normal(0.0, 0.5, nu)
+    u[0] = (params.m + params.M) * params.g * rng.uniform(0.5, 1.5)
+    return u
+
+
+def hover_input(params, nu):
+    u = np.zeros(nu)
+    u[0] = (params.m + params.M) * params.g
+    return u
+
+
+def rel_err(a, ref):
+    return float(np.max(np.abs(np.asarray(a) - ref)) / max(1.0, np.max(np.abs(ref))))
+
+
+def output_x(plant, context):
+    return plant.GetOutputPort("x").Eval(context)
+
+
+@pytest.fixture(scope="module")
+def report():
+    lines: list[str] = []
+    yield lines
+    print("\n[plant system]")
+    for line in lines:
+        print("  " + line)
+
+
+# --- initial state and SetStateFromX ---------------------------------------------
+
+
+@pytest.mark.parametrize("system,nu", SYSTEMS)
+def test_output_x_at_initial_state_equals_x0(system, nu):
+    params = paper(system)
+    rng = np.random.default_rng(11)
+    default = Plant(system=system, params=params)
+    np.testing.assert_allclose(
+        output_x(default, default.CreateDefaultContext()), hover_state(params), atol=1e-15
+    )
+    for _ in range(10):
+        x0 = random_state(params, rng)
+        plant = Plant(system=system, params=params, x0=x0)
+        ctx = plant.CreateDefaultContext()
+        np.testing.assert_allclose(output_x(plant, ctx), x0, rtol=0, atol=1e-14)
+        # A converted copy keeps x0.
+        ad = plant.ToAutoDiffXd()
+        assert ad.num_continuous_states() == 20
+        ctx2 = plant.CreateDefaultContext()
+        plant.SetStateFromX(ctx2, x0)
+        np.testing.assert_allclose(output_x(plant, ctx2), x0, rtol=0, atol=1e-14)
+
+
+def test_set_state_round_trips_half_turns_and_random_rotations():
+    """The rotation -> quaternion -> rotation round trip in x, including the
+    branches of the quaternion extraction (half turns: trace = -1)."""
+    params = paper("manipulator")
+    plant = Plant(system="manipulator", params=params)
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(8)
+    axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, -1, 1], [1, 1, 1], [-1, 2, 0.5]]
+    rotations = [Rotation.from_rotvec(np.pi * np.array(a) / np.linalg.norm(a)).as_matrix()
+                 for a in axes]  # fmt: skip
+    rotations += list(Rotation.random(200, random_state=rng).as_matrix())
+    for i, rot in enumerate(rotations):
+        x = random_state(params, rng)
+        other = rotations[(i + 3) % len(rotations)]
+        x[3:12], x[15:24] = rot.ravel(), other.ravel()
+        x[12:15] = x[0:3] + params.l * rot @ E3
+        x[30:33] = x[24:27] + params.l * rot @ skew(x[27:30]) @ E3
+        plant.SetStateFromX(ctx, x)
+        np.testing.assert_allclose(output_x(plant, ctx), x, rtol=0, atol=2e-14)
+
+
+@pytest.mark.parametrize("name,block", [("r", slice(3, 12)), ("R", slice(15, 24))])
+def test_set_state_projects_small_rotation_errors(name, block):
+    params = paper("manipulator")
+    plant = Plant(system="manipulator", params=params)
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(2)
+    x = random_state(params, rng)
+    x[block] += 1e-8 * rng.uniform(-1.0, 1.0, 9)
+    if name == "r":  # keep the joint constraint consistent with the perturbed axis
+        x[12:15] = x[0:3] + params.l * x[3:12].reshape(3, 3)[:, 2]
+        x[30:33] = x[24:27] + params.l * x[3:12].reshape(3, 3) @ skew(x[27:30]) @ E3
+    plant.SetStateFromX(ctx, x)
+    out = output_x(plant, ctx)
+    rot = out[block].reshape(3, 3)
+    assert np.max(np.abs(rot.T @ rot - np.eye(3))) < 1e-14
+    assert np.max(np.abs(out - x)) < 1e-7
+
+
+@pytest.mark.parametrize("name,block", [("r", slice(3, 12)), ("R", slice(15, 24))])
+def test_set_state_rejects_large_rotation_errors(name, block):
+    params = paper("manipulator")
+    plant = Plant(system="manipulator", params=params)
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    x = random_state(params, rng)
+    x[block] += 1e-3 * rng.uniform(-1.0, 1.0, 9)
+    with pytest.raises(ValueError, match=rf"rotation {name} is not orthonormal"):
+        plant.SetStateFromX(ctx, x)
+    x = random_state(params, rng)
+    x[block] = (np.diag([1.0, 1.0, -1.0]) @ x[block].reshape(3, 3)).ravel()
+    with pytest.raises(ValueError, match=rf"rotation {name} has det <= 0"):
+        plant.SetStateFromX(ctx, x)
+    # Construction validates x0 the same way.
+    with pytest.raises(ValueError, match=rf"rotation {name}"):
+        Plant(system="manipulator", params=params, x0=x)
+
+
+def test_set_state_rejects_joint_constraint_violations():
+    params = paper("slung")
+    plant = Plant(system="slung", params=params)
+    ctx = plant.CreateDefaultContext()
+    x = random_state(params, np.random.default_rng(4))
+    bad = x.copy()
+    bad[12:15] += [1e-3, 0.0, 0.0]
+    with pytest.raises(ValueError, match=r"joint constraint P = p \+ l r e3"):
+        plant.SetStateFromX(ctx, bad)
+    bad = x.copy()
+    bad[30:33] += [0.0, 1e-3, 0.0]
+    with pytest.raises(ValueError, match=r"joint velocity constraint V = v"):
+        plant.SetStateFromX(ctx, bad)
+    bad = x.copy()
+    bad[7] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        plant.SetStateFromX(ctx, bad)
+    with pytest.raises(ValueError, match="36 entries"):
+        plant.SetStateFromX(ctx, x[:30])
+    # The rejected calls left the state unchanged.
+    np.testing.assert_allclose(output_x(plant, ctx), hover_state(params), atol=1e-15)
+
+
+# --- derivatives ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("system,nu", SYSTEMS)
+def test_time_derivative_of_output_x_matches_vector_field(system, nu, report):
+    """d/dt x(z) = Dx(z) z' (exact, AutoDiffXd chain rule through x_of_z, and
+    central differences along z') equals X(x, u)."""
+    params = paper(system)
+    plant = Plant(system=system, params=params)
+    ad = plant.ToAutoDiffXd()
+    ctx, actx = plant.CreateDefaultContext(), ad.CreateDefaultContext()
+    rng = np.random.default_rng(21)
+    worst_ad = worst_fd = worst_T = 0.0
+    for _ in range(20):
+        x, u = random_state(params, rng), random_input(params, nu, rng)
+        plant.SetStateFromX(ctx, x)
+        plant.get_input_port(0).FixValue(ctx, u)
+        z = ctx.get_continuous_state_vector().CopyToVector()
+        zdot = plant.EvalTimeDerivatives(ctx).CopyToVector()
+        ref = vector_field(x, u, params)
+        actx.SetContinuousState(InitializeAutoDiff(z, zdot.reshape(-1, 1)))
+        xdot_ad = ExtractGradient(ad.GetOutputPort("x").Eval(actx)).reshape(-1)
+        h = 1e-6
+        ctx.SetContinuousState(z + h * zdot)
+        x_plus = output_x(plant, ctx).copy()
+        ctx.SetContinuousState(z - h * zdot)
+        x_minus = output_x(plant, ctx).copy()
+        ctx.SetContinuousState(z)
+        worst_ad = max(worst_ad, rel_err(xdot_ad, ref))
+        worst_fd = max(worst_fd, rel_err((x_plus - x_minus) / (2 * h), ref))
+        tension_out = plant.GetOutputPort("tension").Eval(ctx)
+        worst_T = max(worst_T, rel_err(tension_out, tension(x, u, params)))
+    report.append(
+        f"{system}: d/dt x(z) vs X: autodiff {worst_ad:.3g}, central FD {worst_fd:.3g}; "
+        f"tension port vs (6a) {worst_T:.3g}"
+    )
+    assert worst_ad < 1e-12
+    assert worst_fd < 1e-7
+    assert worst_T < 1e-14
+
+
+def fd_jacobians(plant, z0, u0, h=1e-6):
+    """Central differences of the float Plant's time derivatives and output x."""
+    ctx = plant.CreateDefaultContext()
+
+    def evaluate(z, u):
+        ctx.SetContinuousState(z)
+        plant.get_input_port(0).FixValue(ctx, u)
+        return plant.EvalTimeDerivatives(ctx).CopyToVector(), output_x(plant, ctx).copy()
+
+    def jac(perturb, n):
+        cols_f, cols_y = [], []
+        for i in range(n):
+            step = h * max(1.0, abs(perturb(None)[i]))
+            fp, yp = evaluate(*perturb((i, step)))
+            fm, ym = evaluate(*perturb((i, -step)))
+            cols_f.append((fp - fm) / (2 * step))
+            cols_y.append((yp - ym) / (2 * step))
+        return np.array(cols_f).T, np.array(cols_y).T
+
+    def in_z(arg):
+        if arg is None:
+            return z0
+        dz = np.zeros_like(z0)
+        dz[arg[0]] = arg[1]
+        return z0 + dz, u0
+
+    def in_u(arg):
+        if arg is None:
+            return u0
+        du = np.zeros_like(u0)
+        du[arg[0]] = arg[1]
+        return z0, u0 + du
+
+    A, C = jac(in_z, z0.size)
+    B, D = jac(in_u, u0.size)
+    return A, B, C, D
+
+
+def linearization_errors(lin, fd):
+    return {
+        "A": rel_err(lin.A(), fd[0]),
+        "B": rel_err(lin.B(), fd[1]),
+        "C": rel_err(lin.C(), fd[2]),
+        "D": rel_err(lin.D(), fd[3]),
+    }
+
+
+@pytest.mark.parametrize("system,nu", SYSTEMS)
+def test_linearize_at_hover_matches_finite_differences(system, nu, report):
+    params = paper(system)
+    plant = Plant(system=system, params=params)
+    ctx = plant.CreateDefaultContext()
+    u0 = hover_input(params, nu)
+    plant.get_input_port(0).FixValue(ctx, u0)
+    z0 = ctx.get_continuous_state_vector().CopyToVector()
+    np.testing.assert_allclose(plant.EvalTimeDerivatives(ctx).CopyToVector(), 0.0, atol=1e-13)
+    lin = Linearize(
+        plant,
+        ctx,
+        input_port_index=plant.get_input_port(0).get_index(),
+        output_port_index=plant.GetOutputPort("x").get_index(),
+        equilibrium_check_tolerance=1e-10,
+    )
+    assert lin.A().shape == (20, 20) and lin.B().shape == (20, nu)
+    assert lin.C().shape == (36, 20) and lin.D().shape == (36, nu)
+    errors = linearization_errors(lin, fd_jacobians(plant, z0, u0))
+    report.append(
+        f"{system}: Linearize at hover vs central FD: "
+        + ", ".join(f"{k} {v:.3g}" for k, v in errors.items())
+    )
+    assert max(errors.values()) < 1e-6
+    np.testing.assert_array_equal(lin.D(), 0.0)
+    # Off equilibrium, Linearize refuses (PITFALLS.md); Taylor works (next test).
+    plant.get_input_port(0).FixValue(ctx, 1.1 * u0)
+    with pytest.raises(RuntimeError, match="equilibrium"):
+        Linearize(plant, ctx, input_port_index=plant.get_input_port(0).get_index(),
+                  output_port_index=plant.GetOutputPort("x").get_index())  # fmt: skip
+
+
+@pytest.mark.parametrize("system,nu", SYSTEMS)
+def test_taylor_approximation_off_equilibrium_matches_finite_differences(system, nu, report):
+    params = paper(system)
+    plant = Plant(system=system, params=params)
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(31 + nu)
+    worst: dict[str, float] = {}
+    for _ in range(3):
+        x0, u0 = random_state(params, rng), random_input(params, nu, rng)
+        plant.SetStateFromX(ctx, x0)
+        plant.get_input_port(0).FixValue(ctx, u0)
+        z0 = ctx.get_continuous_state_vector().CopyToVector()
+        zdot0 = plant.EvalTimeDerivatives(ctx).CopyToVector()
+        taylor = FirstOrderTaylorApproximation(
+            plant,
+            ctx,
+            input_port_index=plant.get_input_port(0).get_index(),
+            output_port_index=plant.GetOutputPort("x").get_index(),
+        )
+        errors = linearization_errors(taylor, fd_jacobians(plant, z0, u0))
+        errors["f0"] = rel_err(taylor.f0() + taylor.A() @ z0 + taylor.B() @ u0, zdot0)
+        errors["y0"] = rel_err(taylor.y0() + taylor.C() @ z0 + taylor.D() @ u0, x0)
+        for k, v in errors.items():
+            worst[k] = max(worst.get(k, 0.0), v)
+    report.append(
+        f"{system}: FirstOrderTaylorApproximation (random state) vs central FD: "
+        + ", ".join(f"{k} {v:.3g}" for k, v in worst.items())
+    )
+    assert max(worst.values()) < 1e-6
