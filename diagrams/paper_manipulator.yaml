@@ -1,0 +1,21 @@
+# Paper Sec. 7, Fig. 8 scenario for the UAV-manipulator (Problem 1), with the
+# figure's parameter mismatch: the controller believes m_c = 0.9 m, j_c = 0.8 j.
+name: paper_manipulator
+problem: manipulator
+duration: 20.0
+plant: {preset: paper}            # m 0.3, M 1.4, j diag(0.007, 0.007, 0.001), J diag(0.01, 0.01, 0.2), l 0.5
+controller_model: {m: 0.27, jxy: 0.0056, jzz: 0.0008}   # 0.9 m, 0.8 j
+laws: {uav_attitude: backstepping, rod_axis: backstepping, cascade: true}
+# gains: the authors' values (CONTROL.md); override any of them here, e.g.
+# gains: {position: {kp: 1.5}}
+reference:
+  type: paper                     # printed formula: 8 s circle, 4 s vertical oscillation
+  radius: 2.0
+  height: 0.2
+  z_amplitude: 0.2
+  period: 8.0
+  z_period: 4.0
+  tilt_deg: 49.1066053508691      # = arccos(sqrt(3/7)): the printed (2/sqrt 7)(..., cos(pi/6))
+initial_state: {type: paper}      # x(0) = (0, I, l e3, I, 0, 0, 0, 0)
+integrator: {scheme: runge_kutta3, accuracy: 1.0e-8, max_step: 0.01}
+output: {log_period: 0.01}

@@ -1,0 +1,81 @@
+"""Error measures of the paper's figures (Sec. 7), computed from logged states with
+the plant's true constants:
+
+- tracked point: y[0:3] of f (centre of mass (m p + M P)/(m+M) for problem 1,
+  p - jxy/(l m) r e3 for problem 2) against y*_{+,+}(t)[0:3];
+- rod attitude error arccos((r e3)^T r*), UAV attitude error arccos((R e3)^T n*);
+- d_Y(y, y*_{+,+}) = |f(x) - y*|, and d_X([x], [x]*_{+,+}) (14): the Euclidean
+  distance in R^36 from x to the representative of h(y*) whose rotations about
+  the bodies' third axes, and third body angular-velocity components, are the
+  nearest to x's (the quotient distance; rotations aligned in closed form).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rodlift_drake.model.functions import check_system, flatness_function, transform_functions
+from rodlift_drake.model.plant import STATE_SLICES
+from rodlift_drake.params import Params
+
+AXIS_BLOCKS = {"manipulator": {"r": 12, "n": 6}, "slung": {"r": 6, "n": 12}}
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """arccos(a^T b) for unit columns, via atan2 (accurate near 0, unlike arccos)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b, axis=0), axis=0),
+                                 np.sum(a * b, axis=0)))
+
+
+def _align_about_third_axis(target: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """rot R3(theta) nearest (Frobenius) to target, theta in closed form."""
+    m = rot.T @ target  # maximise trace(R3(theta)^T m)
+    theta = np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])
+    c, s = np.cos(theta), np.sin(theta)
+    return rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quotient_distance(x: np.ndarray, x_star: np.ndarray) -> float:
+    """d_X([x], [x*]) of (14) for one pair of 36-vectors."""
+    rep = x_star.copy()
+    for rot_name, rate_name in (("r", "omega"), ("R", "Omega")):
+        a, b = STATE_SLICES[rot_name]
+        c, d = STATE_SLICES[rate_name]
+        target = x[a:b].reshape(3, 3)
+        base = x_star[a:b].reshape(3, 3)
+        aligned = _align_about_third_axis(target, base)
+        # angular velocity of the aligned representative: R3^T (w + b e3), b matching x
+        w_inertial = base @ x_star[c:d]
+        w_body = aligned.T @ w_inertial
+        w_body[2] = x[c + 2]
+        rep[a:b] = aligned.reshape(-1)
+        rep[c:d] = w_body
+    return float(np.linalg.norm(x - rep))
+
+
+def tracking_errors(problem: str, params: Params, x_log: np.ndarray, jet_log: np.ndarray
+                    ) -> dict[str, np.ndarray]:
+    """Error time series from logged x (36 x N) and reference jets (n_jet x N)."""
+    check_system(problem)
+    n = x_log.shape[1]
+    pv = np.tile(params.vector(), (n, 1)).T
+    fns = transform_functions(problem)
+    y = np.asarray(fns["f"].map(n)(x_log, pv))
+    y_star = np.asarray(flatness_function(problem, 1, 1).map(n)(jet_log, pv)[0])
+    x_star = np.asarray(fns["h"].map(n)(y_star, pv))
+    blocks = AXIS_BLOCKS[problem]
+    point_err = y[0:3] - y_star[0:3]
+    return {
+        "y": y,
+        "y_star": y_star,
+        "position_error": point_err,
+        "position_error_norm": np.linalg.norm(point_err, axis=0),
+        "rod_attitude_error_deg": _angle_deg(
+            y[blocks["r"]: blocks["r"] + 3], y_star[blocks["r"]: blocks["r"] + 3]
+        ),
+        "uav_attitude_error_deg": _angle_deg(
+            y[blocks["n"]: blocks["n"] + 3], y_star[blocks["n"]: blocks["n"] + 3]
+        ),
+        "distance_y": np.linalg.norm(y - y_star, axis=0),
+        "distance_x": np.array([quotient_distance(x_log[:, i], x_star[:, i]) for i in range(n)]),
+    }

@@ -1,0 +1,97 @@
+"""Figures like the paper's Figs. 8 and 9, panels (a)-(f):
+(a) 3-D trajectory of rod and UAV with the desired one overlaid; (b) distances
+d_X (14) and d_Y; (c) tracked-point error components; (d) rod and UAV attitude
+errors in degrees; (e) thrust and internal force in the rod frame r^T T;
+(f) UAV torque and (problem 1) joint torque.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from rodlift_drake.simulate import SimulationResult
+
+
+def plot_result(result: SimulationResult, path: str | Path) -> None:
+    """Write the six-panel figure of ``result`` to ``path`` (PNG)."""
+    sc, t, logs = result.scenario, result.times, result.logs
+    x = logs["x"]
+    problem = sc.problem
+    fig = plt.figure(figsize=(13, 14))
+    fig.suptitle(
+        f"{sc.name}: {'UAV-manipulator (Problem 1)' if problem == 'manipulator' else 'UAV-slung-manipulator (Problem 2)'}"
+    )
+    ax = fig.add_subplot(3, 2, 1, projection="3d")
+    ax.plot(*x[0:3], label="rod p", color="tab:blue")
+    ax.plot(*x[12:15], label="UAV P", color="tab:red")
+    ref = np.array([sc.reference.jets(tt, 0)[0][0] for tt in t]).T
+    ax.plot(*ref, "--", color="k", alpha=0.5, label="desired p*")
+    tracked_star = logs["y_star"][0:3]
+    ax.plot(*tracked_star, ":", color="tab:green", alpha=0.7,
+            label="desired tracked point (controller's)")
+    for i in np.linspace(0, len(t) - 1, 12).astype(int):
+        ax.plot(*np.c_[x[0:3, i], x[12:15, i]], color="0.3", lw=1.5)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("(a) trajectory (rod segments every 1/12 of the run)")
+    ax.legend(fontsize=7)
+
+    ax = fig.add_subplot(3, 2, 2)
+    ax.semilogy(t, np.maximum(logs["distance_x"], 1e-16), label=r"$d_{X/\sim}([x],[x]^*_{++})$")
+    ax.semilogy(t, np.maximum(logs["distance_y"], 1e-16), label=r"$d_Y(y, y^*_{++})$")
+    ax.set_title("(b) distance to the equilibrium trajectory")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+
+    ax = fig.add_subplot(3, 2, 3)
+    for i, c in enumerate("xyz"):
+        ax.plot(t, logs["position_error"][i], label=c)
+    what = ("centre of mass (mp+MP)/(m+M)" if problem == "manipulator"
+            else r"$p - \frac{j_{xy}}{lm} r e_3$")
+    ax.set_title(f"(c) position error of {what} [m]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+
+    ax = fig.add_subplot(3, 2, 4)
+    ax.semilogy(t, np.maximum(logs["rod_attitude_error_deg"], 1e-12), label="rod axis")
+    ax.semilogy(t, np.maximum(logs["uav_attitude_error_deg"], 1e-12), label="UAV axis")
+    ax.set_title("(d) attitude errors [deg]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+
+    ax = fig.add_subplot(3, 2, 5)
+    ax.plot(t, logs["u"][0], label="thrust U [N]", color="k")
+    rods = x[3:12].reshape(3, 3, -1)
+    tension_rod = np.einsum("jin,jn->in", rods, logs["tension"])
+    for i, c in enumerate("xyz"):
+        ax.plot(t, tension_rod[i], label=f"$(r^T T)_{c}$ [N]")
+    ax.set_title("(e) thrust and internal force (rod frame)")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+
+    ax = fig.add_subplot(3, 2, 6)
+    for i, c in enumerate("xyz"):
+        ax.plot(t, logs["u"][1 + i], label=rf"$\tau_{c}$")
+    if problem == "manipulator":
+        for i, c in enumerate("xyz"):
+            ax.plot(t, logs["u"][4 + i], "--", label=rf"$\tau_{{m,{c}}}$")
+    ax.set_title("(f) torques [N m]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90, format="png")
+    plt.close(fig)
