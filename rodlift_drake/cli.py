@@ -29,6 +29,22 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_modules() -> list:
+    """Subcommands living with their layer: ``stability`` (analysis), ``export-fmu``
+    and ``export-ssp`` (the FMU package); each module has ``add_parsers(subparsers)``,
+    whose parsers set ``run``."""
+    import importlib
+
+    modules = []
+    for name in ("rodlift_drake.analysis.cli", "rodlift_fmu.cli"):
+        try:
+            modules.append(importlib.import_module(name))
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+    return modules
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rodlift", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -38,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
     p.set_defaults(run=_simulate)
+    for module in _command_modules():
+        module.add_parsers(sub)
     args = parser.parse_args(argv)
     try:
         return args.run(args)

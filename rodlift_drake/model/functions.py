@@ -196,3 +196,37 @@ def reference_jet_function(problem: str, order: int | None = None) -> ca.Functio
     jet = ca.vertcat(p_jet, r_jet) if prob.has_axis_reference else p_jet
     return ca.Function(f"reference_{problem}", [t, rp], [jet], ["t", "reference"], ["jet"],
                        OPTIONS)
+
+
+@functools.cache
+def feedback_function(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True,
+                      jet_input: bool = False) -> ca.Function:
+    """The whole controller, measured state in, plant input out (20), (37), (66):
+    u = ubar_x(v_cl(t, f([x]))), with its diagnostics.
+
+    Inputs: (t, x, rp, gv, pv) with the paper's reference family of parameters
+    ``rp``; or, with ``jet_input``, (x, jet, gv, pv) for an external reference.
+    Outputs: u, V, W (dV/dt along Y), the tracked point's error y[0:3] - y*[0:3],
+    and r^T n = (r e3)^T (R e3) (the domain of problem 2 is r^T n > 0)."""
+    prob = check_system(problem)
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    if jet_input:
+        jet = ca.SX.sym("jet", prob.jet_size)
+        head, names = [x, jet, gv, pv], ["x", "jet", "gains", "params"]
+    else:
+        t = ca.SX.sym("t")
+        rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
+        jet = reference_jet_function(problem)(t, rp)
+        head, names = [t, x, rp, gv, pv], ["t", "x", "reference", "gains", "params"]
+    fns = transform_functions(problem)
+    y = fns["f"](x, pv)
+    v, V, W = controller_function(problem, laws, cascade, outputs=("v", "V", "W"))(y, jet, gv, pv)
+    u = fns["ubar"](x, v, pv, gv)
+    y_star = flatness_function(problem, 1, 1)(jet, pv)[0]
+    rtn = slung.alignment(x)
+    return ca.Function(
+        f"feedback_{problem}", head, [u, V, W, y[0:3] - y_star[0:3], rtn], names,
+        ["u", "V", "W", "position_error", "rTn"], OPTIONS,
+    )
