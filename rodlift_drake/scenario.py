@@ -13,6 +13,7 @@ and ``duration`` optional)::
     reference: {type: paper, radius: 2, height: 0.2, z_amplitude: 0.2, period: 8,
                 z_period: 4, tilt_deg: 49.1066, phase_deg: 0, center_xy: [0, 0]}
              | {type: hover, position: [0, 0, 0], axis: [0, 0, 1]}
+             | a rodlift_drake.reference.Reference object (Python API only)
     feasibility: {dt: 0.001, min_relative: 0.1}
     initial_state: {type: paper}
              | {type: rest, rod_position: [..], rod_axis: [..], uav_axis: [..], rod_spin: 0}
@@ -101,6 +102,8 @@ def _params(section: str, data: Any, base: Params) -> Params:
 
 
 def _reference(data: Any) -> Reference:
+    if isinstance(data, Reference):  # Python API: any Reference object
+        return data
     data = _keys("reference", data or {"type": "paper"},
                  {"type", "radius", "height", "z_amplitude", "period", "z_period", "tilt_deg",
                   "phase_deg", "center_xy", "position", "axis"})

@@ -1,0 +1,126 @@
+"""References: jets, user trajectories, and the checks (32a)/(32b), (62a)-(62c)
+that reject a reference before a run, naming the first violating time."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from pydrake.math import BsplineBasis, KnotVectorType
+from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
+
+from rodlift_drake.params import paper
+from rodlift_drake.reference import (
+    HoverReference,
+    PaperReference,
+    TrajectoryReference,
+    check_reference,
+)
+
+
+def test_paper_jets_match_finite_differences():
+    ref = PaperReference()
+    h = 1e-4
+    for t in (0.0, 1.3, 5.7):
+        p, r = ref.jets(t, 6)
+        for k in range(6):
+            pp, rp = ref.jets(t + h, 6)
+            pm, rm = ref.jets(t - h, 6)
+            assert np.allclose((pp[k] - pm[k]) / (2 * h), p[k + 1], rtol=1e-6, atol=1e-6)
+            assert np.allclose((rp[k] - rm[k]) / (2 * h), r[k + 1], rtol=1e-6, atol=1e-6)
+
+
+def test_hover_reference_is_constant_with_the_given_axis():
+    axis = np.array([0.3, -0.4, 0.8])
+    ref = HoverReference(position=[1, 2, 3], axis=axis)
+    p, r = ref.jets(4.2, 4)
+    assert np.allclose(p[0], [1, 2, 3]) and np.allclose(p[1:], 0)
+    assert np.allclose(r[0], axis / np.linalg.norm(axis), atol=1e-15) and np.allclose(r[1:], 0)
+
+
+def _smooth_position():
+    """A degree-7 B-spline (C^6 across its simple knots) through a few points."""
+    order = 8
+    basis = BsplineBasis(order, 12, KnotVectorType.kClampedUniform, 0.0, 12.0)
+    rng = np.random.default_rng(0)
+    control = [np.array([[np.cos(i / 2)], [np.sin(i / 2)], [0.1 * rng.normal()]])
+               for i in range(12)]
+    return BsplineTrajectory(basis, control)
+
+
+def test_trajectory_reference_normalises_the_axis_exactly():
+    times = [0.0, 10.0]
+    axis_traj = PiecewisePolynomial.FirstOrderHold(times, np.array([[0.2, 1.0], [0.0, 0.3],
+                                                                    [2.0, 2.0]]))
+    ref = TrajectoryReference(_smooth_position(), axis_traj)
+    h = 1e-5
+    for t in (1.0, 4.5, 8.0):
+        _, r = ref.jets(t, 4)
+        assert abs(np.linalg.norm(r[0]) - 1) < 1e-15
+        _, rp = ref.jets(t + h, 4)
+        _, rm = ref.jets(t - h, 4)
+        for k in range(3):
+            assert np.allclose((rp[k] - rm[k]) / (2 * h), r[k + 1], atol=1e-6)
+
+
+def test_a_cubic_spline_is_rejected_at_its_first_break():
+    times = np.array([0.0, 2.0, 4.5, 7.0, 10.0])
+    pts = np.array([[0, 1, 0, -1, 0], [0, 0, 1, 0, -1], [0, 0.2, 0, 0.2, 0]], dtype=float)
+    cubic = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, pts)
+    ref = TrajectoryReference(cubic, PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]])))
+    with pytest.raises(ValueError, match=r"not smooth enough.*t = 2 s"):
+        check_reference("manipulator", ref, paper("manipulator").vector(), 8.0)
+
+
+def test_a_smooth_bspline_is_accepted_by_both_problems():
+    ref = TrajectoryReference(_smooth_position(),
+                              PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]])))
+    check_reference("manipulator", ref, paper("manipulator").vector(), 11.0)
+    check_reference("slung", TrajectoryReference(_smooth_position()), paper("slung").vector(),
+                    11.0)
+
+
+def test_reference_must_cover_the_run():
+    ref = TrajectoryReference(_smooth_position())
+    with pytest.raises(ValueError, match=r"does not cover the run"):
+        check_reference("slung", ref, paper("slung").vector(), 20.0)
+
+
+def _reported_time(message: str) -> float:
+    return float(re.search(r"at t = ([0-9.e+-]+) s", message).group(1))
+
+
+def test_free_fall_reference_violates_32b_at_the_first_time():
+    """A vertical oscillation a_z = g - A w^2 cos(w t) with A w^2 = 1.2 g: |a| first falls
+    below 0.1 g at w t = arccos(1.1 g / (A w^2)), which the message must name."""
+    w = np.sqrt(9.81 * 1.2)
+    ref = PaperReference(radius=0.0, z_amplitude=1.0, z_period=2 * np.pi / w, tilt_deg=0.0)
+    first = np.arccos(1.1 / 1.2) / w
+    for problem, eq in (("manipulator", "32b"), ("slung", "62b")):
+        with pytest.raises(ValueError, match=rf"infeasible reference: \({eq}\)") as err:
+            check_reference(problem, ref, paper(problem).vector(), 5.0)
+        assert abs(_reported_time(str(err.value)) - first) <= 1.5e-3
+
+
+class VerticalCircle:
+    """p*(t) = (0, R sin wt, R cos wt), any jet: an object with ``jet(t, order)``."""
+
+    def __init__(self, radius: float, rate: float):
+        self.radius, self.rate = radius, rate
+
+    def jet(self, t: float, order: int) -> np.ndarray:
+        R, w = self.radius, self.rate
+        return np.array([[0.0, R * w**k * np.sin(w * t + k * np.pi / 2),
+                          R * w**k * np.cos(w * t + k * np.pi / 2)] for k in range(order + 1)])
+
+
+def test_62c_violation_is_reported():
+    """|U_3d^cl(y*_+, v*_+)| = gamma l M |K a + rho''| nearly vanishes on a fast vertical
+    circle of radius ~0.82/K, K = (m+M)/(gamma l M), while (62b) holds (|a| ~ 130)."""
+    p = paper("slung")
+    K = (p.m + p.M) / (p.gamma * p.l * p.M)
+    bad = TrajectoryReference(VerticalCircle(0.82 / K, 15.0))
+    with pytest.raises(ValueError, match=r"infeasible reference: \(62c\)"):
+        check_reference("slung", bad, p.vector(), 1.0)
+    check_reference("slung", TrajectoryReference(VerticalCircle(0.5 / K, 15.0)), p.vector(), 1.0)
