@@ -64,12 +64,14 @@ def test_trajectory_reference_normalises_the_axis_exactly():
             assert np.allclose((rp[k] - rm[k]) / (2 * h), r[k + 1], atol=1e-6)
 
 
-def test_a_cubic_spline_is_rejected_at_its_first_break():
+def test_a_cubic_spline_is_rejected_at_its_first_jump():
     times = np.array([0.0, 2.0, 4.5, 7.0, 10.0])
     pts = np.array([[0, 1, 0, -1, 0], [0, 0, 1, 0, -1], [0, 0.2, 0, 0.2, 0]], dtype=float)
     cubic = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, pts)
     ref = TrajectoryReference(cubic, PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]])))
-    with pytest.raises(ValueError, match=r"not smooth enough.*t = 2 s"):
+    # not-a-knot end conditions keep the third derivative continuous at the first and
+    # last interior breaks (2 s, 7 s): the first jump is at 4.5 s
+    with pytest.raises(ValueError, match=r"not smooth enough.*jump at t = 4.5 s"):
         check_reference("manipulator", ref, paper("manipulator").vector(), 8.0)
 
 
