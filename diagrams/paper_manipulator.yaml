@@ -17,5 +17,5 @@ reference:
   z_period: 4.0
   tilt_deg: 49.1066053508691      # = arccos(sqrt(3/7)): the printed (2/sqrt 7)(..., cos(pi/6))
 initial_state: {type: paper}      # x(0) = (0, I, l e3, I, 0, 0, 0, 0)
-integrator: {scheme: runge_kutta3, accuracy: 1.0e-8, max_step: 0.01}
+integrator: {scheme: runge_kutta5, accuracy: 1.0e-10, max_step: 0.01}
 output: {log_period: 0.01}

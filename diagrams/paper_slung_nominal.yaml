@@ -15,6 +15,6 @@ reference:
   period: 8.0
   z_period: 4.0
 initial_state: {type: paper}      # x(0) = (0, I, l e3, I, 0, 0, 0, 0)
-integrator: {scheme: runge_kutta3, accuracy: 1.0e-8, max_step: 0.01}
+integrator: {scheme: runge_kutta5, accuracy: 1.0e-10, max_step: 0.01}
 output: {log_period: 0.01}
 guards: {min_alignment: 0.05}    # stop if r^T n < 0.05 (U^cl of (56) undefined at 0)

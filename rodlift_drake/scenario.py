@@ -17,8 +17,9 @@ and ``duration`` optional)::
     feasibility: {dt: 0.001, min_relative: 0.1}
     initial_state: {type: paper}
              | {type: rest, rod_position: [..], rod_axis: [..], uav_axis: [..], rod_spin: 0}
+             | {type: equilibrium, rod_spin: 0}   # on [x]*_{+,+}(0), plant constants
              | {type: full, x: [36 numbers]}
-    integrator: {scheme: runge_kutta3, accuracy: 1.0e-8, max_step: 0.01}
+    integrator: {scheme: runge_kutta5, accuracy: 1.0e-10, max_step: 0.01}
     output: {log_period: 0.01, animation: false}
     guards: {min_alignment: 0.05}   # problem 2: stop when r^T n falls below this
 """
@@ -35,7 +36,12 @@ import numpy as np
 import yaml
 
 from rodlift_drake.model.embedding import state_to_internal
-from rodlift_drake.model.functions import check_laws, check_system
+from rodlift_drake.model.functions import (
+    check_laws,
+    check_system,
+    flatness_function,
+    transform_functions,
+)
 from rodlift_drake.model.gains import LOOP_FIELDS, gains_vector, paper_gains
 from rodlift_drake.model.plant import STATE_SIZE
 from rodlift_drake.params import Params, paper
@@ -151,13 +157,20 @@ def _rotation_with_axis(axis: np.ndarray) -> np.ndarray:
     return np.eye(3) + kx + kx @ kx / (1 + c)
 
 
-def _initial_state(data: Any, params: Params) -> np.ndarray:
+def _initial_state(data: Any, params: Params, problem: str, reference: Reference) -> np.ndarray:
     data = _keys("initial_state", data or {"type": "paper"},
                  {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin", "x"})
     kind = data.get("type", "paper")
     if kind == "paper":
         _keys("initial_state (paper)", data, {"type"})
         return hover_state(params)
+    if kind == "equilibrium":
+        _keys("initial_state (equilibrium)", data, {"type", "rod_spin"})
+        jet = reference.jet_vector(problem, 0.0)
+        y_star = flatness_function(problem, 1, 1)(jet, params.vector())[0]
+        x = np.asarray(transform_functions(problem)["h"](y_star, params.vector())).reshape(-1)
+        x[29] = _number("initial_state", "rod_spin", data.get("rod_spin", 0.0))
+        return x
     if kind == "rest":
         _keys("initial_state (rest)", data, {"type", "rod_position", "rod_axis", "uav_axis",
                                              "rod_spin"})
@@ -172,7 +185,9 @@ def _initial_state(data: Any, params: Params) -> np.ndarray:
     if kind == "full":
         _keys("initial_state (full)", data, {"type", "x"}, {"x"})
         return _vector("initial_state", "x", data["x"], STATE_SIZE)
-    raise ScenarioError(f"initial_state.type must be 'paper', 'rest' or 'full', got {kind!r}")
+    raise ScenarioError(
+        f"initial_state.type must be 'paper', 'rest', 'equilibrium' or 'full', got {kind!r}"
+    )
 
 
 @dataclass
@@ -237,11 +252,11 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         raise ScenarioError(str(exc)) from exc
     integ = dict(_keys("integrator", data.get("integrator") or {},
                        {"scheme", "accuracy", "max_step"}))
-    integ.setdefault("scheme", "runge_kutta3")
+    integ.setdefault("scheme", "runge_kutta5")
     if integ["scheme"] not in INTEGRATORS:
         raise ScenarioError(f"integrator.scheme must be one of {list(INTEGRATORS)}, "
                             f"got {integ['scheme']!r}")
-    integ["accuracy"] = _number("integrator", "accuracy", integ.get("accuracy", 1e-8), True)
+    integ["accuracy"] = _number("integrator", "accuracy", integ.get("accuracy", 1e-10), True)
     integ["max_step"] = _number("integrator", "max_step", integ.get("max_step", 0.01), True)
     out = _keys("output", data.get("output") or {}, {"log_period", "animation"})
     log_period = _number("output", "log_period", out.get("log_period", 0.01), positive=True)
@@ -255,7 +270,8 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         "min_relative": _number("feasibility", "min_relative", feas.get("min_relative", 0.1),
                                 positive=True),
     }
-    x0 = _initial_state(data.get("initial_state"), plant_params)
+    reference = _reference(data.get("reference"))
+    x0 = _initial_state(data.get("initial_state"), plant_params, problem, reference)
     try:
         state_to_internal(x0, plant_params.l)
     except ValueError as exc:
@@ -264,7 +280,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         name=str(data.get("name", name)), problem=problem, duration=duration,
         plant_params=plant_params, controller_params=controller_params, laws=laws,
         cascade=cascade, gains=_gains(problem, laws, data.get("gains")),
-        reference=_reference(data.get("reference")),
+        reference=reference,
         x0=x0, integrator=integ,
         log_period=log_period, animation=bool(out.get("animation", False)),
         min_alignment=min_alignment, feasibility=feasibility, source=data,
