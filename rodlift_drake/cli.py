@@ -29,6 +29,16 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _diagram(args: argparse.Namespace) -> int:
+    from rodlift_drake.scenario import load_scenario
+    from rodlift_drake.systems.diagram import build_closed_loop, render_block_diagram
+
+    scenario = load_scenario(args.scenario)
+    loop = build_closed_loop(scenario.closed_loop_config(), with_loggers=False)
+    print(render_block_diagram(loop.diagram, str(args.out)))
+    return 0
+
+
 def _command_modules() -> list:
     """Subcommands living with their layer: ``stability`` (analysis), ``export-fmu``
     and ``export-ssp`` (the FMU package); each module has ``add_parsers(subparsers)``,
@@ -54,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
     p.set_defaults(run=_simulate)
+    p = sub.add_parser("diagram", help="render a scenario's closed-loop block diagram")
+    p.add_argument("scenario", help="scenario YAML")
+    p.add_argument("--out", required=True, type=Path, help="output .svg, .png or .dot")
+    p.set_defaults(run=_diagram)
     for module in _command_modules():
         module.add_parsers(sub)
     args = parser.parse_args(argv)

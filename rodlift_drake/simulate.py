@@ -11,7 +11,6 @@ still writes what was logged up to the stop, then raises ``SimulationAborted``.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -188,11 +187,6 @@ def simulate(scenario: str | Path | dict[str, Any] | Scenario, out_dir: str | Pa
     integrator.set_target_accuracy(sc.integrator["accuracy"])  # ignored by fixed-step schemes
     monitor = _Monitor(sc, loop.plant, loop.diagram, progress)
     simulator.set_monitor(monitor)
-    recorder = None
-    if sc.animation:
-        from rodlift_drake.animation import AnimationRecorder
-
-        recorder = AnimationRecorder(sc, loop)
     start = time.perf_counter()
     simulator.Initialize()
     simulator.AdvanceTo(sc.duration)
@@ -220,12 +214,14 @@ def simulate(scenario: str | Path | dict[str, Any] | Scenario, out_dir: str | Pa
     }
     result = SimulationResult(sc, times, logs, _summary(sc, times, logs, wall, stats))
     if out_dir is not None:
-        html = recorder.html() if recorder is not None else None
+        html = None
+        if sc.animation:
+            from rodlift_drake.animation import animation_html
+
+            html = animation_html(result)
         write_outputs(result, Path(out_dir), html)
     if monitor.reason is not None:
         raise SimulationAborted(f"simulation of {sc.name!r} stopped: {monitor.reason}", result)
     return result
 
 
-def finite_or_none(value: float) -> float | None:
-    return value if math.isfinite(value) else None

@@ -93,3 +93,24 @@ def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> Cl
     diagram = builder.Build()
     diagram.set_name(f"rodlift_{problem}_closed_loop")
     return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
+
+
+def render_block_diagram(diagram: Diagram, path: str, max_depth: int = 1) -> str:
+    """Write the Diagram's block diagram: Graphviz source (``.dot``) always, and an
+    ``.svg``/``.png`` rendering when ``path`` asks for one (needs Graphviz's ``dot``)."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    target = Path(path)
+    source = diagram.GetGraphvizString(max_depth=max_depth)
+    if target.suffix == ".dot":
+        target.write_text(source)
+        return str(target)
+    dot = shutil.which("dot")
+    if dot is None:
+        raise RuntimeError("rendering needs Graphviz's 'dot' (Debian package graphviz); "
+                           "write a .dot file instead")
+    subprocess.run([dot, f"-T{target.suffix.lstrip('.')}", "-o", str(target)],
+                   input=source.encode(), check=True)
+    return str(target)
