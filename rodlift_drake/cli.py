@@ -11,8 +11,7 @@ from rodlift_drake.scenario import ScenarioError
 
 #: The embedded default: the paper's UAV-manipulator scenario (Sec. 7, Fig. 8)
 #: without parameter mismatch; every omitted section takes the paper's values.
-DEFAULT_SCENARIO = {"name": "paper_manipulator_nominal", "problem": "manipulator",
-                    "duration": 20.0}
+DEFAULT_SCENARIO = {"name": "paper_manipulator_nominal", "problem": "manipulator", "duration": 20.0}
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -59,8 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rodlift", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("simulate", help="run a scenario's closed-loop Diagram")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario YAML (default: the paper's nominal UAV-manipulator run)")
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario YAML (default: the paper's nominal UAV-manipulator run)",
+    )
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
     p.set_defaults(run=_simulate)

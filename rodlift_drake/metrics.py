@@ -23,8 +23,9 @@ AXIS_BLOCKS = {"manipulator": {"r": 12, "n": 6}, "slung": {"r": 6, "n": 12}}
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """arccos(a^T b) for unit columns, via atan2 (accurate near 0, unlike arccos)."""
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b, axis=0), axis=0),
-                                 np.sum(a * b, axis=0)))
+    return np.degrees(
+        np.arctan2(np.linalg.norm(np.cross(a, b, axis=0), axis=0), np.sum(a * b, axis=0))
+    )
 
 
 def _align_about_third_axis(target: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -53,8 +54,9 @@ def quotient_distance(x: np.ndarray, x_star: np.ndarray) -> float:
     return float(np.linalg.norm(x - rep))
 
 
-def tracking_errors(problem: str, params: Params, x_log: np.ndarray, jet_log: np.ndarray
-                    ) -> dict[str, np.ndarray]:
+def tracking_errors(
+    problem: str, params: Params, x_log: np.ndarray, jet_log: np.ndarray
+) -> dict[str, np.ndarray]:
     """Error time series from logged x (36 x N) and reference jets (n_jet x N)."""
     check_system(problem)
     n = x_log.shape[1]
@@ -71,10 +73,10 @@ def tracking_errors(problem: str, params: Params, x_log: np.ndarray, jet_log: np
         "position_error": point_err,
         "position_error_norm": np.linalg.norm(point_err, axis=0),
         "rod_attitude_error_deg": _angle_deg(
-            y[blocks["r"]: blocks["r"] + 3], y_star[blocks["r"]: blocks["r"] + 3]
+            y[blocks["r"] : blocks["r"] + 3], y_star[blocks["r"] : blocks["r"] + 3]
         ),
         "uav_attitude_error_deg": _angle_deg(
-            y[blocks["n"]: blocks["n"] + 3], y_star[blocks["n"]: blocks["n"] + 3]
+            y[blocks["n"] : blocks["n"] + 3], y_star[blocks["n"] : blocks["n"] + 3]
         ),
         "distance_y": np.linalg.norm(y - y_star, axis=0),
         "distance_x": np.array([quotient_distance(x_log[:, i], x_star[:, i]) for i in range(n)]),

@@ -82,9 +82,7 @@ class Params:
 
     def vector(self) -> np.ndarray:
         """The constants as the flat vector every model function takes."""
-        return np.array(
-            [self.m, self.M, self.jxy, self.jzz, *self.J, self.l, self.g], dtype=float
-        )
+        return np.array([self.m, self.M, self.jxy, self.jzz, *self.J, self.l, self.g], dtype=float)
 
     @property
     def gamma(self) -> float:

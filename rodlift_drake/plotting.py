@@ -26,17 +26,24 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     x = logs["x"]
     problem = sc.problem
     fig = plt.figure(figsize=(13, 14))
-    fig.suptitle(
-        f"{sc.name}: {'UAV-manipulator (Problem 1)' if problem == 'manipulator' else 'UAV-slung-manipulator (Problem 2)'}"
-    )
+    system = {
+        "manipulator": "UAV-manipulator (Problem 1)",
+        "slung": "UAV-slung-manipulator (Problem 2)",
+    }[problem]
+    fig.suptitle(f"{sc.name}: {system}")
     ax = fig.add_subplot(3, 2, 1, projection="3d")
     ax.plot(*x[0:3], label="rod p", color="tab:blue")
     ax.plot(*x[12:15], label="UAV P", color="tab:red")
     ref = np.array([sc.reference.jets(tt, 0)[0][0] for tt in t]).T
     ax.plot(*ref, "--", color="k", alpha=0.5, label="desired p*")
     tracked_star = logs["y_star"][0:3]
-    ax.plot(*tracked_star, ":", color="tab:green", alpha=0.7,
-            label="desired tracked point (controller's)")
+    ax.plot(
+        *tracked_star,
+        ":",
+        color="tab:green",
+        alpha=0.7,
+        label="desired tracked point (controller's)",
+    )
     for i in np.linspace(0, len(t) - 1, 12).astype(int):
         ax.plot(*np.c_[x[0:3, i], x[12:15, i]], color="0.3", lw=1.5)
     ax.set_xlabel("x [m]")
@@ -56,8 +63,11 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax = fig.add_subplot(3, 2, 3)
     for i, c in enumerate("xyz"):
         ax.plot(t, logs["position_error"][i], label=c)
-    what = ("centre of mass (mp+MP)/(m+M)" if problem == "manipulator"
-            else r"$p - \frac{j_{xy}}{lm} r e_3$")
+    what = (
+        "centre of mass (mp+MP)/(m+M)"
+        if problem == "manipulator"
+        else r"$p - \frac{j_{xy}}{lm} r e_3$"
+    )
     ax.set_title(f"(c) position error of {what} [m]")
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)

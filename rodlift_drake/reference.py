@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.model.functions import check_system, feasibility_function
+from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
 
 #: The printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is this tilt from vertical.
@@ -45,7 +46,9 @@ class Reference:
         if not prob.has_axis_reference:
             return p_jet.reshape(-1)
         if r_jet is None:
-            raise ValueError("problem 'manipulator' needs an axis reference r*(t); this one has none")
+            raise ValueError(
+                "problem 'manipulator' needs an axis reference r*(t); this one has none"
+            )
         return np.concatenate([p_jet.reshape(-1), r_jet.reshape(-1)])
 
     def family_vector(self) -> np.ndarray | None:
@@ -65,10 +68,13 @@ class FamilyReference(Reference):
             raise ValueError(f"reference parameters must be {REFERENCE_SIZE} finite numbers")
         self._vector = vec
         self._description = description
+        self._jet_functions: dict[int, NumericFunction] = {}
 
     def jets(self, t: float, order: int) -> tuple[np.ndarray, np.ndarray]:
-        p, r = family_jet_function(order)(t, self._vector)
-        return np.asarray(p).reshape(order + 1, 3), np.asarray(r).reshape(order + 1, 3)
+        if order not in self._jet_functions:
+            self._jet_functions[order] = NumericFunction(family_jet_function(order))
+        p, r = self._jet_functions[order](t, self._vector)
+        return p.reshape(order + 1, 3), r.reshape(order + 1, 3)
 
     def family_vector(self) -> np.ndarray:
         return self._vector.copy()
@@ -88,28 +94,53 @@ class PaperReference(FamilyReference):
     r*(t) = (-sin a sin th, sin a cos th, cos a), a = tilt (Sec. 7, printed formula:
     R = 2, z0 = 0.2, A = 0.2, T = 8, Tz = 4, a = 49.1066 deg)."""
 
-    def __init__(self, radius: float = 2.0, height: float = 0.2, z_amplitude: float = 0.2,
-                 period: float = 8.0, z_period: float = 4.0, tilt_deg: float = PAPER_TILT_DEG,
-                 phase_deg: float = 0.0, center_xy: Sequence[float] = (0.0, 0.0)):
-        desc = {"type": "paper", "radius": radius, "height": height, "z_amplitude": z_amplitude,
-                "period": period, "z_period": z_period, "tilt_deg": tilt_deg,
-                "phase_deg": phase_deg, "center_xy": list(center_xy)}
+    def __init__(
+        self,
+        radius: float = 2.0,
+        height: float = 0.2,
+        z_amplitude: float = 0.2,
+        period: float = 8.0,
+        z_period: float = 4.0,
+        tilt_deg: float = PAPER_TILT_DEG,
+        phase_deg: float = 0.0,
+        center_xy: Sequence[float] = (0.0, 0.0),
+    ):
+        desc = {
+            "type": "paper",
+            "radius": radius,
+            "height": height,
+            "z_amplitude": z_amplitude,
+            "period": period,
+            "z_period": z_period,
+            "tilt_deg": tilt_deg,
+            "phase_deg": phase_deg,
+            "center_xy": list(center_xy),
+        }
         for name in ("radius", "height", "z_amplitude", "tilt_deg", "phase_deg"):
             if not math.isfinite(float(desc[name])):
                 raise ValueError(f"reference.{name} must be finite, got {desc[name]!r}")
         if radius < 0 or z_amplitude < 0:
             raise ValueError("reference.radius and reference.z_amplitude must be >= 0")
-        vec = [center_xy[0], center_xy[1], height, radius, z_amplitude,
-               _frequency(period, "period"), _frequency(z_period, "z_period"),
-               math.radians(tilt_deg), math.radians(phase_deg)]
+        vec = [
+            center_xy[0],
+            center_xy[1],
+            height,
+            radius,
+            z_amplitude,
+            _frequency(period, "period"),
+            _frequency(z_period, "z_period"),
+            math.radians(tilt_deg),
+            math.radians(phase_deg),
+        ]
         super().__init__(vec, desc)
 
 
 class HoverReference(FamilyReference):
     """Fixed p* and fixed unit r* (hover)."""
 
-    def __init__(self, position: Sequence[float] = (0.0, 0.0, 0.0),
-                 axis: Sequence[float] = (0.0, 0.0, 1.0)):
+    def __init__(
+        self, position: Sequence[float] = (0.0, 0.0, 0.0), axis: Sequence[float] = (0.0, 0.0, 1.0)
+    ):
         pos = np.asarray(position, dtype=float).reshape(-1)
         ax = np.asarray(axis, dtype=float).reshape(-1)
         if pos.size != 3 or ax.size != 3 or not np.all(np.isfinite(np.r_[pos, ax])):
@@ -145,8 +176,14 @@ class TrajectoryReference(Reference):
         if hasattr(traj, "jet"):
             jet = np.asarray(traj.jet(t, order), dtype=float)
         else:
-            jet = np.array([np.asarray(traj.EvalDerivative(t, k)).reshape(-1) if k else
-                            np.asarray(traj.value(t)).reshape(-1) for k in range(order + 1)])
+            jet = np.array(
+                [
+                    np.asarray(traj.EvalDerivative(t, k)).reshape(-1)
+                    if k
+                    else np.asarray(traj.value(t)).reshape(-1)
+                    for k in range(order + 1)
+                ]
+            )
         if jet.shape != (order + 1, 3):
             raise ValueError(f"trajectory jet must have shape ({order + 1}, 3), got {jet.shape}")
         return jet
@@ -177,12 +214,21 @@ class TrajectoryReference(Reference):
         return sorted(s for s in times if self.start_time < s < self.end_time)
 
     def describe(self) -> dict[str, Any]:
-        return {"type": "trajectory", "position": type(self.position).__name__,
-                "axis": None if self.axis is None else type(self.axis).__name__}
+        return {
+            "type": "trajectory",
+            "position": type(self.position).__name__,
+            "axis": None if self.axis is None else type(self.axis).__name__,
+        }
 
 
-def check_reference(problem: str, reference: Reference, params_vector: np.ndarray,
-                    duration: float, dt: float = 1e-3, min_relative: float = 0.1) -> None:
+def check_reference(
+    problem: str,
+    reference: Reference,
+    params_vector: np.ndarray,
+    duration: float,
+    dt: float = 1e-3,
+    min_relative: float = 0.1,
+) -> None:
     """Reject ``reference`` before a run of ``duration`` seconds.
 
     Smoothness: the jet up to the problem's order must be continuous at every
@@ -222,8 +268,11 @@ def check_reference(problem: str, reference: Reference, params_vector: np.ndarra
     m, M, jxy, _, _, _, _, l, g = params_vector  # noqa: E741
     gamma = 1 + jxy / (m * l**2) * (m + M) / M
     hover = [g] if prob.name == "manipulator" else [g, g * (m + M) / (gamma * l * M)]
-    names = (["(32b) |p_cm*'' + g e3|"] if prob.name == "manipulator"
-             else ["(62b) |p*'' + g e3|", "(62c) |U_3d^cl(y*_+, v*_+)|/(gamma l M)"])
+    names = (
+        ["(32b) |p_cm*'' + g e3|"]
+        if prob.name == "manipulator"
+        else ["(62b) |p*'' + g e3|", "(62c) |U_3d^cl(y*_+, v*_+)|/(gamma l M)"]
+    )
     for row, (name, scale) in enumerate(zip(names, hover, strict=True)):
         low = np.flatnonzero(margins[row] < min_relative * scale)
         if low.size:

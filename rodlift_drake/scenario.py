@@ -50,11 +50,29 @@ from rodlift_drake.systems.diagram import ClosedLoopConfig
 from rodlift_drake.systems.plant import hover_state
 
 SECTIONS = {
-    "problem", "duration", "plant", "controller_model", "laws", "gains", "reference",
-    "feasibility", "initial_state", "integrator", "output", "guards", "name", "description",
+    "problem",
+    "duration",
+    "plant",
+    "controller_model",
+    "laws",
+    "gains",
+    "reference",
+    "feasibility",
+    "initial_state",
+    "integrator",
+    "output",
+    "guards",
+    "name",
+    "description",
 }
-INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5", "radau3", "implicit_euler",
-               "bogacki_shampine3")
+INTEGRATORS = (
+    "runge_kutta2",
+    "runge_kutta3",
+    "runge_kutta5",
+    "radau3",
+    "implicit_euler",
+    "bogacki_shampine3",
+)
 
 
 class ScenarioError(ValueError):
@@ -73,8 +91,9 @@ def _keys(section: str, data: Any, allowed: set[str], required: set[str] = froze
     return data
 
 
-def _number(section: str, key: str, value: Any, positive: bool = False,
-            allow_inf: bool = False) -> float:
+def _number(
+    section: str, key: str, value: Any, positive: bool = False, allow_inf: bool = False
+) -> float:
     try:
         out = float(value)
     except (TypeError, ValueError) as exc:
@@ -110,15 +129,41 @@ def _params(section: str, data: Any, base: Params) -> Params:
 def _reference(data: Any) -> Reference:
     if isinstance(data, Reference):  # Python API: any Reference object
         return data
-    data = _keys("reference", data or {"type": "paper"},
-                 {"type", "radius", "height", "z_amplitude", "period", "z_period", "tilt_deg",
-                  "phase_deg", "center_xy", "position", "axis"})
+    data = _keys(
+        "reference",
+        data or {"type": "paper"},
+        {
+            "type",
+            "radius",
+            "height",
+            "z_amplitude",
+            "period",
+            "z_period",
+            "tilt_deg",
+            "phase_deg",
+            "center_xy",
+            "position",
+            "axis",
+        },
+    )
     kind = data.get("type", "paper")
     args = {k: v for k, v in data.items() if k != "type"}
     try:
         if kind == "paper":
-            _keys("reference (paper)", args, {"radius", "height", "z_amplitude", "period",
-                                              "z_period", "tilt_deg", "phase_deg", "center_xy"})
+            _keys(
+                "reference (paper)",
+                args,
+                {
+                    "radius",
+                    "height",
+                    "z_amplitude",
+                    "period",
+                    "z_period",
+                    "tilt_deg",
+                    "phase_deg",
+                    "center_xy",
+                },
+            )
             for k in ("period", "z_period"):
                 if k in args:
                     args[k] = _number("reference", k, args[k], positive=True, allow_inf=True)
@@ -158,8 +203,11 @@ def _rotation_with_axis(axis: np.ndarray) -> np.ndarray:
 
 
 def _initial_state(data: Any, params: Params, problem: str, reference: Reference) -> np.ndarray:
-    data = _keys("initial_state", data or {"type": "paper"},
-                 {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin", "x"})
+    data = _keys(
+        "initial_state",
+        data or {"type": "paper"},
+        {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin", "x"},
+    )
     kind = data.get("type", "paper")
     if kind == "paper":
         _keys("initial_state (paper)", data, {"type"})
@@ -172,8 +220,11 @@ def _initial_state(data: Any, params: Params, problem: str, reference: Reference
         x[29] = _number("initial_state", "rod_spin", data.get("rod_spin", 0.0))
         return x
     if kind == "rest":
-        _keys("initial_state (rest)", data, {"type", "rod_position", "rod_axis", "uav_axis",
-                                             "rod_spin"})
+        _keys(
+            "initial_state (rest)",
+            data,
+            {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin"},
+        )
         p = _vector("initial_state", "rod_position", data.get("rod_position", [0, 0, 0]), 3)
         r = _rotation_with_axis(_unit("initial_state", "rod_axis", data.get("rod_axis", [0, 0, 1])))
         R = _rotation_with_axis(_unit("initial_state", "uav_axis", data.get("uav_axis", [0, 0, 1])))
@@ -213,9 +264,14 @@ class Scenario:
 
     def closed_loop_config(self) -> ClosedLoopConfig:
         return ClosedLoopConfig(
-            problem=self.problem, plant_params=self.plant_params,
-            controller_params=self.controller_params, gains=self.gains,
-            reference=self.reference, laws=self.laws, cascade=self.cascade, x0=self.x0,
+            problem=self.problem,
+            plant_params=self.plant_params,
+            controller_params=self.controller_params,
+            gains=self.gains,
+            reference=self.reference,
+            laws=self.laws,
+            cascade=self.cascade,
+            x0=self.x0,
             log_period=self.log_period,
         )
 
@@ -250,12 +306,14 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         laws = dict(check_laws(problem, laws_data))
     except ValueError as exc:
         raise ScenarioError(str(exc)) from exc
-    integ = dict(_keys("integrator", data.get("integrator") or {},
-                       {"scheme", "accuracy", "max_step"}))
+    integ = dict(
+        _keys("integrator", data.get("integrator") or {}, {"scheme", "accuracy", "max_step"})
+    )
     integ.setdefault("scheme", "runge_kutta5")
     if integ["scheme"] not in INTEGRATORS:
-        raise ScenarioError(f"integrator.scheme must be one of {list(INTEGRATORS)}, "
-                            f"got {integ['scheme']!r}")
+        raise ScenarioError(
+            f"integrator.scheme must be one of {list(INTEGRATORS)}, got {integ['scheme']!r}"
+        )
     integ["accuracy"] = _number("integrator", "accuracy", integ.get("accuracy", 1e-10), True)
     integ["max_step"] = _number("integrator", "max_step", integ.get("max_step", 0.01), True)
     out = _keys("output", data.get("output") or {}, {"log_period", "animation"})
@@ -267,8 +325,9 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     feas = _keys("feasibility", data.get("feasibility") or {}, {"dt", "min_relative"})
     feasibility = {
         "dt": _number("feasibility", "dt", feas.get("dt", 1e-3), positive=True),
-        "min_relative": _number("feasibility", "min_relative", feas.get("min_relative", 0.1),
-                                positive=True),
+        "min_relative": _number(
+            "feasibility", "min_relative", feas.get("min_relative", 0.1), positive=True
+        ),
     }
     reference = _reference(data.get("reference"))
     x0 = _initial_state(data.get("initial_state"), plant_params, problem, reference)
@@ -277,11 +336,20 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     except ValueError as exc:
         raise ScenarioError(f"initial_state: {exc}") from exc
     return Scenario(
-        name=str(data.get("name", name)), problem=problem, duration=duration,
-        plant_params=plant_params, controller_params=controller_params, laws=laws,
-        cascade=cascade, gains=_gains(problem, laws, data.get("gains")),
+        name=str(data.get("name", name)),
+        problem=problem,
+        duration=duration,
+        plant_params=plant_params,
+        controller_params=controller_params,
+        laws=laws,
+        cascade=cascade,
+        gains=_gains(problem, laws, data.get("gains")),
         reference=reference,
-        x0=x0, integrator=integ,
-        log_period=log_period, animation=bool(out.get("animation", False)),
-        min_alignment=min_alignment, feasibility=feasibility, source=data,
+        x0=x0,
+        integrator=integ,
+        log_period=log_period,
+        animation=bool(out.get("animation", False)),
+        min_alignment=min_alignment,
+        feasibility=feasibility,
+        source=data,
     )

@@ -22,11 +22,11 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
+from rodlift_drake.metrics import tracking_errors
 from rodlift_drake.model.functions import check_system, transform_functions
 from rodlift_drake.reference import check_reference
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_drake.systems.diagram import build_closed_loop
-from rodlift_drake.metrics import tracking_errors
 
 TAIL_SECONDS = 2.0
 
@@ -65,19 +65,37 @@ def _mat(prefix: str) -> list[str]:
 
 def log_labels(problem: str) -> dict[str, list[str]]:
     """Column names of every logged quantity, in the public layouts."""
-    x = (_xyz("p") + _mat("r") + _xyz("P") + _mat("R") + _xyz("v") + _xyz("omega") + _xyz("V")
-         + _xyz("Omega"))
+    x = (
+        _xyz("p")
+        + _mat("r")
+        + _xyz("P")
+        + _mat("R")
+        + _xyz("v")
+        + _xyz("omega")
+        + _xyz("V")
+        + _xyz("Omega")
+    )
     u = ["U"] + _xyz("tau") + (_xyz("tau_m") if problem == "manipulator" else [])
-    blocks = (("p_cm", "v_cm", "n", "varpi", "r", "w") if problem == "manipulator"
-              else ("p_c", "v_c", "r", "w", "n", "varpi"))
+    blocks = (
+        ("p_cm", "v_cm", "n", "varpi", "r", "w")
+        if problem == "manipulator"
+        else ("p_c", "v_c", "r", "w", "n", "varpi")
+    )
     y = [f"y.{c}" for b in blocks for c in _xyz(b)]
     return {
-        "x": x, "u": u, "y": y, "y_star": [f"y_star.{c[2:]}" for c in y],
-        "lyapunov": ["V", "W", "W_stated"], "tension": _xyz("T"),
-        "position_error": _xyz("position_error"), "position_error_norm": ["position_error_norm"],
+        "x": x,
+        "u": u,
+        "y": y,
+        "y_star": [f"y_star.{c[2:]}" for c in y],
+        "error": [f"error.{c[2:]}" for c in y],
+        "lyapunov": ["V", "W", "W_stated"],
+        "tension": _xyz("T"),
+        "position_error": _xyz("position_error"),
+        "position_error_norm": ["position_error_norm"],
         "rod_attitude_error_deg": ["rod_attitude_error_deg"],
         "uav_attitude_error_deg": ["uav_attitude_error_deg"],
-        "distance_x": ["distance_x"], "distance_y": ["distance_y"],
+        "distance_x": ["distance_x"],
+        "distance_y": ["distance_y"],
         **({"alignment": ["rTn"]} if problem == "slung" else {}),
     }
 
@@ -90,8 +108,9 @@ class _Monitor:
         self.progress = progress
         self.next_report = 0.0
         self.reason: str | None = None
-        self._alignment = (transform_functions("slung")["alignment"]
-                           if scenario.problem == "slung" else None)
+        self._alignment = (
+            transform_functions("slung")["alignment"] if scenario.problem == "slung" else None
+        )
         self._tty = sys.stderr.isatty()
 
     def __call__(self, root_context) -> EventStatus:
@@ -99,9 +118,13 @@ class _Monitor:
         if self.progress and t >= self.next_report:
             frac = t / self.scenario.duration
             end = "\r" if self._tty else "\n"
-            print(f"  simulating {self.scenario.name}: t = {t:7.3f} / "
-                  f"{self.scenario.duration:g} s ({100 * frac:5.1f} %)", end=end,
-                  file=sys.stderr, flush=True)
+            print(
+                f"  simulating {self.scenario.name}: t = {t:7.3f} / "
+                f"{self.scenario.duration:g} s ({100 * frac:5.1f} %)",
+                end=end,
+                file=sys.stderr,
+                flush=True,
+            )
             self.next_report += self.scenario.duration / 20
         x = self.plant.GetOutputPort("x").Eval(self.plant.GetMyContextFromRoot(root_context))
         if not np.all(np.isfinite(x)):
@@ -124,8 +147,13 @@ def _tail_max(times: np.ndarray, values: np.ndarray) -> float:
     return float(np.max(values[mask]))
 
 
-def _summary(scenario: Scenario, times: np.ndarray, logs: dict[str, np.ndarray],
-             wall: float, stats: dict[str, Any]) -> dict[str, Any]:
+def _summary(
+    scenario: Scenario,
+    times: np.ndarray,
+    logs: dict[str, np.ndarray],
+    wall: float,
+    stats: dict[str, Any],
+) -> dict[str, Any]:
     out = {
         "problem": scenario.problem,
         "scenario": scenario.name,
@@ -136,13 +164,17 @@ def _summary(scenario: Scenario, times: np.ndarray, logs: dict[str, np.ndarray],
         "rod_attitude_error_tail_max_deg": _tail_max(times, logs["rod_attitude_error_deg"]),
         "uav_attitude_error_tail_max_deg": _tail_max(times, logs["uav_attitude_error_deg"]),
         "position_error_tail_mean_m": float(
-            np.mean(logs["position_error_norm"][times >= times[-1] - TAIL_SECONDS])),
+            np.mean(logs["position_error_norm"][times >= times[-1] - TAIL_SECONDS])
+        ),
         "distance_x_final": float(logs["distance_x"][-1]),
         "distance_y_final": float(logs["distance_y"][-1]),
         "lyapunov_final": float(logs["lyapunov"][0, -1]),
         "wall_time_s": wall,
-        "tracked_point": ("centre of mass (m p + M P)/(m + M)" if scenario.problem == "manipulator"
-                          else "p - jxy/(l m) r e3"),
+        "tracked_point": (
+            "centre of mass (m p + M P)/(m + M)"
+            if scenario.problem == "manipulator"
+            else "p - jxy/(l m) r e3"
+        ),
         "metrics_constants": "plant (true) constants",
         **stats,
     }
@@ -164,26 +196,42 @@ def write_outputs(result: SimulationResult, out_dir: Path, animation_html: str |
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names, data = result.columns()
-    _write_atomic(out_dir / "log.csv", lambda p: np.savetxt(
-        p, data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"))
-    _write_atomic(out_dir / "summary.json",
-                  lambda p: p.write_text(json.dumps(result.summary, indent=2) + "\n"))
+    _write_atomic(
+        out_dir / "log.csv",
+        lambda p: np.savetxt(
+            p, data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"
+        ),
+    )
+    _write_atomic(
+        out_dir / "summary.json",
+        lambda p: p.write_text(json.dumps(result.summary, indent=2) + "\n"),
+    )
     _write_atomic(out_dir / "figure.png", lambda p: plot_result(result, p))
     if animation_html is not None:
         _write_atomic(out_dir / "animation.html", lambda p: p.write_text(animation_html))
 
 
-def simulate(scenario: str | Path | dict[str, Any] | Scenario, out_dir: str | Path | None = None,
-             progress: bool = False) -> SimulationResult:
+def simulate(
+    scenario: str | Path | dict[str, Any] | Scenario,
+    out_dir: str | Path | None = None,
+    progress: bool = False,
+) -> SimulationResult:
     """Run ``scenario`` (path, mapping or ``Scenario``); write files to ``out_dir`` if given."""
     sc = load_scenario(scenario)
     check_system(sc.problem)
-    check_reference(sc.problem, sc.reference, sc.controller_params.vector(), sc.duration,
-                    dt=sc.feasibility["dt"], min_relative=sc.feasibility["min_relative"])
+    check_reference(
+        sc.problem,
+        sc.reference,
+        sc.controller_params.vector(),
+        sc.duration,
+        dt=sc.feasibility["dt"],
+        min_relative=sc.feasibility["min_relative"],
+    )
     loop = build_closed_loop(sc.closed_loop_config())
     simulator = Simulator(loop.diagram)
-    integrator = ResetIntegratorFromFlags(simulator, sc.integrator["scheme"],
-                                          sc.integrator["max_step"])
+    integrator = ResetIntegratorFromFlags(
+        simulator, sc.integrator["scheme"], sc.integrator["max_step"]
+    )
     integrator.set_target_accuracy(sc.integrator["accuracy"])  # ignored by fixed-step schemes
     monitor = _Monitor(sc, loop.plant, loop.diagram, progress)
     simulator.set_monitor(monitor)
@@ -204,7 +252,8 @@ def simulate(scenario: str | Path | dict[str, Any] | Scenario, out_dir: str | Pa
     logs.update({k: v for k, v in errors.items() if k not in ("y", "y_star")})
     if sc.problem == "slung":
         logs["alignment"] = np.asarray(
-            transform_functions("slung")["alignment"].map(len(times))(logs["x"])).reshape(-1)
+            transform_functions("slung")["alignment"].map(len(times))(logs["x"])
+        ).reshape(-1)
     stats = {
         "integrator": sc.integrator["scheme"],
         "integrator_accuracy": sc.integrator["accuracy"],
@@ -223,5 +272,3 @@ def simulate(scenario: str | Path | dict[str, Any] | Scenario, out_dir: str | Pa
     if monitor.reason is not None:
         raise SimulationAborted(f"simulation of {sc.name!r} stopped: {monitor.reason}", result)
     return result
-
-

@@ -13,14 +13,20 @@ import pytest
 
 from rodlift_drake.cli import main as cli_main
 from rodlift_drake.reference import TrajectoryReference
-from rodlift_drake.scenario import ScenarioError, load_scenario
+from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulate import SimulationAborted, simulate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SUMMARY_KEYS = {
-    "problem", "duration_s", "position_error_final_m", "position_error_tail_max_m",
-    "rod_attitude_error_tail_max_deg", "uav_attitude_error_tail_max_deg", "distance_x_final",
-    "distance_y_final", "wall_time_s",
+    "problem",
+    "duration_s",
+    "position_error_final_m",
+    "position_error_tail_max_m",
+    "rod_attitude_error_tail_max_deg",
+    "uav_attitude_error_tail_max_deg",
+    "distance_x_final",
+    "distance_y_final",
+    "wall_time_s",
 }
 
 
@@ -28,10 +34,15 @@ def short(problem: str, **extra) -> dict:
     return {"problem": problem, "duration": 3.0, "output": {"log_period": 0.01}, **extra}
 
 
-@pytest.mark.parametrize("problem,laws", [("manipulator", {}), ("slung", {}),
-                                          ("manipulator", {"uav_attitude": "pd"}),
-                                          ("slung", {"uav_attitude": "backstepping",
-                                                     "rod_axis": "backstepping"})])
+@pytest.mark.parametrize(
+    "problem,laws",
+    [
+        ("manipulator", {}),
+        ("slung", {}),
+        ("manipulator", {"uav_attitude": "pd"}),
+        ("slung", {"uav_attitude": "backstepping", "rod_axis": "backstepping"}),
+    ],
+)
 def test_W_is_dV_dt_along_the_simulated_closed_loop(problem, laws):
     """Central differences of the logged V match the logged W (exact derivative)."""
     res = simulate(short(problem, duration=2.0, laws=laws, output={"log_period": 0.002}))
@@ -49,8 +60,10 @@ def test_nominal_paper_scenario_converges(name, capsys):
     res = simulate(DIAGRAMS / f"{name}.yaml")
     s = res.summary
     with capsys.disabled():
-        print(f"\n{name}: " + json.dumps({k: s[k] for k in sorted(SUMMARY_KEYS | {"min_rTn"})
-                                          if k in s}))
+        print(
+            f"\n{name}: "
+            + json.dumps({k: s[k] for k in sorted(SUMMARY_KEYS | {"min_rTn"}) if k in s})
+        )
     assert s["position_error_tail_max_m"] < 1e-3
     assert s["rod_attitude_error_tail_max_deg"] < 0.1
     assert s["uav_attitude_error_tail_max_deg"] < 0.1
@@ -88,18 +101,30 @@ def test_cli_writes_log_summary_and_figure(tmp_path):
     assert not list(out.glob(".*.tmp"))
 
 
-@pytest.mark.parametrize("bad,match", [
-    ({"problem": "manipulator", "duration": 1.0, "colour": "red"}, r"unknown key.*colour"),
-    ({"problem": "manipulator"}, r"missing key.*duration"),
-    ({"problem": "slung", "duration": 1.0, "gains": {"position": {"kq": 1}}},
-     r"gains.position: unknown key.*kq"),
-    ({"problem": "slung", "duration": 1.0, "plant": {"m": -0.3}}, r"Params.m.*-0.3"),
-    ({"problem": "slung", "duration": 1.0, "initial_state": {"type": "full", "x": [0] * 36}},
-     r"initial_state: state rotation r is not orthonormal"),
-    ({"problem": "slung", "duration": 5.0,
-      "reference": {"type": "paper", "radius": 0.0, "z_amplitude": 1.0, "z_period": 1.0}},
-     r"infeasible reference: \(62b\).* at t = "),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        ({"problem": "manipulator", "duration": 1.0, "colour": "red"}, r"unknown key.*colour"),
+        ({"problem": "manipulator"}, r"missing key.*duration"),
+        (
+            {"problem": "slung", "duration": 1.0, "gains": {"position": {"kq": 1}}},
+            r"gains.position: unknown key.*kq",
+        ),
+        ({"problem": "slung", "duration": 1.0, "plant": {"m": -0.3}}, r"Params.m.*-0.3"),
+        (
+            {"problem": "slung", "duration": 1.0, "initial_state": {"type": "full", "x": [0] * 36}},
+            r"initial_state: state rotation r is not orthonormal",
+        ),
+        (
+            {
+                "problem": "slung",
+                "duration": 5.0,
+                "reference": {"type": "paper", "radius": 0.0, "z_amplitude": 1.0, "z_period": 1.0},
+            },
+            r"infeasible reference: \(62b\).* at t = ",
+        ),
+    ],
+)
 def test_bad_scenarios_fail_clearly_and_write_nothing(tmp_path, bad, match):
     out = tmp_path / "out"
     with pytest.raises(ValueError, match=match):
@@ -114,10 +139,14 @@ def test_bad_scenarios_fail_clearly_and_write_nothing(tmp_path, bad, match):
 def test_alignment_guard_stops_the_run_and_keeps_the_logs(tmp_path):
     """A destabilising UAV attitude gain tips the UAV over the rod: the run stops
     when r^T n < guards.min_alignment, says when and why, and writes the logs."""
-    bad = short("slung", duration=10.0, gains={"uav_attitude": {"kp": -15.0}},
-                guards={"min_alignment": 0.5})
-    with pytest.raises(SimulationAborted, match=r"r\^T n = .* below guards.min_alignment = 0.5 "
-                                                r"at t = ") as err:
+    bad = short(
+        "slung", duration=10.0, gains={"uav_attitude": {"kp": -15.0}}, guards={"min_alignment": 0.5}
+    )
+    with pytest.raises(
+        SimulationAborted,
+        match=r"r\^T n = .* below guards.min_alignment = 0.5 "
+        r"at t = ",
+    ) as err:
         simulate(bad, out_dir=tmp_path)
     res = err.value.result
     stop = res.summary["duration_s"]
@@ -143,8 +172,13 @@ def test_rod_spin_outside_assumption_18(capsys):
 
 def test_rod_spin_damping_by_the_axial_joint_torque():
     """Problem 1: e3^T tau_m = -k_spin jzz e3^T omega damps the spin exponentially."""
-    res = simulate(short("manipulator", initial_state={"type": "rest", "rod_spin": 2.0},
-                         gains={"spin": {"k_spin": 1.5}}))
+    res = simulate(
+        short(
+            "manipulator",
+            initial_state={"type": "rest", "rod_spin": 2.0},
+            gains={"spin": {"k_spin": 1.5}},
+        )
+    )
     spin = res.logs["x"][29]
     assert np.allclose(spin, 2.0 * np.exp(-1.5 * res.times), rtol=1e-5, atol=1e-8)
     undamped = simulate(short("manipulator", initial_state={"type": "rest", "rod_spin": 2.0}))

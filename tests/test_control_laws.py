@@ -61,8 +61,9 @@ def test_sphere_backstepping_matches_the_closed_form_of_CONTROL_md():
     w_c = w_n - k.kp * skew(nd) @ n
     tau_n = skew(nd) @ (u2 / nu - 2 * (u1.T @ u0) / nu**2 * u1 / nu)
     tau_wc = tau_n - k.kp * skew(skew(w_n) @ nd) @ n - k.kp * skew(nd) @ skew(w) @ n
-    tau = proj(n) @ (tau_wc + (w_c.T @ n) * skew(n) @ w_c - k.kd * (w - w_c)
-                     + k.kVp / k.kVd * skew(n) @ nd)
+    tau = proj(n) @ (
+        tau_wc + (w_c.T @ n) * skew(n) @ w_c - k.kd * (w - w_c) + k.kVp / k.kVd * skew(n) @ nd
+    )
     # the single loop's certificate: W = dV/dt for n' = S(w) n, w' = Pi(n) tau
     closed = flow.with_rates(w=proj(n) @ out.torque)
     fn = ca.Function("bs", [n, w, jet.sym], [out.torque - tau, closed.d(out.V) - out.W])

@@ -44,8 +44,11 @@ def test_equilibria_solve_Y_and_the_plant(problem, s1, s2):
     gv = gains_vector(paper_gains(problem))
     x = ca.SX.sym("x", 36)
     v = ca.SX.sym("v", vs.shape[0])
-    Df_X_of = ca.Function("DfX", [x, v, pv], [ca.jtimes(
-        fns["f"](x, pv), x, plant.vector_field(x, fns["ubar"](x, v, pv, gv), pv))])
+    Df_X_of = ca.Function(
+        "DfX",
+        [x, v, pv],
+        [ca.jtimes(fns["f"](x, pv), x, plant.vector_field(x, fns["ubar"](x, v, pv, gv), pv))],
+    )
     Df_X = Df_X_of(fns["h"](ys, pv), vs, pv)
     fn = ca.Function("eq", [t, rp, pv], [ys, ca.jacobian(ys, t), fns["Y"](ys, vs, pv), Df_X])
     worst_exact = worst_fd = worst_plant = 0.0
@@ -59,7 +62,7 @@ def test_equilibria_solve_Y_and_the_plant(problem, s1, s2):
         worst_plant = max(worst_plant, np.abs(dfx - dy).max())
         ax = AXES[problem]
         for unit, tangent in (("n", "varpi"), ("r", "w")):
-            a, b = y0[ax[unit]: ax[unit] + 3], y0[ax[tangent]: ax[tangent] + 3]
+            a, b = y0[ax[unit] : ax[unit] + 3], y0[ax[tangent] : ax[tangent] + 3]
             assert abs(a @ a - 1) < 1e-14 and abs(a @ b) < 1e-13  # y* in Y
     assert worst_exact < 1e-12, worst_exact
     assert worst_fd < 1e-7, worst_fd
@@ -73,8 +76,9 @@ def test_manipulator_equilibrium_puts_the_rod_on_the_reference():
     fns = transform_functions("manipulator")
     for tt in TIMES:
         jet = ref.jet_vector("manipulator", tt)
-        x = np.asarray(fns["h"](flatness_function("manipulator")(jet, params.vector())[0],
-                                params.vector())).reshape(-1)
+        x = np.asarray(
+            fns["h"](flatness_function("manipulator")(jet, params.vector())[0], params.vector())
+        ).reshape(-1)
         p_star, r_star = ref.jets(tt, 0)
         assert np.allclose(x[0:3], p_star[0], atol=1e-14)
         assert np.allclose(x[3:12].reshape(3, 3)[:, 2], r_star[0], atol=1e-14)
@@ -91,8 +95,10 @@ def test_slung_equilibria_track_the_flat_output_and_signs():
     varpi_diff = 0.0
     for tt in TIMES:
         jet = ref.jet_vector("slung", tt)
-        ys = {pair: np.asarray(flatness_function("slung", *pair)(jet, params.vector())[0])
-              .reshape(-1) for pair in PAIRS}
+        ys = {
+            pair: np.asarray(flatness_function("slung", *pair)(jet, params.vector())[0]).reshape(-1)
+            for pair in PAIRS
+        }
         for pair, y in ys.items():
             x = np.asarray(fns["h"](y, params.vector())).reshape(-1)
             assert np.allclose(x[0:3] - k * x[3:12].reshape(3, 3)[:, 2], jet[0:3], atol=1e-14)
@@ -112,7 +118,10 @@ def test_paper_reference_is_the_printed_formula():
     for tt in np.linspace(0, 10, 23):
         p, r = ref.jets(tt, 0)
         w = 2 * np.pi / 8
-        assert np.allclose(p[0], [2 * np.cos(w * tt), 2 * np.sin(w * tt),
-                                  0.2 + 0.2 * np.cos(2 * np.pi * tt / 4)], atol=1e-15)
+        assert np.allclose(
+            p[0],
+            [2 * np.cos(w * tt), 2 * np.sin(w * tt), 0.2 + 0.2 * np.cos(2 * np.pi * tt / 4)],
+            atol=1e-15,
+        )
         printed = 2 / np.sqrt(7) * np.array([-np.sin(w * tt), np.cos(w * tt), np.cos(np.pi / 6)])
         assert np.allclose(r[0], printed, atol=1e-15)

@@ -44,15 +44,17 @@ def _smooth_position():
     order = 8
     basis = BsplineBasis(order, 12, KnotVectorType.kClampedUniform, 0.0, 12.0)
     rng = np.random.default_rng(0)
-    control = [np.array([[np.cos(i / 2)], [np.sin(i / 2)], [0.1 * rng.normal()]])
-               for i in range(12)]
+    control = [
+        np.array([[np.cos(i / 2)], [np.sin(i / 2)], [0.1 * rng.normal()]]) for i in range(12)
+    ]
     return BsplineTrajectory(basis, control)
 
 
 def test_trajectory_reference_normalises_the_axis_exactly():
     times = [0.0, 10.0]
-    axis_traj = PiecewisePolynomial.FirstOrderHold(times, np.array([[0.2, 1.0], [0.0, 0.3],
-                                                                    [2.0, 2.0]]))
+    axis_traj = PiecewisePolynomial.FirstOrderHold(
+        times, np.array([[0.2, 1.0], [0.0, 0.3], [2.0, 2.0]])
+    )
     ref = TrajectoryReference(_smooth_position(), axis_traj)
     h = 1e-5
     for t in (1.0, 4.5, 8.0):
@@ -76,11 +78,11 @@ def test_a_cubic_spline_is_rejected_at_its_first_jump():
 
 
 def test_a_smooth_bspline_is_accepted_by_both_problems():
-    ref = TrajectoryReference(_smooth_position(),
-                              PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]])))
+    ref = TrajectoryReference(
+        _smooth_position(), PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]]))
+    )
     check_reference("manipulator", ref, paper("manipulator").vector(), 11.0)
-    check_reference("slung", TrajectoryReference(_smooth_position()), paper("slung").vector(),
-                    11.0)
+    check_reference("slung", TrajectoryReference(_smooth_position()), paper("slung").vector(), 11.0)
 
 
 def test_reference_must_cover_the_run():
@@ -113,8 +115,16 @@ class VerticalCircle:
 
     def jet(self, t: float, order: int) -> np.ndarray:
         R, w = self.radius, self.rate
-        return np.array([[0.0, R * w**k * np.sin(w * t + k * np.pi / 2),
-                          R * w**k * np.cos(w * t + k * np.pi / 2)] for k in range(order + 1)])
+        return np.array(
+            [
+                [
+                    0.0,
+                    R * w**k * np.sin(w * t + k * np.pi / 2),
+                    R * w**k * np.cos(w * t + k * np.pi / 2),
+                ]
+                for k in range(order + 1)
+            ]
+        )
 
 
 def test_62c_violation_is_reported():

@@ -21,14 +21,17 @@ N = 100
 def equivalent(x1: np.ndarray, x2: np.ndarray, tol: float = 1e-12) -> bool:
     """x1 ~ x2 per (12): same positions and linear velocities, rotations equal up to
     a rotation about e3 on the right, body angular velocities up to it and e3 terms."""
-    same = np.allclose(x1[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
-                       x2[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
-                       atol=tol)
+    same = np.allclose(
+        x1[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
+        x2[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
+        atol=tol,
+    )
     for rot, rate in ((slice(3, 12), slice(27, 30)), (slice(15, 24), slice(33, 36))):
         a, b = x1[rot].reshape(3, 3), x2[rot].reshape(3, 3)
         R3 = b.T @ a
-        same &= np.allclose(R3[2], [0, 0, 1], atol=tol) and np.allclose(R3[:, 2], [0, 0, 1],
-                                                                          atol=tol)
+        same &= np.allclose(R3[2], [0, 0, 1], atol=tol) and np.allclose(
+            R3[:, 2], [0, 0, 1], atol=tol
+        )
         diff = x1[rate] - R3.T @ x2[rate]
         same &= np.allclose(diff[:2], 0, atol=tol)
     return bool(same)
@@ -48,8 +51,9 @@ def test_f_of_h_is_identity_and_h_lands_in_X(problem):
         assert np.allclose(r.T @ r, np.eye(3), atol=1e-14)
         assert np.allclose(R.T @ R, np.eye(3), atol=1e-14)
         assert np.allclose(x[0:3] + params.l * r[:, 2], x[12:15], atol=1e-14)  # (3)
-        assert np.allclose(x[24:27] + params.l * r @ np.cross(x[27:30], [0, 0, 1]), x[30:33],
-                           atol=1e-13)  # (7)
+        assert np.allclose(
+            x[24:27] + params.l * r @ np.cross(x[27:30], [0, 0, 1]), x[30:33], atol=1e-13
+        )  # (7)
         if problem == "slung":
             assert abs(x[29]) < 1e-14  # Assumption 18
     assert worst < 1e-13
@@ -157,8 +161,11 @@ def test_slung_tension_decomposition_and_matrix_forms():
     r_ax = y[6:9]
     proj_r = ca.DM.eye(3) - r_ax @ r_ax.T
     w61 = proj_r @ tau_tp - proj_r @ ca.skew(n) @ U3d / (c.gamma * c.l * c.M * (r_ax.T @ n))
-    check = ca.Function("check", [x, U_tp, tau_tp, pv],
-                        [T - T54, (r_ax.T @ U3d) / (r_ax.T @ n) - U, rates["w"] - w61])
+    check = ca.Function(
+        "check",
+        [x, U_tp, tau_tp, pv],
+        [T - T54, (r_ax.T @ U3d) / (r_ax.T @ n) - U, rates["w"] - w61],
+    )
     for _ in range(50):
         xn = random_state("slung", params, rng)
         d54, d56, d61 = check(xn, rng.normal() * 5, rng.normal(size=3), params.vector())

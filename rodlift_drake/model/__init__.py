@@ -32,7 +32,9 @@ def as_finite_vector(value: object, name: str, sizes: tuple[int, ...]) -> np.nda
 
 def _check_params(params: Params) -> Params:
     if not isinstance(params, Params):
-        raise ValueError(f"params must be a rodlift_drake.params.Params, got {type(params).__name__}")
+        raise ValueError(
+            f"params must be a rodlift_drake.params.Params, got {type(params).__name__}"
+        )
     return params
 
 

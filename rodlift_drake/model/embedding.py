@@ -86,20 +86,36 @@ def rotation_to_quat(rot: np.ndarray) -> np.ndarray:
     i = int(np.argmax(cands))
     if i == 0:
         w = 0.5 * np.sqrt(1 + t)
-        q = [w, (rot[2, 1] - rot[1, 2]) / (4 * w), (rot[0, 2] - rot[2, 0]) / (4 * w),
-             (rot[1, 0] - rot[0, 1]) / (4 * w)]
+        q = [
+            w,
+            (rot[2, 1] - rot[1, 2]) / (4 * w),
+            (rot[0, 2] - rot[2, 0]) / (4 * w),
+            (rot[1, 0] - rot[0, 1]) / (4 * w),
+        ]
     elif i == 1:
         x = 0.5 * np.sqrt(1 + 2 * rot[0, 0] - t)
-        q = [(rot[2, 1] - rot[1, 2]) / (4 * x), x, (rot[0, 1] + rot[1, 0]) / (4 * x),
-             (rot[0, 2] + rot[2, 0]) / (4 * x)]
+        q = [
+            (rot[2, 1] - rot[1, 2]) / (4 * x),
+            x,
+            (rot[0, 1] + rot[1, 0]) / (4 * x),
+            (rot[0, 2] + rot[2, 0]) / (4 * x),
+        ]
     elif i == 2:
         y = 0.5 * np.sqrt(1 + 2 * rot[1, 1] - t)
-        q = [(rot[0, 2] - rot[2, 0]) / (4 * y), (rot[0, 1] + rot[1, 0]) / (4 * y), y,
-             (rot[1, 2] + rot[2, 1]) / (4 * y)]
+        q = [
+            (rot[0, 2] - rot[2, 0]) / (4 * y),
+            (rot[0, 1] + rot[1, 0]) / (4 * y),
+            y,
+            (rot[1, 2] + rot[2, 1]) / (4 * y),
+        ]
     else:
         z = 0.5 * np.sqrt(1 + 2 * rot[2, 2] - t)
-        q = [(rot[1, 0] - rot[0, 1]) / (4 * z), (rot[0, 2] + rot[2, 0]) / (4 * z),
-             (rot[1, 2] + rot[2, 1]) / (4 * z), z]
+        q = [
+            (rot[1, 0] - rot[0, 1]) / (4 * z),
+            (rot[0, 2] + rot[2, 0]) / (4 * z),
+            (rot[1, 2] + rot[2, 1]) / (4 * z),
+            z,
+        ]
     q = np.array(q)
     q /= np.linalg.norm(q)
     return q if q[0] >= 0 else -q

@@ -89,14 +89,23 @@ def plant_functions(system: str) -> dict[str, ca.Function]:
     z = ca.SX.sym("z", embedding.INTERNAL_SIZE)
     pv = ca.SX.sym("params", PARAM_SIZE)
     return {
-        "X": ca.Function("X", [x, u, pv], [plant.vector_field(x, u, pv)],
-                         ["x", "u", "params"], ["xdot"], OPTIONS),
-        "T": ca.Function("T", [x, u, pv], [plant.tension(x, u, pv)],
-                         ["x", "u", "params"], ["T"], OPTIONS),
-        "zdot": ca.Function("zdot", [z, u, pv], [embedding.internal_derivative(z, u, pv)],
-                            ["z", "u", "params"], ["zdot"], OPTIONS),
-        "x_of_z": ca.Function("x_of_z", [z, pv], [embedding.internal_to_state(z, pv)],
-                              ["z", "params"], ["x"], OPTIONS),
+        "X": ca.Function(
+            "X", [x, u, pv], [plant.vector_field(x, u, pv)], ["x", "u", "params"], ["xdot"], OPTIONS
+        ),
+        "T": ca.Function(
+            "T", [x, u, pv], [plant.tension(x, u, pv)], ["x", "u", "params"], ["T"], OPTIONS
+        ),
+        "zdot": ca.Function(
+            "zdot",
+            [z, u, pv],
+            [embedding.internal_derivative(z, u, pv)],
+            ["z", "u", "params"],
+            ["zdot"],
+            OPTIONS,
+        ),
+        "x_of_z": ca.Function(
+            "x_of_z", [z, pv], [embedding.internal_to_state(z, pv)], ["z", "params"], ["x"], OPTIONS
+        ),
     }
 
 
@@ -119,14 +128,28 @@ def transform_functions(problem: str) -> dict[str, ca.Function]:
     pv = ca.SX.sym("params", PARAM_SIZE)
     gv = ca.SX.sym("gains", GAIN_SIZE)
     out = {
-        "f": ca.Function("f", [x, pv], [mod.state_transform(x, pv)], ["x", "params"], ["y"],
-                         OPTIONS),
-        "h": ca.Function("h", [y, pv], [mod.inverse_transform(y, pv)], ["y", "params"], ["x"],
-                         OPTIONS),
-        "ubar": ca.Function("ubar", [x, v, pv, gv], [_input_transform(prob, x, v, pv, gv)],
-                            ["x", "v", "params", "gains"], ["u"], OPTIONS),
-        "Y": ca.Function("Y", [y, v, pv], [mod.transformed_field(y, v, pv)],
-                         ["y", "v", "params"], ["ydot"], OPTIONS),
+        "f": ca.Function(
+            "f", [x, pv], [mod.state_transform(x, pv)], ["x", "params"], ["y"], OPTIONS
+        ),
+        "h": ca.Function(
+            "h", [y, pv], [mod.inverse_transform(y, pv)], ["y", "params"], ["x"], OPTIONS
+        ),
+        "ubar": ca.Function(
+            "ubar",
+            [x, v, pv, gv],
+            [_input_transform(prob, x, v, pv, gv)],
+            ["x", "v", "params", "gains"],
+            ["u"],
+            OPTIONS,
+        ),
+        "Y": ca.Function(
+            "Y",
+            [y, v, pv],
+            [mod.transformed_field(y, v, pv)],
+            ["y", "v", "params"],
+            ["ydot"],
+            OPTIONS,
+        ),
     }
     if prob.name == "slung":
         out["alignment"] = ca.Function("alignment", [x], [slung.alignment(x)], ["x"], ["rTn"])
@@ -134,8 +157,9 @@ def transform_functions(problem: str) -> dict[str, ca.Function]:
 
 
 @functools.cache
-def flatness_function(problem: str, s1: int = 1, s2: int = 1, order: int | None = None
-                      ) -> ca.Function:
+def flatness_function(
+    problem: str, s1: int = 1, s2: int = 1, order: int | None = None
+) -> ca.Function:
     """(jet, pv) -> (y*_{s1,s2}, v*); ``order`` the jet order (default: the problem's)."""
     prob = check_system(problem)
     if s1 not in (1, -1) or s2 not in (1, -1):
@@ -143,16 +167,23 @@ def flatness_function(problem: str, s1: int = 1, s2: int = 1, order: int | None 
     jets = prob.jets(order)
     pv = ca.SX.sym("params", PARAM_SIZE)
     ys, vs = prob.module.flatness(*jets, pv, s1, s2)
-    return ca.Function(f"flatness_{problem}", [stacked(jets), pv], [ys, vs],
-                       ["jet", "params"], ["y_star", "v_star"], OPTIONS)
+    return ca.Function(
+        f"flatness_{problem}",
+        [stacked(jets), pv],
+        [ys, vs],
+        ["jet", "params"],
+        ["y_star", "v_star"],
+        OPTIONS,
+    )
 
 
 CONTROLLER_OUTPUTS = ("v", "V", "W", "W_stated", "n_d", "r_d")
 
 
 @functools.cache
-def controller_expressions(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
-                           ) -> tuple[list[ca.SX], dict[str, ca.SX]]:
+def controller_expressions(
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
+) -> tuple[list[ca.SX], dict[str, ca.SX]]:
     """Symbolic inputs [y, jet, gv, pv] and outputs of v_cl (Assumptions 12, 20)."""
     prob = check_system(problem)
     jets = prob.jets()
@@ -164,13 +195,24 @@ def controller_expressions(problem: str, laws: tuple[tuple[str, str], ...], casc
 
 
 @functools.cache
-def controller_function(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True,
-                        outputs: tuple[str, ...] = CONTROLLER_OUTPUTS) -> ca.Function:
+def controller_function(
+    problem: str,
+    laws: tuple[tuple[str, str], ...],
+    cascade: bool = True,
+    outputs: tuple[str, ...] = CONTROLLER_OUTPUTS,
+) -> ca.Function:
     """(y, jet, gv, pv) -> the chosen ``outputs`` of ``CONTROLLER_OUTPUTS``:
-    v, V, W (dV/dt along Y), W_stated, n_d, r_d."""
+    v, V, W (dV/dt along Y), W_stated, n_d, r_d; problem 2 also offers U3d,
+    U3d_dot, U3d_ddot (U_3d^cl of (53) and its exact derivatives)."""
     inputs, out = controller_expressions(problem, laws, cascade)
-    return ca.Function(f"controller_{problem}", inputs, [out[k] for k in outputs],
-                       ["y", "jet", "gains", "params"], list(outputs), OPTIONS)
+    return ca.Function(
+        f"controller_{problem}",
+        inputs,
+        [out[k] for k in outputs],
+        ["y", "jet", "gains", "params"],
+        list(outputs),
+        OPTIONS,
+    )
 
 
 @functools.cache
@@ -180,8 +222,14 @@ def feasibility_function(problem: str) -> ca.Function:
     jets = prob.jets()
     pv = ca.SX.sym("params", PARAM_SIZE)
     margins = prob.module.feasibility_margins(*jets, pv)
-    return ca.Function(f"feasibility_{problem}", [stacked(jets), pv], [margins],
-                       ["jet", "params"], ["margins"], OPTIONS)
+    return ca.Function(
+        f"feasibility_{problem}",
+        [stacked(jets), pv],
+        [margins],
+        ["jet", "params"],
+        ["margins"],
+        OPTIONS,
+    )
 
 
 @functools.cache
@@ -194,13 +242,13 @@ def reference_jet_function(problem: str, order: int | None = None) -> ca.Functio
     rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
     p_jet, r_jet = fam(t, rp)
     jet = ca.vertcat(p_jet, r_jet) if prob.has_axis_reference else p_jet
-    return ca.Function(f"reference_{problem}", [t, rp], [jet], ["t", "reference"], ["jet"],
-                       OPTIONS)
+    return ca.Function(f"reference_{problem}", [t, rp], [jet], ["t", "reference"], ["jet"], OPTIONS)
 
 
 @functools.cache
-def feedback_function(problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True,
-                      jet_input: bool = False) -> ca.Function:
+def feedback_function(
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, jet_input: bool = False
+) -> ca.Function:
     """The whole controller, measured state in, plant input out (20), (37), (66):
     u = ubar_x(v_cl(t, f([x]))), with its diagnostics.
 
@@ -227,6 +275,10 @@ def feedback_function(problem: str, laws: tuple[tuple[str, str], ...], cascade: 
     y_star = flatness_function(problem, 1, 1)(jet, pv)[0]
     rtn = slung.alignment(x)
     return ca.Function(
-        f"feedback_{problem}", head, [u, V, W, y[0:3] - y_star[0:3], rtn], names,
-        ["u", "V", "W", "position_error", "rTn"], OPTIONS,
+        f"feedback_{problem}",
+        head,
+        [u, V, W, y[0:3] - y_star[0:3], rtn],
+        names,
+        ["u", "V", "W", "position_error", "rTn"],
+        OPTIONS,
     )

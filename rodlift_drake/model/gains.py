@@ -47,8 +47,13 @@ def paper_gains(problem: str, laws: Mapping[str, str] | None = None) -> dict[str
     if problem == "manipulator":
         gains = {
             "position": {"kp": 1.5, "kv": s2 * math.sqrt(1.5), "sp": 0.6, "sv": 0.6, "beta": 0.1},
-            "uav_attitude": {"kp": 3.0, "kd": s2 * math.sqrt(3.0), "kVp": 100.0, "kVd": 200.0,
-                             "beta": 0.1},
+            "uav_attitude": {
+                "kp": 3.0,
+                "kd": s2 * math.sqrt(3.0),
+                "kVp": 100.0,
+                "kVd": 200.0,
+                "beta": 0.1,
+            },
             "rod_axis": {"kp": 1.5, "kd": 1.73, "kVp": 10.0, "kVd": 20.0, "beta": 0.1},
         }
     else:

@@ -74,6 +74,7 @@ def frame_with_axis(a: ca.SX) -> ca.SX:
     the inverse maps h (24b), (47), which are defined up to rotations about the
     third axis). Minimal rotation from e3 for a_z > -1/2, else from -e3
     followed by a half-turn about e1, so it is smooth away from a_z = -1/2."""
+
     def minimal_from(b: ca.SX, target: ca.SX) -> ca.SX:
         k = cross(b, target)
         c = b.T @ target

@@ -116,12 +116,7 @@ def sphere_pd(flow: Flow, n: ca.SX, w: ca.SX, u: ca.SX, k: SphereGains) -> LawOu
     w_d = skew(n_d) @ flow.d(u) / norm_u
     tau_d = flow.d(w_d)
     e = w - w_d
-    tau = (
-        proj(n) @ tau_d
-        + skew(n) @ w * (n.T @ w_d)
-        - k.kp * skew(n_d) @ n
-        - k.kd * proj(n) @ e
-    )
+    tau = proj(n) @ tau_d + skew(n) @ w * (n.T @ w_d) - k.kp * skew(n_d) @ n - k.kd * proj(n) @ e
     V = k.kp * (1 - n.T @ n_d) - k.beta * n.T @ skew(n_d) @ e + ca.sumsqr(skew(n) @ e) / 2
     return LawOutput(torque=tau, V=V, W=None, goal=n_d)
 

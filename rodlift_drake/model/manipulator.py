@@ -64,9 +64,7 @@ def inverse_transform(y: ca.SX, pv: ca.SX) -> ca.SX:
     ).vector()
 
 
-def input_transform(
-    x: ca.SX, v: ca.SX, pv: ca.SX, k_psi: ca.SX, k_spin: ca.SX
-) -> ca.SX:
+def input_transform(x: ca.SX, v: ca.SX, pv: ca.SX, k_psi: ca.SX, k_spin: ca.SX) -> ca.SX:
     """u = ubar_x(v) = ubar_1 o ubar_2 (28a)-(28c), v = (U, tau, tau_m) transformed.
 
     tau_psi = -k_psi e3^T Omega (Remark 13). The axial joint torque, which
@@ -94,7 +92,10 @@ def input_transform(
 
 
 def transformed_rates(
-    y: ca.SX, pv: ca.SX, U: ca.SX | None = None, tau: ca.SX | None = None,
+    y: ca.SX,
+    pv: ca.SX,
+    U: ca.SX | None = None,
+    tau: ca.SX | None = None,
     tau_m: ca.SX | None = None,
 ) -> dict[str, ca.SX]:
     """The rows of Y (29)-(30) that the given inputs determine."""
@@ -153,7 +154,12 @@ def feasibility_margins(p_jet: Jet, r_jet: Jet, pv: ca.SX) -> ca.SX:
 
 
 def controller(
-    y: ca.SX, p_jet: Jet, r_jet: Jet, gv: ca.SX, pv: ca.SX, laws: Mapping[str, str],
+    y: ca.SX,
+    p_jet: Jet,
+    r_jet: Jet,
+    gv: ca.SX,
+    pv: ca.SX,
+    laws: Mapping[str, str],
     cascade: bool = True,
 ) -> dict[str, ca.SX]:
     """v_cl(t, y) (Assumption 12) and its Lyapunov function.
@@ -169,8 +175,15 @@ def controller(
         return transformed_rates(y, pv, U=U)
 
     tp = thrust_propelled(
-        flow, ("p_cm", "v_cm", "n", "varpi"), desired, c.g, k.position, k.uav_attitude,
-        laws["uav_attitude"], cascade, rates_given_thrust,
+        flow,
+        ("p_cm", "v_cm", "n", "varpi"),
+        desired,
+        c.g,
+        k.position,
+        k.uav_attitude,
+        laws["uav_attitude"],
+        cascade,
+        rates_given_thrust,
     )
     b = split(y)
     rod_flow = tp.flow
@@ -185,6 +198,10 @@ def controller(
     V = tp.V + rod.V
     stated = tp.W + rod.W if (tp.W is not None and rod.W is not None) else ca.SX(float("nan"))
     return {
-        "v": v, "V": V, "W": closed.d(V), "W_stated": stated, "n_d": tp.goal, "r_d": rod.goal,
+        "v": v,
+        "V": V,
+        "W": closed.d(V),
+        "W_stated": stated,
+        "n_d": tp.goal,
+        "r_d": rod.goal,
     }
-

@@ -43,9 +43,7 @@ class PhysicalConstants:
 
     @classmethod
     def of(cls, pv: ca.SX) -> PhysicalConstants:
-        return cls(
-            m=pv[0], M=pv[1], jxy=pv[2], jzz=pv[3], J=ca.diag(pv[4:7]), l=pv[7], g=pv[8]
-        )
+        return cls(m=pv[0], M=pv[1], jxy=pv[2], jzz=pv[3], J=ca.diag(pv[4:7]), l=pv[7], g=pv[8])
 
     @property
     def gamma(self) -> ca.SX:
@@ -129,7 +127,5 @@ def accelerations(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
 def vector_field(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
     """X(x, u) of (9b): kinematics (10) and dynamics (11), 36 numbers."""
     s = StateParts.of(x)
-    kinematics = ca.vertcat(
-        s.v, flat3(s.r @ skew(s.omega)), s.V, flat3(s.R @ skew(s.Omega))
-    )
+    kinematics = ca.vertcat(s.v, flat3(s.r @ skew(s.omega)), s.V, flat3(s.R @ skew(s.Omega)))
     return ca.vertcat(kinematics, accelerations(x, u, pv))

@@ -74,4 +74,3 @@ def unit_jet(d_jet: ca.SX, order: int) -> ca.SX:
     )
     jet = time_jet(poly / ca.norm_2(poly), s, order)
     return ca.substitute(jet, s, ca.SX(0))
-

@@ -84,9 +84,13 @@ def thrust_vector_cl(y: ca.SX, U_tp: ca.SX, tau_tp: ca.SX, pv: ca.SX) -> ca.SX:
     c = PhysicalConstants.of(pv)
     b = split(y)
     return (
-        c.l * c.M * c.gamma
-        * (((c.m + c.M) / c.M * U_tp / (c.l * c.gamma) - b["w"].T @ b["w"]) * b["r"]
-           - skew(b["r"]) @ tau_tp)
+        c.l
+        * c.M
+        * c.gamma
+        * (
+            ((c.m + c.M) / c.M * U_tp / (c.l * c.gamma) - b["w"].T @ b["w"]) * b["r"]
+            - skew(b["r"]) @ tau_tp
+        )
     )
 
 
@@ -130,9 +134,8 @@ def transformed_rates(
     }
     if U_tp is not None:
         rates["v_c"] = U_tp * b["r"] - c.g * E3
-        star = (
-            ((c.m + c.M) / (c.gamma * c.l * c.M) * U_tp - b["w"].T @ b["w"])
-            / (b["r"].T @ b["n"])
+        star = ((c.m + c.M) / (c.gamma * c.l * c.M) * U_tp - b["w"].T @ b["w"]) / (
+            b["r"].T @ b["n"]
         )
         rates["w"] = star * skew(b["r"]) @ b["n"]
     if tau is not None:
@@ -190,8 +193,9 @@ def feasibility_margins(p_jet: Jet, pv: ca.SX) -> ca.SX:
 def controller(
     y: ca.SX, p_jet: Jet, gv: ca.SX, pv: ca.SX, laws: Mapping[str, str], cascade: bool = True
 ) -> dict[str, ca.SX]:
-    """v_cl(t, y) (Assumption 20). Returns v = (U_tp, tau), U_3d (53), V, W (exact
-    dV/dt along Y(y, v_cl)), W_stated (backstepping on both loops: the layers'
+    """v_cl(t, y) (Assumption 20). Returns v = (U_tp, tau), U_3d (53) and its exact
+    first and second time derivatives along the closed loop, V, W (exact dV/dt
+    along Y(y, v_cl)), W_stated (backstepping on both loops: the layers'
     certificates plus the interconnection term, else NaN), n_d, r_d."""
     c = PhysicalConstants.of(pv)
     k = GainSymbols(gv)
@@ -203,8 +207,15 @@ def controller(
         return transformed_rates(y, pv, U_tp=U_tp)
 
     tp = thrust_propelled(
-        flow, ("p_c", "v_c", "r", "w"), desired, c.g, k.position, k.rod_axis,
-        laws["rod_axis"], cascade, rates_given_thrust,
+        flow,
+        ("p_c", "v_c", "r", "w"),
+        desired,
+        c.g,
+        k.position,
+        k.rod_axis,
+        laws["rod_axis"],
+        cascade,
+        rates_given_thrust,
     )
     U_tp, tau_tp = tp.thrust, tp.torque
     U3d = thrust_vector_cl(y, U_tp, tau_tp, pv)
@@ -225,7 +236,15 @@ def controller(
         stated = tp.W + uav.W + ca.jtimes(tp.V, b["w"], coupling)
     else:
         stated = ca.SX(float("nan"))
+    U3d_dot = tp.flow.d(U3d)
     return {
-        "v": v, "U3d": U3d, "V": V, "W": closed.d(V), "W_stated": stated,
-        "n_d": uav.goal, "r_d": tp.goal,
+        "v": v,
+        "U3d": U3d,
+        "V": V,
+        "W": closed.d(V),
+        "W_stated": stated,
+        "n_d": uav.goal,
+        "r_d": tp.goal,
+        "U3d_dot": U3d_dot,
+        "U3d_ddot": tp.flow.d(U3d_dot),  # for diagnostics
     }

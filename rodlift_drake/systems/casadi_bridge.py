@@ -13,6 +13,8 @@ import casadi as ca
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
+from rodlift_drake.model.native import NumericFunction
+
 
 class CasadiEvaluator:
     """Calls ``function`` with Drake-scalar arrays for the inputs listed in
@@ -22,6 +24,7 @@ class CasadiEvaluator:
         self.function = function
         self.varying = tuple(varying)
         self._jacobian: ca.Function | None = None
+        self._numeric = NumericFunction(function)
 
     def _jacobian_function(self) -> ca.Function:
         if self._jacobian is None:
@@ -34,12 +37,14 @@ class CasadiEvaluator:
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         is_autodiff = any(
-            isinstance(a, np.ndarray) and a.dtype == object and a.size and isinstance(a.flat[0], AutoDiffXd)
+            isinstance(a, np.ndarray)
+            and a.dtype == object
+            and a.size
+            and isinstance(a.flat[0], AutoDiffXd)
             for a in (args[i] for i in self.varying)
         )
         if not is_autodiff:
-            values = self.function.call([np.asarray(a, dtype=float) for a in args])
-            return [np.asarray(v).reshape(-1) for v in values]
+            return self._numeric(*args)
         plain = []
         grads = {}
         for i, a in enumerate(args):

@@ -45,8 +45,13 @@ def FlatnessReference_(T):
     class Impl(LeafSystem_[T]):
         """Reference jets and the stable equilibrium y*_{+,+}(t), v*_+(t)."""
 
-        def _construct(self, problem: str = "manipulator", reference: Reference | None = None,
-                       params: Params | None = None, converter=None):
+        def _construct(
+            self,
+            problem: str = "manipulator",
+            reference: Reference | None = None,
+            params: Params | None = None,
+            converter=None,
+        ):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if reference is None or params is None:
@@ -55,16 +60,18 @@ def FlatnessReference_(T):
             self._pv = params.vector()
             self._flat = flatness_function(problem, 1, 1)
             time_only = {self.time_ticket()}
-            self.DeclareVectorOutputPort("jet", prob.jet_size, self._calc_jet,
-                                         prerequisites_of_calc=time_only)
-            self.DeclareVectorOutputPort("y_star", 18, self._calc_y_star,
-                                         prerequisites_of_calc=time_only)
-            self.DeclareVectorOutputPort("v_star", prob.input_size, self._calc_v_star,
-                                         prerequisites_of_calc=time_only)
+            self.DeclareVectorOutputPort(
+                "jet", prob.jet_size, self._calc_jet, prerequisites_of_calc=time_only
+            )
+            self.DeclareVectorOutputPort(
+                "y_star", 18, self._calc_y_star, prerequisites_of_calc=time_only
+            )
+            self.DeclareVectorOutputPort(
+                "v_star", prob.input_size, self._calc_v_star, prerequisites_of_calc=time_only
+            )
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.problem, other.reference, other.params,
-                            converter=converter)
+            Impl._construct(self, other.problem, other.reference, other.params, converter=converter)
 
         def _time(self, context) -> float:
             t = context.get_time()
@@ -95,9 +102,15 @@ def Controller_(T):
     class Impl(LeafSystem_[T]):
         """v_cl(t, y) for the chosen problem, laws and gains (CONTROL.md)."""
 
-        def _construct(self, problem: str = "manipulator", params: Params | None = None,
-                       gains: np.ndarray | None = None, laws: dict | None = None,
-                       cascade: bool = True, converter=None):
+        def _construct(
+            self,
+            problem: str = "manipulator",
+            params: Params | None = None,
+            gains: np.ndarray | None = None,
+            laws: dict | None = None,
+            cascade: bool = True,
+            converter=None,
+        ):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if params is None or gains is None:
@@ -113,23 +126,32 @@ def Controller_(T):
                 controller_function(problem, key, cascade, outputs=("v",)), varying=(0, 1)
             )
             self._diagnostics = CasadiEvaluator(
-                controller_function(problem, key, cascade,
-                                    outputs=("V", "W", "W_stated", "n_d", "r_d")),
+                controller_function(
+                    problem, key, cascade, outputs=("V", "W", "W_stated", "n_d", "r_d")
+                ),
                 varying=(0, 1),
             )
             y = self.DeclareVectorInputPort("y", 18)
             jet = self.DeclareVectorInputPort("jet", prob.jet_size)
             deps = {y.ticket(), jet.ticket()}
-            self.DeclareVectorOutputPort("v", prob.input_size, self._calc_v,
-                                         prerequisites_of_calc=deps)
-            self.DeclareVectorOutputPort("lyapunov", 3, self._calc_lyapunov,
-                                         prerequisites_of_calc=deps)
-            self.DeclareVectorOutputPort("goals", 6, self._calc_goals,
-                                         prerequisites_of_calc=deps)
+            self.DeclareVectorOutputPort(
+                "v", prob.input_size, self._calc_v, prerequisites_of_calc=deps
+            )
+            self.DeclareVectorOutputPort(
+                "lyapunov", 3, self._calc_lyapunov, prerequisites_of_calc=deps
+            )
+            self.DeclareVectorOutputPort("goals", 6, self._calc_goals, prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.problem, other.params, other.gains, other.laws,
-                            other.cascade, converter=converter)
+            Impl._construct(
+                self,
+                other.problem,
+                other.params,
+                other.gains,
+                other.laws,
+                other.cascade,
+                converter=converter,
+            )
 
         def _inputs(self, context):
             y = self.get_input_port(0).Eval(context)

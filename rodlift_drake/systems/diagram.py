@@ -15,7 +15,8 @@
 The plant runs with the true constants; StateTransform, FlatnessReference,
 Controller and InputTransform with the constants the controller believes
 (``controller_params``, for mismatch studies). Loggers record x, u, y, y*,
-(V, W, W_stated) and the internal force T at ``log_period``.
+the transformed error y - y* (controller's view), (V, W, W_stated) and the
+internal force T at ``log_period``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference
 from rodlift_drake.systems.plant import Plant, hover_state
+from rodlift_drake.systems.tracking_error import TrackingError
 from rodlift_drake.systems.transforms import InputTransform, StateTransform
 
 
@@ -58,14 +60,17 @@ class ClosedLoop:
 
 def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> ClosedLoop:
     """The Diagram Plant -> StateTransform -> Controller <- FlatnessReference;
-    Controller -> InputTransform <- Plant; InputTransform -> Plant."""
+    Controller -> InputTransform <- Plant; InputTransform -> Plant; with loggers,
+    a TrackingError block y - y* and loggers on x, u, y, y*, the error, (V, W,
+    W_stated) and T."""
     problem, pc = config.problem, config.controller_params
     x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0))
     f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc))
-    ref = builder.AddNamedSystem("flatness_reference",
-                                 FlatnessReference(problem, config.reference, pc))
+    ref = builder.AddNamedSystem(
+        "flatness_reference", FlatnessReference(problem, config.reference, pc)
+    )
     ctrl = builder.AddNamedSystem(
         "controller", Controller(problem, pc, config.gains, config.laws, config.cascade)
     )
@@ -78,11 +83,15 @@ def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> Cl
     builder.Connect(ubar.GetOutputPort("u"), plant.GetInputPort("u"))
     loggers = {}
     if with_loggers:
+        error = builder.AddNamedSystem("tracking_error", TrackingError())
+        builder.Connect(f.GetOutputPort("y"), error.GetInputPort("y"))
+        builder.Connect(ref.GetOutputPort("y_star"), error.GetInputPort("y_star"))
         ports = {
             "x": plant.GetOutputPort("x"),
             "u": ubar.GetOutputPort("u"),
             "y": f.GetOutputPort("y"),
             "y_star": ref.GetOutputPort("y_star"),
+            "error": error.GetOutputPort("error"),
             "lyapunov": ctrl.GetOutputPort("lyapunov"),
             "tension": plant.GetOutputPort("tension"),
         }
@@ -109,8 +118,12 @@ def render_block_diagram(diagram: Diagram, path: str, max_depth: int = 1) -> str
         return str(target)
     dot = shutil.which("dot")
     if dot is None:
-        raise RuntimeError("rendering needs Graphviz's 'dot' (Debian package graphviz); "
-                           "write a .dot file instead")
-    subprocess.run([dot, f"-T{target.suffix.lstrip('.')}", "-o", str(target)],
-                   input=source.encode(), check=True)
+        raise RuntimeError(
+            "rendering needs Graphviz's 'dot' (Debian package graphviz); write a .dot file instead"
+        )
+    subprocess.run(
+        [dot, f"-T{target.suffix.lstrip('.')}", "-o", str(target)],
+        input=source.encode(),
+        check=True,
+    )
     return str(target)

@@ -47,8 +47,13 @@ def Plant_(T):
         or "slung" (u of size 4, tau_m = 0); ``x0`` the default initial state
         (36 numbers, validated; the paper's hover state if omitted)."""
 
-        def _construct(self, system: str = "manipulator", params: Params | None = None,
-                       x0: np.ndarray | None = None, converter=None):
+        def _construct(
+            self,
+            system: str = "manipulator",
+            params: Params | None = None,
+            x0: np.ndarray | None = None,
+            converter=None,
+        ):
             LeafSystem_[T].__init__(self, converter)
             check_system(system)
             if params is None:
@@ -69,8 +74,13 @@ def Plant_(T):
                 "x", STATE_SIZE, self._calc_x, prerequisites_of_calc={self.xc_ticket()}
             )
             self.DeclareVectorOutputPort(
-                "tension", 3, self._calc_tension,
-                prerequisites_of_calc={self.xc_ticket(), self.input_port_ticket(self.get_input_port(0).get_index())},
+                "tension",
+                3,
+                self._calc_tension,
+                prerequisites_of_calc={
+                    self.xc_ticket(),
+                    self.input_port_ticket(self.get_input_port(0).get_index()),
+                },
             )
 
         def _construct_copy(self, other, converter=None):

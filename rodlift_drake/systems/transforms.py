@@ -30,8 +30,9 @@ def StateTransform_(T):
     class Impl(LeafSystem_[T]):
         """y = f([x]) of the chosen problem; input port ``x``, output port ``y``."""
 
-        def _construct(self, problem: str = "manipulator", params: Params | None = None,
-                       converter=None):
+        def _construct(
+            self, problem: str = "manipulator", params: Params | None = None, converter=None
+        ):
             LeafSystem_[T].__init__(self, converter)
             check_system(problem)
             if params is None:
@@ -40,9 +41,7 @@ def StateTransform_(T):
             self._pv = params.vector()
             self._f = CasadiEvaluator(transform_functions(problem)["f"], varying=(0,))
             x = self.DeclareVectorInputPort("x", 36)
-            self.DeclareVectorOutputPort(
-                "y", 18, self._calc_y, prerequisites_of_calc={x.ticket()}
-            )
+            self.DeclareVectorOutputPort("y", 18, self._calc_y, prerequisites_of_calc={x.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.problem, other.params, converter=converter)
@@ -62,8 +61,13 @@ def InputTransform_(T):
     class Impl(LeafSystem_[T]):
         """u = ubar_x(v); input ports ``x`` (36) and ``v``, output port ``u``."""
 
-        def _construct(self, problem: str = "manipulator", params: Params | None = None,
-                       gains: np.ndarray | None = None, converter=None):
+        def _construct(
+            self,
+            problem: str = "manipulator",
+            params: Params | None = None,
+            gains: np.ndarray | None = None,
+            converter=None,
+        ):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if params is None or gains is None:
