@@ -199,3 +199,10 @@ def test_user_trajectory_reference_runs(tmp_path):
     res = simulate(scenario, out_dir=tmp_path)
     assert math.isfinite(res.summary["position_error_final_m"])
     assert (tmp_path / "figure.png").exists()
+
+
+def test_animation_is_a_self_contained_html_file(tmp_path):
+    simulate(short("slung", duration=1.0, output={"animation": True}), out_dir=tmp_path)
+    html = (tmp_path / "animation.html").read_text()
+    assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:500].lower()
+    assert len(html) > 100_000 and "animation" in html
