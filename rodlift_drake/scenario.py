@@ -126,54 +126,52 @@ def _params(section: str, data: Any, base: Params) -> Params:
         raise ScenarioError(f"{section}: {exc}") from exc
 
 
+REFERENCE_KEYS = {
+    "paper": {
+        "radius",
+        "height",
+        "z_amplitude",
+        "period",
+        "z_period",
+        "tilt_deg",
+        "phase_deg",
+        "center_xy",
+    },
+    "hover": {"position", "axis"},
+}
+INITIAL_STATE_KEYS = {
+    "paper": set(),
+    "equilibrium": {"rod_spin"},
+    "rest": {"rod_position", "rod_axis", "uav_axis", "rod_spin"},
+    "full": {"x"},
+}
+
+
+def _variant(
+    section: str, data: Any, variants: dict[str, set[str]], default: str
+) -> tuple[str, dict]:
+    """A section with a ``type`` key choosing among ``variants`` (each its allowed keys)."""
+    data = _keys(section, data or {"type": default}, {"type"}.union(*variants.values()))
+    kind = data.get("type", default)
+    if kind not in variants:
+        raise ScenarioError(f"{section}.type must be one of {sorted(variants)}, got {kind!r}")
+    args = {k: v for k, v in data.items() if k != "type"}
+    return kind, _keys(f"{section} ({kind})", args, variants[kind])
+
+
 def _reference(data: Any) -> Reference:
     if isinstance(data, Reference):  # Python API: any Reference object
         return data
-    data = _keys(
-        "reference",
-        data or {"type": "paper"},
-        {
-            "type",
-            "radius",
-            "height",
-            "z_amplitude",
-            "period",
-            "z_period",
-            "tilt_deg",
-            "phase_deg",
-            "center_xy",
-            "position",
-            "axis",
-        },
-    )
-    kind = data.get("type", "paper")
-    args = {k: v for k, v in data.items() if k != "type"}
+    kind, args = _variant("reference", data, REFERENCE_KEYS, "paper")
     try:
-        if kind == "paper":
-            _keys(
-                "reference (paper)",
-                args,
-                {
-                    "radius",
-                    "height",
-                    "z_amplitude",
-                    "period",
-                    "z_period",
-                    "tilt_deg",
-                    "phase_deg",
-                    "center_xy",
-                },
-            )
-            for k in ("period", "z_period"):
-                if k in args:
-                    args[k] = _number("reference", k, args[k], positive=True, allow_inf=True)
-            return PaperReference(**args)
         if kind == "hover":
-            _keys("reference (hover)", args, {"position", "axis"})
             return HoverReference(**args)
+        for k in ("period", "z_period"):
+            if k in args:
+                args[k] = _number("reference", k, args[k], positive=True, allow_inf=True)
+        return PaperReference(**args)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"reference: {exc}") from exc
-    raise ScenarioError(f"reference.type must be 'paper' or 'hover', got {kind!r}")
 
 
 def _gains(problem: str, laws: dict[str, str], data: Any) -> np.ndarray:
@@ -191,54 +189,30 @@ def _unit(section: str, key: str, value: Any) -> np.ndarray:
     return vec / np.linalg.norm(vec)
 
 
-def _rotation_with_axis(axis: np.ndarray) -> np.ndarray:
-    """Minimal rotation taking e3 to ``axis`` (a half-turn about e1 for -e3)."""
-    e3 = np.array([0.0, 0.0, 1.0])
-    k = np.cross(e3, axis)
-    c = float(e3 @ axis)
-    if c < -1 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + kx + kx @ kx / (1 + c)
-
-
 def _initial_state(data: Any, params: Params, problem: str, reference: Reference) -> np.ndarray:
-    data = _keys(
-        "initial_state",
-        data or {"type": "paper"},
-        {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin", "x"},
-    )
-    kind = data.get("type", "paper")
+    kind, args = _variant("initial_state", data, INITIAL_STATE_KEYS, "paper")
     if kind == "paper":
-        _keys("initial_state (paper)", data, {"type"})
         return hover_state(params)
-    if kind == "equilibrium":
-        _keys("initial_state (equilibrium)", data, {"type", "rod_spin"})
-        jet = reference.jet_vector(problem, 0.0)
-        y_star = flatness_function(problem, 1, 1)(jet, params.vector())[0]
-        x = np.asarray(transform_functions(problem)["h"](y_star, params.vector())).reshape(-1)
-        x[29] = _number("initial_state", "rod_spin", data.get("rod_spin", 0.0))
-        return x
-    if kind == "rest":
-        _keys(
-            "initial_state (rest)",
-            data,
-            {"type", "rod_position", "rod_axis", "uav_axis", "rod_spin"},
-        )
-        p = _vector("initial_state", "rod_position", data.get("rod_position", [0, 0, 0]), 3)
-        r = _rotation_with_axis(_unit("initial_state", "rod_axis", data.get("rod_axis", [0, 0, 1])))
-        R = _rotation_with_axis(_unit("initial_state", "uav_axis", data.get("uav_axis", [0, 0, 1])))
-        spin = _number("initial_state", "rod_spin", data.get("rod_spin", 0.0))
-        x = np.zeros(STATE_SIZE)
-        x[0:3], x[3:12], x[12:15], x[15:24] = p, r.ravel(), p + params.l * r[:, 2], R.ravel()
-        x[29] = spin  # e3^T omega; the joint velocity is unaffected (S(e3) e3 = 0)
-        return x
     if kind == "full":
-        _keys("initial_state (full)", data, {"type", "x"}, {"x"})
-        return _vector("initial_state", "x", data["x"], STATE_SIZE)
-    raise ScenarioError(
-        f"initial_state.type must be 'paper', 'rest', 'equilibrium' or 'full', got {kind!r}"
-    )
+        if "x" not in args:
+            raise ScenarioError("initial_state (full): missing key(s) ['x']")
+        return _vector("initial_state", "x", args["x"], STATE_SIZE)
+    via = problem  # the problem whose h maps y to x
+    if kind == "equilibrium":
+        jet = reference.jet_vector(problem, 0.0)
+        y = np.asarray(flatness_function(problem, 1, 1)(jet, params.vector())[0]).reshape(-1)
+    else:  # rest: rod and UAV at rest with the given axes
+        p = _vector("initial_state", "rod_position", args.get("rod_position", [0, 0, 0]), 3)
+        r = _unit("initial_state", "rod_axis", args.get("rod_axis", [0, 0, 1]))
+        n = _unit("initial_state", "uav_axis", args.get("uav_axis", [0, 0, 1]))
+        zero = np.zeros(3)
+        # the rest state of problem 1's y, mapped by its h: (24b) with p = p_cm - l M/(m+M) r
+        p_cm = p + params.l * params.M / (params.m + params.M) * r
+        y = np.concatenate([p_cm, zero, n, zero, r, zero])
+        via = "manipulator"
+    x = np.asarray(transform_functions(via)["h"](y, params.vector())).reshape(-1)
+    x[29] = _number("initial_state", "rod_spin", args.get("rod_spin", 0.0))  # e3^T omega
+    return x
 
 
 @dataclass
