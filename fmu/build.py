@@ -1,0 +1,364 @@
+"""Build the controller and plant FMUs (FMI 2.0, Model Exchange and Co-Simulation
+in one ``.fmu``) from a scenario.
+
+The FMU holds ``modelDescription.xml``, ``binaries/<platform>/<id>.so`` (built here
+with the system C compiler), ``sources/`` (the hand-written wrapper of
+``rodlift_fmu/c``, the generated ``rodlift_config.h`` and the CasADi-generated
+model code; listed in ``<SourceFiles>`` so importers such as ``fmpy compile``
+rebuild the binary) and ``documentation/index.html`` (the variable table).
+The FMI headers are taken at build time from the installed fmpy
+(``fmpy/c-code``) and are not shipped.
+
+Builds are deterministic: the tag of the generated symbols and the GUID are
+hashes of the content, so the same scenario gives the same FMU, and FMUs that
+differ in anything (start values included) get different GUIDs (libcosim
+unpacks FMUs by GUID) and different symbol names.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import html
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from rodlift_drake.model.embedding import state_to_internal
+from rodlift_drake.scenario import Scenario, load_scenario
+from rodlift_fmu import codegen
+from rodlift_fmu.model_description import c_config, model_description
+from rodlift_fmu.variables import Layout, controller_layout, plant_layout
+
+VERSION = "0.1.0"
+C_DIR = Path(__file__).resolve().parent / "c"
+WRAPPER_SOURCES = {
+    "controller": ("rodlift_fmi2.c", "rodlift_fmi2.h", "rodlift_controller.h"),
+    "plant": ("rodlift_fmi2.c", "rodlift_fmi2.h", "rodlift_plant.h"),
+}
+COMPONENTS = ("controller", "plant")
+DEFAULT_STEP = 1e-3
+DEFAULT_PLANT_MAX_STEP = 1e-3
+
+
+class BuildError(RuntimeError):
+    """The C compiler failed (its output is in the message)."""
+
+
+def fmi_include_dir() -> Path:
+    """The FMI 2.0 headers of the installed fmpy."""
+    import fmpy
+
+    path = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (path / "fmi2Functions.h").is_file():
+        raise BuildError(f"FMI 2.0 headers not found in the installed fmpy ({path})")
+    return path
+
+
+def platform_binary() -> tuple[str, str]:
+    """(binaries/ folder name, shared library suffix) of this machine."""
+    import fmpy
+
+    if fmpy.system == "windows":
+        raise BuildError(
+            "building the FMU binary needs gcc or clang (Linux or macOS); the "
+            "sources/ of an FMU built elsewhere can be compiled with `fmpy compile`"
+        )
+    return fmpy.platform, fmpy.sharedLibraryExtension
+
+
+@dataclass
+class FmuSpec:
+    """Everything an FMU is built from (no file written yet)."""
+
+    component: str
+    scenario: Scenario
+    layout: Layout
+    model_identifier: str
+    functions: dict[str, ca.Function]
+    dependencies: dict[str, dict[str, set[int]]]
+    description: str
+
+
+def _index_sets(
+    layout: Layout,
+    rows: dict[str, list[set[int]]],
+    row_names: list[str],
+    blocks: dict[str, list[str]],
+) -> dict[str, set[int]]:
+    """Per row name, the ScalarVariable indices of the variables it depends on;
+    ``blocks`` maps each sparsity block to the variable names of its columns."""
+    by_name = layout.by_name()
+    out: dict[str, set[int]] = {}
+    for i, name in enumerate(row_names):
+        deps: set[int] = set()
+        for block, names in blocks.items():
+            deps |= {by_name[names[j]].index for j in rows[block][i]}
+        out[name] = deps
+    return out
+
+
+def controller_spec(sc: Scenario) -> FmuSpec:
+    problem = sc.problem
+    ref = sc.reference.family_vector()
+    if ref is None:
+        raise ValueError(
+            "the controller FMU's built-in reference is the paper's family "
+            "(reference type paper or hover); feed other references through the "
+            "jet.* inputs with use_external_reference = true"
+        )
+    jet0 = sc.reference.jet_vector(problem, 0.0)
+    layout = controller_layout(
+        problem, sc.x0, jet0, sc.controller_params.vector(), sc.gains, ref, sc.min_alignment
+    )
+    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade)
+    outputs = layout.names("output")
+    x_names = layout.names("input")[:36]
+    jet_names = layout.names("input")[36:]
+    params = [v.name for v in layout.variables if v.role == "parameter"]
+    consts, gains, refs = params[:9], params[9:26], params[26:35]
+    out_deps = _index_sets(layout, rows, outputs, {"x": x_names, "jet": jet_names})
+    init_deps = _index_sets(
+        layout,
+        rows,
+        outputs,
+        {"x": x_names, "jet": jet_names, "gains": gains, "params": consts, "reference": refs},
+    )
+    by_name = layout.by_name()
+    always = [by_name["use_external_reference"].index]
+    if problem == "slung":
+        always.append(by_name["min_alignment"].index)  # the domain check affects every output
+    for deps in init_deps.values():
+        deps.update(always)
+    laws = ", ".join(f"{k} {v}" for k, v in sorted(sc.laws.items()))
+    desc = (
+        f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}): "
+        "u = ubar_x(v_cl(t, f(x))) (Pereira & Dimarogonas, (20), (37), (66)); scenario "
+        f"{sc.name}"
+    )
+    return FmuSpec(
+        "controller",
+        sc,
+        layout,
+        f"rodlift_controller_{problem}",
+        codegen.model_functions("controller", problem, sc.laws, sc.cascade),
+        {"outputs": out_deps, "initial": init_deps},
+        desc,
+    )
+
+
+def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpec:
+    problem = sc.problem
+    if not (np.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"plant max_step must be finite and > 0, got {max_step!r}")
+    z0 = state_to_internal(sc.x0, sc.plant_params.l)
+    ref = sc.reference.family_vector()
+    if ref is not None:
+        u0 = codegen.evaluate_controller_u0(
+            problem, sc.laws, sc.cascade, sc.x0, ref, sc.gains, sc.controller_params.vector()
+        )
+    else:
+        u0 = np.zeros(7 if problem == "manipulator" else 4)
+    layout = plant_layout(problem, z0, u0, sc.plant_params.vector(), max_step)
+    rows = codegen.plant_dependencies(problem)
+    by_role = {r: layout.names(r) for r in ("output", "input", "state", "derivative")}
+    params = [v.name for v in layout.variables if v.role == "parameter"][:9]
+    row_names = by_role["output"] + by_role["derivative"]
+    known = _index_sets(layout, rows, row_names, {"z": by_role["state"], "u": by_role["input"]})
+    init = _index_sets(
+        layout, rows, row_names, {"z": by_role["state"], "u": by_role["input"], "params": params}
+    )
+    desc = (
+        f"rodlift plant, problem '{problem}': UAV + rod on a ball joint (Pereira & "
+        "Dimarogonas (9b)-(11), (6a)) on the internal state z = (p, q_r, q_R, v, omega, Omega); "
+        f"Co-Simulation: RK4, zero-order-hold input; scenario {sc.name}"
+    )
+    return FmuSpec(
+        "plant",
+        sc,
+        layout,
+        f"rodlift_plant_{problem}",
+        codegen.model_functions("plant", problem),
+        {
+            "outputs": {k: known[k] for k in by_role["output"]},
+            "derivatives": {k: known[k] for k in by_role["derivative"]},
+            "initial": init,
+        },
+        desc,
+    )
+
+
+def _tag(spec: FmuSpec) -> str:
+    data = {
+        "component": spec.component,
+        "problem": spec.scenario.problem,
+        "laws": spec.scenario.laws,
+        "cascade": spec.scenario.cascade,
+        "variables": [
+            [v.name, v.start if v.start is None else float(v.start)] for v in spec.layout.variables
+        ],
+        "version": VERSION,
+        "casadi": ca.__version__,
+    }
+    digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+    return "rl" + digest[:10]
+
+
+def _documentation(spec: FmuSpec, guid: str) -> str:
+    rows = "\n".join(
+        f"<tr><td>{v.vr if v.type == 'Real' else 'B' + str(v.vr)}</td>"
+        f"<td><code>{html.escape(v.name)}"
+        f"</code></td><td>{v.causality}</td><td>{v.variability}</td><td>{v.unit or ''}</td>"
+        f"<td>{'' if v.start is None else html.escape(repr(v.start))}</td>"
+        f"<td>{html.escape(v.description)}</td></tr>"
+        for v in spec.layout.variables
+    )
+    integrator = (
+        "<p>Co-Simulation: classical Runge-Kutta 4 with the inputs held over the "
+        "communication step, in max(1, ceil(h / integrator.max_step - 1e-6)) equal "
+        "substeps; quaternions renormalised after each substep.</p>"
+        if spec.component == "plant"
+        else "<p>Stateless and direct feedthrough: after setting the inputs at a "
+        "communication point, fmi2GetReal returns u for those inputs at that time. "
+        "fmi2DoStep only advances time.</p>"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{spec.model_identifier}"
+        f"</title></head><body><h1>{spec.model_identifier}</h1><p>{html.escape(spec.description)}"
+        f"</p><p>GUID {guid}; FMI 2.0 Model Exchange and Co-Simulation.</p>{integrator}"
+        "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>variability</th>"
+        f"<th>unit</th><th>start</th><th>description</th></tr>{rows}</table></body></html>\n"
+    )
+
+
+def _compile(src: Path, sources: list[str], target: Path, cc: str | None, opt: str) -> None:
+    compiler = cc or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if compiler is None:
+        raise BuildError("no C compiler found (install gcc, or set CC)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [
+        compiler,
+        "-shared",
+        "-fPIC",
+        opt,
+        "-std=gnu99",
+        "-fvisibility=hidden",
+        "-Wl,--no-undefined",
+        f"-I{src}",
+        f"-I{fmi_include_dir()}",
+        *[str(src / s) for s in sources],
+        "-o",
+        str(target),
+        "-lm",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling the FMU failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+
+
+def _zip(folder: Path, out: Path) -> None:
+    """Deterministic zip (sorted names, fixed timestamps)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), (2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes())
+    os.replace(tmp, out)
+
+
+def build_fmu(
+    spec: FmuSpec,
+    out: str | Path,
+    *,
+    cc: str | None = None,
+    opt: str = "-O2",
+    build_dir: str | Path | None = None,
+    stop_time: float | None = None,
+    step_size: float = DEFAULT_STEP,
+) -> Path:
+    """Generate, compile and zip ``spec`` into ``out``; returns the path."""
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="rodlift_fmu_") as tmp:
+        root = Path(build_dir) if build_dir is not None else Path(tmp)
+        if root.exists() and build_dir is not None:
+            shutil.rmtree(root)
+        src = root / "sources"
+        src.mkdir(parents=True)
+        tag = _tag(spec)
+        model_c, model_h = codegen.generate(spec.functions, tag, src)
+        for name in WRAPPER_SOURCES[spec.component]:
+            shutil.copyfile(C_DIR / name, src / name)
+        source_files = ["rodlift_fmi2.c", model_c]
+        sc = spec.scenario
+
+        def md(guid: str) -> str:
+            return model_description(
+                spec.layout,
+                model_identifier=spec.model_identifier,
+                guid=guid,
+                description=spec.description,
+                version=VERSION,
+                generation_tool=f"rodlift_fmu {VERSION} (CasADi {ca.__version__})",
+                source_files=source_files,
+                stop_time=sc.duration if stop_time is None else stop_time,
+                step_size=step_size,
+                output_dependencies=spec.dependencies["outputs"],
+                derivative_dependencies=spec.dependencies.get("derivatives", {}),
+                initial_dependencies=spec.dependencies["initial"],
+            )
+
+        def config(guid: str) -> str:
+            return c_config(
+                spec.layout, guid=guid, model_name=spec.model_identifier, tag=tag, header=model_h
+            )
+
+        digest = hashlib.sha256()
+        for name in sorted(p.name for p in src.iterdir()):
+            digest.update(name.encode() + b"\0" + (src / name).read_bytes())
+        digest.update(md("{GUID}").encode() + config("{GUID}").encode())
+        guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=4)) + "}"
+        (src / "rodlift_config.h").write_text(config(guid))
+        (root / "modelDescription.xml").write_text(md(guid))
+        doc = root / "documentation"
+        doc.mkdir()
+        (doc / "index.html").write_text(_documentation(spec, guid))
+        plat, ext = platform_binary()
+        _compile(
+            src, source_files, root / "binaries" / plat / f"{spec.model_identifier}{ext}", cc, opt
+        )
+        _zip(root, out)
+    return out
+
+
+def export_fmu(
+    scenario: str | Path | dict[str, Any] | Scenario,
+    out: str | Path,
+    component: str = "controller",
+    *,
+    plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
+    cc: str | None = None,
+    opt: str = "-O2",
+    build_dir: str | Path | None = None,
+) -> Path:
+    """Export the ``component`` ("controller" or "plant") of ``scenario`` as an FMU.
+
+    Start values come from the scenario: the controller's constants
+    (``controller_model``), gains, reference family and x0 (inputs); the
+    plant's constants and z0 = state_to_internal(x0). Returns ``out``."""
+    if component not in COMPONENTS:
+        raise ValueError(f"component must be one of {list(COMPONENTS)}, got {component!r}")
+    sc = load_scenario(scenario)
+    spec = controller_spec(sc) if component == "controller" else plant_spec(sc, plant_max_step)
+    return build_fmu(spec, out, cc=cc, opt=opt, build_dir=build_dir)

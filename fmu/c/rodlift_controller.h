@@ -1,0 +1,121 @@
+/* rodlift controller FMU: the whole controller, measured state in, plant input out,
+ *   u = ubar_x(v_cl(t, f([x]))), paper (20), (37), (66),
+ * evaluated by two CasADi-generated functions of rodlift_drake.model.functions:
+ *   RL_FN_REF(t, reference[9]) -> jet        (reference_jet_function: the paper's family)
+ *   RL_FN_FB(x[36], jet, gains[17], params[9]) -> (u, V, W, position_error[3], rTn)
+ *                                            (feedback_function with jet_input=True)
+ * With use_external_reference = true the jet comes from the jet.* inputs instead.
+ * Stateless: doStep only advances time; outputs are recomputed when an input, a
+ * parameter or the time changed (direct feedthrough).
+ *
+ * Included by rodlift_fmi2.c (one translation unit); everything is static.
+ */
+
+static int rl_model_setup(RLInstance *c) {
+    casadi_int a = 0, r = 0, iw = 0, w = 0, a2 = 0, r2 = 0, iw2 = 0, w2 = 0;
+    RL_FN_REF_WORK(&a, &r, &iw, &w);
+    RL_FN_FB_WORK(&a2, &r2, &iw2, &w2);
+    if (a2 > a) a = a2;
+    if (r2 > r) r = r2;
+    if (iw2 > iw) iw = iw2;
+    if (w2 > w) w = w2;
+    if (a < 4) a = 4;
+    if (r < 5) r = 5;
+    c->arg = (const double **)rl_calloc(c, (size_t)a, sizeof(double *));
+    c->res = (double **)rl_calloc(c, (size_t)r, sizeof(double *));
+    c->iw = (long long *)rl_calloc(c, (size_t)iw, sizeof(casadi_int));
+    c->w = (double *)rl_calloc(c, (size_t)w, sizeof(double));
+    c->scratch = (double *)rl_calloc(c, RL_N_JET + 4, sizeof(double));
+    return (c->arg && c->res && c->iw && c->w && c->scratch) ? 0 : 1;
+}
+
+static void rl_model_teardown(RLInstance *c) {
+    rl_free(c, (void *)c->arg);
+    rl_free(c, c->res);
+    rl_free(c, c->iw);
+    rl_free(c, c->w);
+    rl_free(c, c->scratch);
+    c->arg = NULL;
+    c->res = NULL;
+    c->iw = NULL;
+    c->w = NULL;
+    c->scratch = NULL;
+}
+
+static void rl_controller_fail_outputs(RLInstance *c) {
+    int i;
+    for (i = RL_VR_OUTPUTS; i < RL_VR_OUTPUTS + RL_N_OUTPUTS; ++i) c->d.r[i] = NAN;
+}
+
+/* 0 on success; logs and returns 1 on failure */
+static int rl_model_compute(RLInstance *c) {
+    double *r = c->d.r;
+    double *jet_buf = c->scratch;
+    double rtn_local = 0.0;
+    const double *jet;
+    double t = c->d.time;
+    int i;
+    if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) {
+        jet = r + RL_VR_JET;
+    } else {
+        c->arg[0] = &t;
+        c->arg[1] = r + RL_VR_REFERENCE;
+        c->res[0] = jet_buf;
+        if (RL_FN_REF((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+            rl_error(c, "the reference jet could not be evaluated at t = %g", t);
+            rl_controller_fail_outputs(c);
+            return 1;
+        }
+        jet = jet_buf;
+    }
+    c->arg[0] = r + RL_VR_X;
+    c->arg[1] = jet;
+    c->arg[2] = r + RL_VR_GAINS;
+    c->arg[3] = r + RL_VR_PARAMS;
+    c->res[0] = r + RL_VR_U;
+    c->res[1] = r + RL_VR_LYAPUNOV;
+    c->res[2] = r + RL_VR_LYAPUNOV_RATE;
+    c->res[3] = r + RL_VR_POSITION_ERROR;
+#if RL_VR_RTN >= 0
+    c->res[4] = r + RL_VR_RTN;
+#else
+    c->res[4] = &rtn_local;
+#endif
+    if (RL_FN_FB((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+        rl_error(c, "the controller could not be evaluated at t = %g", t);
+        rl_controller_fail_outputs(c);
+        return 1;
+    }
+    (void)rtn_local;
+#if RL_VR_RTN >= 0
+    /* problem 2: the domain of U^cl (56) is r^T n > 0 */
+    if (!(r[RL_VR_RTN] > r[RL_VR_MIN_ALIGNMENT])) {
+        rl_error(c, "outside the controller's domain at t = %g: r^T n = (r e3)^T (R e3) = %g <= "
+                    "min_alignment = %g (the rod axis is too far from the thrust axis; U^cl of "
+                    "(56) is undefined at r^T n = 0)", t, r[RL_VR_RTN], r[RL_VR_MIN_ALIGNMENT]);
+        rl_controller_fail_outputs(c);
+        return 1;
+    }
+#endif
+    for (i = RL_VR_OUTPUTS; i < RL_VR_OUTPUTS + RL_N_OUTPUTS; ++i) {
+        if (!rl_finite(r[i])) {
+            rl_error(c, "the controller output %s is not finite (%g) at t = %g", RL_REALS[i].name,
+                     r[i], t);
+            rl_controller_fail_outputs(c);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int rl_model_check(RLInstance *c) {
+    (void)c;
+    return 0; /* every parameter was checked when it was set */
+}
+
+static int rl_model_step(RLInstance *c, double t, double h) {
+    (void)c;
+    (void)t;
+    (void)h;
+    return 0; /* stateless */
+}

@@ -1,0 +1,49 @@
+/* rodlift FMI 2.0 wrapper: types shared by the wrapper (rodlift_fmi2.c), the
+ * generated configuration (rodlift_config.h) and the component models
+ * (rodlift_controller.h, rodlift_plant.h).
+ *
+ * Everything lives in one translation unit (rodlift_fmi2.c includes the
+ * configuration and the component), so that every helper is `static`; the only
+ * other translation unit is the CasADi-generated model code, whose symbols
+ * carry a prefix unique to the FMU. No global or thread-local mutable state:
+ * all state is in the instance.
+ */
+#ifndef RODLIFT_FMI2_H
+#define RODLIFT_FMI2_H
+
+/* causality / role of a Real variable */
+enum {
+    RL_INPUT = 0,
+    RL_OUTPUT = 1,
+    RL_PARAMETER = 2,
+    RL_STATE = 3,      /* local, continuous, initial="exact" (plant's internal z) */
+    RL_DERIVATIVE = 4  /* local, continuous, initial="calculated" */
+};
+
+/* variability of a parameter */
+enum { RL_CONTINUOUS = 0, RL_FIXED = 1, RL_TUNABLE = 2 };
+
+/* admissible values */
+enum {
+    RL_CHECK_NONE = 0,
+    RL_CHECK_FINITE = 1,    /* finite */
+    RL_CHECK_POSITIVE = 2,  /* finite and > 0 (physical constants, step sizes) */
+    RL_CHECK_NONNEG = 3,    /* finite and >= 0 */
+    RL_CHECK_UNIT = 4       /* finite, 0 <= v < 1 */
+};
+
+typedef struct {
+    const char *name;
+    int causality;
+    int variability;
+    int check;
+    double start;
+} RLRealInfo;
+
+typedef struct {
+    const char *name;
+    int variability;
+    int start;
+} RLBoolInfo;
+
+#endif

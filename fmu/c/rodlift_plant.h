@@ -1,0 +1,172 @@
+/* rodlift plant FMU: the UAV + rod on a ball joint, paper (9b)-(11), (6a), on the
+ * internal 20-state z = (p, q_r, q_R, v, omega, Omega) (unit quaternions
+ * (w, x, y, z) of the rod and the UAV), by three CasADi-generated functions of
+ * rodlift_drake.model.functions.plant_functions:
+ *   RL_FN_ZDOT(z, u, params) -> z'           (the ME derivatives)
+ *   RL_FN_XOFZ(z, params) -> x[36]           (the outputs; normalises the quaternions)
+ *   RL_FN_TENSION(x, u, params) -> T[3]      (the internal force of (6a))
+ *
+ * Co-Simulation integrator: classical fixed-step Runge-Kutta 4 with the input
+ * held constant over the communication step (zero-order hold), in
+ * n = max(1, ceil(h / max_step - 1e-6)) equal substeps of h/n (the 1e-6
+ * tolerates masters whose step arrives with round-off, e.g. libcosim's
+ * 0.0009999999999999985 for 1 ms), max_step the parameter integrator.max_step;
+ * both quaternions are renormalised after every substep (the exact flow keeps
+ * them unit; the outputs do not depend on their norm).
+ *
+ * Included by rodlift_fmi2.c (one translation unit); everything is static.
+ */
+
+#define RL_MAX_SUBSTEPS 100000000.0
+
+static int rl_model_setup(RLInstance *c) {
+    casadi_int a = 0, r = 0, iw = 0, w = 0, a2 = 0, r2 = 0, iw2 = 0, w2 = 0;
+    RL_FN_ZDOT_WORK(&a, &r, &iw, &w);
+    RL_FN_XOFZ_WORK(&a2, &r2, &iw2, &w2);
+    if (a2 > a) a = a2;
+    if (r2 > r) r = r2;
+    if (iw2 > iw) iw = iw2;
+    if (w2 > w) w = w2;
+    RL_FN_TENSION_WORK(&a2, &r2, &iw2, &w2);
+    if (a2 > a) a = a2;
+    if (r2 > r) r = r2;
+    if (iw2 > iw) iw = iw2;
+    if (w2 > w) w = w2;
+    if (a < 3) a = 3;
+    if (r < 1) r = 1;
+    c->arg = (const double **)rl_calloc(c, (size_t)a, sizeof(double *));
+    c->res = (double **)rl_calloc(c, (size_t)r, sizeof(double *));
+    c->iw = (long long *)rl_calloc(c, (size_t)iw, sizeof(casadi_int));
+    c->w = (double *)rl_calloc(c, (size_t)w, sizeof(double));
+    /* z, zt, k1..k4 */
+    c->scratch = (double *)rl_calloc(c, 6 * RL_N_STATES, sizeof(double));
+    return (c->arg && c->res && c->iw && c->w && c->scratch) ? 0 : 1;
+}
+
+static void rl_model_teardown(RLInstance *c) {
+    rl_free(c, (void *)c->arg);
+    rl_free(c, c->res);
+    rl_free(c, c->iw);
+    rl_free(c, c->w);
+    rl_free(c, c->scratch);
+    c->arg = NULL;
+    c->res = NULL;
+    c->iw = NULL;
+    c->w = NULL;
+    c->scratch = NULL;
+}
+
+static int rl_plant_zdot(RLInstance *c, const double *z, double *zdot) {
+    c->arg[0] = z;
+    c->arg[1] = c->d.r + RL_VR_U;
+    c->arg[2] = c->d.r + RL_VR_PARAMS;
+    c->res[0] = zdot;
+    return RL_FN_ZDOT((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0);
+}
+
+static double rl_quat_norm(const double *q) {
+    return sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+}
+
+static int rl_plant_quaternions_ok(RLInstance *c, const double *z) {
+    double nr = rl_quat_norm(z + RL_Z_QR), nR = rl_quat_norm(z + RL_Z_QUAV);
+    if (nr > 1e-9 && nR > 1e-9 && rl_finite(nr) && rl_finite(nR)) return 1;
+    rl_error(c, "the state's quaternions must be non-zero: |q_r| = %g, |q_R| = %g", nr, nR);
+    return 0;
+}
+
+static int rl_model_compute(RLInstance *c) {
+    double *r = c->d.r;
+    const double *z = r + RL_VR_STATES;
+    int i;
+    if (!rl_plant_quaternions_ok(c, z)) return 1;
+    c->arg[0] = z;
+    c->arg[1] = r + RL_VR_PARAMS;
+    c->res[0] = r + RL_VR_XOUT;
+    if (RL_FN_XOFZ((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+        rl_error(c, "the state x could not be evaluated");
+        return 1;
+    }
+    c->arg[0] = r + RL_VR_XOUT;
+    c->arg[1] = r + RL_VR_U;
+    c->arg[2] = r + RL_VR_PARAMS;
+    c->res[0] = r + RL_VR_TENSION;
+    if (RL_FN_TENSION((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+        rl_error(c, "the internal force T could not be evaluated");
+        return 1;
+    }
+    if (rl_plant_zdot(c, z, r + RL_VR_DERIVATIVES) != 0) {
+        rl_error(c, "the derivatives could not be evaluated");
+        return 1;
+    }
+    for (i = 0; i < RL_N_OUTPUTS; ++i) {
+        if (!rl_finite(r[RL_VR_OUTPUTS + i])) {
+            rl_error(c, "the output %s is not finite (%g) at t = %g", RL_REALS[RL_VR_OUTPUTS + i].name,
+                     r[RL_VR_OUTPUTS + i], c->d.time);
+            return 1;
+        }
+    }
+    for (i = 0; i < RL_N_STATES; ++i) {
+        if (!rl_finite(r[RL_VR_DERIVATIVES + i])) {
+            rl_error(c, "the derivative %s is not finite (%g) at t = %g",
+                     RL_REALS[RL_VR_DERIVATIVES + i].name, r[RL_VR_DERIVATIVES + i], c->d.time);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int rl_model_check(RLInstance *c) {
+    return rl_plant_quaternions_ok(c, c->d.r + RL_VR_STATES) ? 0 : 1;
+}
+
+static void rl_plant_normalise(double *q) {
+    double n = rl_quat_norm(q);
+    int k;
+    for (k = 0; k < 4; ++k) q[k] /= n;
+}
+
+static int rl_model_step(RLInstance *c, double t, double h) {
+    double *z = c->scratch, *zt = z + RL_N_STATES, *k1 = zt + RL_N_STATES, *k2 = k1 + RL_N_STATES,
+           *k3 = k2 + RL_N_STATES, *k4 = k3 + RL_N_STATES;
+    double ratio = h / c->d.r[RL_VR_MAX_STEP], dt;
+    long n, s;
+    int i;
+    if (!(ratio < RL_MAX_SUBSTEPS)) {
+        rl_error(c, "fmi2DoStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
+                 h, c->d.r[RL_VR_MAX_STEP]);
+        return 1;
+    }
+    n = (long)ceil(ratio - 1e-6);
+    if (n < 1) n = 1;
+    dt = h / (double)n;
+    memcpy(z, c->d.r + RL_VR_STATES, RL_N_STATES * sizeof(double));
+    if (!rl_plant_quaternions_ok(c, z)) return 1;
+    for (s = 0; s < n; ++s) {
+        if (rl_plant_zdot(c, z, k1) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + 0.5 * dt * k1[i];
+        if (rl_plant_zdot(c, zt, k2) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + 0.5 * dt * k2[i];
+        if (rl_plant_zdot(c, zt, k3) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + dt * k3[i];
+        if (rl_plant_zdot(c, zt, k4) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i)
+            z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        for (i = 0; i < RL_N_STATES; ++i) {
+            if (!rl_finite(z[i])) {
+                rl_error(c, "fmi2DoStep: the state %s became non-finite in the step from t = %g "
+                            "(substep %ld of %ld); the input u is probably too large",
+                         RL_REALS[RL_VR_STATES + i].name, t, s + 1, n);
+                return 1;
+            }
+        }
+        if (!rl_plant_quaternions_ok(c, z)) return 1;
+        rl_plant_normalise(z + RL_Z_QR);
+        rl_plant_normalise(z + RL_Z_QUAV);
+    }
+    memcpy(c->d.r + RL_VR_STATES, z, RL_N_STATES * sizeof(double));
+    return 0;
+fail:
+    rl_error(c, "fmi2DoStep: the derivatives could not be evaluated in the step from t = %g", t);
+    return 1;
+}

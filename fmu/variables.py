@@ -1,0 +1,467 @@
+"""The variables of the two FMUs: names, value references, causality, units, start values.
+
+Names follow the public layouts of ``rodlift_drake`` (and the columns of ``log.csv``):
+
+- state x (36, paper (4)): ``x.p_x .. x.p_z``, ``x.r_11 .. x.r_33`` (row-major),
+  ``x.P_*``, ``x.R_11 .. x.R_33``, ``x.v_*``, ``x.omega_*`` (rod body frame),
+  ``x.V_*``, ``x.Omega_*`` (UAV body frame);
+- input u: ``u.U``, ``u.tau_x .. u.tau_z`` and, problem 1 only, ``u.tau_m_x .. u.tau_m_z``;
+- constants (``rodlift_drake.params.FIELDS``): ``m, M, jxy, jzz, Jxx, Jyy, Jzz, l, g``;
+- gains (``rodlift_drake.model.gains.GAIN_FIELDS``): ``gains.position.kp`` etc.;
+- reference family (``rodlift_drake.model.references.REFERENCE_FIELDS``):
+  ``reference.center_x`` etc.;
+- reference jet (controller inputs, used when ``use_external_reference`` is true):
+  ``jet.p_star_d{k}_{x,y,z}`` = d^k p*/dt^k, k = 0..4 (problem 1) or 0..6 (problem 2),
+  and, problem 1, ``jet.r_star_d{k}_{x,y,z}`` = d^k r*/dt^k, k = 0..4;
+- plant internal state z (20): ``z.p_*``, ``z.q_r_{w,x,y,z}``, ``z.q_R_{w,x,y,z}``,
+  ``z.v_*``, ``z.omega_*``, ``z.Omega_*`` and derivatives ``der(z.p_x)`` etc.
+
+Real value references are 0..n-1 in the order of ``ModelVariables``; the Boolean
+``use_external_reference`` has Boolean value reference 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rodlift_drake.model.embedding import INTERNAL_SLICES
+from rodlift_drake.model.functions import check_system
+from rodlift_drake.model.gains import GAIN_FIELDS
+from rodlift_drake.model.references import REFERENCE_FIELDS, REFERENCE_UNITS
+from rodlift_drake.params import FIELDS, UNITS
+
+# C-side roles and checks (rodlift_fmi2.h)
+ROLE = {
+    "input": "RL_INPUT",
+    "output": "RL_OUTPUT",
+    "parameter": "RL_PARAMETER",
+    "state": "RL_STATE",
+    "derivative": "RL_DERIVATIVE",
+}
+VARIABILITY = {"continuous": "RL_CONTINUOUS", "fixed": "RL_FIXED", "tunable": "RL_TUNABLE"}
+CHECK = {
+    None: "RL_CHECK_NONE",
+    "finite": "RL_CHECK_FINITE",
+    "positive": "RL_CHECK_POSITIVE",
+    "nonneg": "RL_CHECK_NONNEG",
+    "unit": "RL_CHECK_UNIT",
+}
+
+#: Unit definitions (FMI 2.0 BaseUnit exponents) of every unit used.
+UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "rad": {"rad": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "kg.m2": {"kg": 1, "m": 2},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "m/s3": {"m": 1, "s": -3},
+    "m/s4": {"m": 1, "s": -4},
+    "m/s5": {"m": 1, "s": -5},
+    "m/s6": {"m": 1, "s": -6},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+    "1/s3": {"s": -3},
+    "1/s4": {"s": -4},
+}
+
+XYZ = ("x", "y", "z")
+IJ = tuple(f"{i}{j}" for i in range(1, 4) for j in range(1, 4))
+
+
+@dataclass
+class Variable:
+    name: str
+    role: str  # input, output, parameter, state, derivative
+    description: str
+    start: float | bool | None = None
+    unit: str | None = None
+    variability: str = "continuous"  # continuous, fixed, tunable
+    check: str | None = "finite"
+    type: str = "Real"
+    vr: int = -1
+    index: int = -1  # 1-based ScalarVariable index
+    derivative_of: str | None = None  # name of the state (derivatives)
+
+    @property
+    def causality(self) -> str:
+        return {"state": "local", "derivative": "local"}.get(self.role, self.role)
+
+    @property
+    def initial(self) -> str | None:
+        if self.role in ("output", "derivative"):
+            return "calculated"
+        if self.role in ("parameter", "state"):
+            return "exact"
+        return None
+
+
+@dataclass
+class Layout:
+    """The variables of one FMU and the offsets the C code needs."""
+
+    component: str
+    problem: str
+    variables: list[Variable] = field(default_factory=list)
+    offsets: dict[str, int] = field(default_factory=dict)  # C macros RL_VR_* -> vr
+
+    @property
+    def reals(self) -> list[Variable]:
+        return [v for v in self.variables if v.type == "Real"]
+
+    @property
+    def booleans(self) -> list[Variable]:
+        return [v for v in self.variables if v.type == "Boolean"]
+
+    def by_name(self) -> dict[str, Variable]:
+        return {v.name: v for v in self.variables}
+
+    def names(self, role: str) -> list[str]:
+        return [v.name for v in self.variables if v.role == role]
+
+    def add(self, var: Variable, macro: str | None = None) -> Variable:
+        if var.type == "Real":
+            var.vr = len(self.reals)
+        else:
+            var.vr = len(self.booleans)
+        self.variables.append(var)
+        var.index = len(self.variables)
+        if macro is not None:
+            self.offsets[macro] = var.vr
+        return var
+
+    def finish(self) -> Layout:
+        """Reals first (value reference = position), then the Booleans."""
+        self.variables = self.reals + self.booleans
+        for i, v in enumerate(self.variables):
+            v.index = i + 1
+        return self
+
+
+STATE_BLOCKS = (
+    ("p", "rod position (centre of mass), inertial", "m", XYZ),
+    ("r", "rod attitude r (rotation matrix, row-major), entry", None, IJ),
+    ("P", "UAV position, inertial", "m", XYZ),
+    ("R", "UAV attitude R (rotation matrix, row-major), entry", None, IJ),
+    ("v", "rod velocity, inertial", "m/s", XYZ),
+    ("omega", "rod angular velocity, rod body frame", "rad/s", XYZ),
+    ("V", "UAV velocity, inertial", "m/s", XYZ),
+    ("Omega", "UAV angular velocity, UAV body frame", "rad/s", XYZ),
+)
+
+
+def state_names() -> list[str]:
+    return [f"x.{b}_{c}" for b, _, _, comps in STATE_BLOCKS for c in comps]
+
+
+def _state_variables(role: str, x0: np.ndarray | None) -> list[Variable]:
+    out, k = [], 0
+    for block, desc, unit, comps in STATE_BLOCKS:
+        for c in comps:
+            start = None if x0 is None else float(x0[k])
+            out.append(Variable(f"x.{block}_{c}", role, f"x[{k + 1}]: {desc} {c}", start, unit))
+            k += 1
+    return out
+
+
+def input_names(problem: str) -> list[str]:
+    names = ["u.U"] + [f"u.tau_{c}" for c in XYZ]
+    if problem == "manipulator":
+        names += [f"u.tau_m_{c}" for c in XYZ]
+    return names
+
+
+def _input_variables(problem: str, role: str, start: np.ndarray | None) -> list[Variable]:
+    descs = ["total thrust U along the UAV's third body axis"] + [
+        f"UAV body torque tau_{c}" for c in XYZ
+    ]
+    units = ["N"] + ["N.m"] * 3
+    if problem == "manipulator":
+        descs += [f"joint torque tau_m_{c} on the rod (rod body frame)" for c in XYZ]
+        units += ["N.m"] * 3
+    return [
+        Variable(n, role, d, None if start is None else float(start[i]), unit)
+        for i, (n, d, unit) in enumerate(zip(input_names(problem), descs, units, strict=True))
+    ]
+
+
+PARAM_DESCRIPTIONS = {
+    "m": "rod mass m",
+    "M": "UAV mass M",
+    "jxy": "rod inertia j_xy (about its 1st and 2nd axes)",
+    "jzz": "rod inertia j_zz (about its axis)",
+    "Jxx": "UAV inertia J_xx",
+    "Jyy": "UAV inertia J_yy",
+    "Jzz": "UAV inertia J_zz",
+    "l": "distance joint (UAV centre of mass) to rod centre of mass",
+    "g": "gravity",
+}
+
+
+def _param_variables(values: np.ndarray, variability: str, whose: str) -> list[Variable]:
+    return [
+        Variable(
+            name,
+            "parameter",
+            f"{PARAM_DESCRIPTIONS[name]} ({whose})",
+            float(values[i]),
+            UNITS[name],
+            variability,
+            "positive",
+        )
+        for i, name in enumerate(FIELDS)
+    ]
+
+
+def jet_names(problem: str) -> list[str]:
+    prob = check_system(problem)
+    blocks = ["p_star"] + (["r_star"] if prob.has_axis_reference else [])
+    return [f"jet.{b}_d{k}_{c}" for b in blocks for k in range(prob.jet_order + 1) for c in XYZ]
+
+
+def _jet_units(block: str, k: int) -> str | None:
+    if block == "p_star":
+        return "m" if k == 0 else ("m/s" if k == 1 else f"m/s{k}")
+    return None if k == 0 else ("1/s" if k == 1 else f"1/s{k}")
+
+
+def controller_layout(
+    problem: str,
+    x0: np.ndarray,
+    jet0: np.ndarray,
+    controller_params: np.ndarray,
+    gains: np.ndarray,
+    reference: np.ndarray,
+    min_alignment: float,
+) -> Layout:
+    """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
+    rTn; parameters: constants, gains, reference family, (problem 2) min_alignment;
+    Boolean parameter use_external_reference."""
+    prob = check_system(problem)
+    lay = Layout("controller", problem)
+    for i, v in enumerate(_state_variables("input", x0)):
+        v.description = "measured state " + v.description
+        lay.add(v, "RL_VR_X" if i == 0 else None)
+    names = jet_names(problem)
+    for i, name in enumerate(names):
+        block, rest = name[4:].split("_d")
+        k = int(rest.split("_")[0])
+        sym = "p*" if block == "p_star" else "r*"
+        lay.add(
+            Variable(
+                name,
+                "input",
+                f"external reference: d^{k}/dt^{k} {sym} {name[-1]} (used if "
+                "use_external_reference)",
+                float(jet0[i]),
+                _jet_units(block, k),
+            ),
+            "RL_VR_JET" if i == 0 else None,
+        )
+    for i, v in enumerate(_input_variables(problem, "output", None)):
+        lay.add(v, "RL_VR_U" if i == 0 else None)
+    lay.offsets["RL_VR_OUTPUTS"] = lay.offsets["RL_VR_U"]
+    lay.add(Variable("V", "output", "Lyapunov function V of the tracking error"), "RL_VR_LYAPUNOV")
+    lay.add(
+        Variable("W", "output", "W = dV/dt along the transformed field Y"), "RL_VR_LYAPUNOV_RATE"
+    )
+    point = (
+        "centre of mass (m p + M P)/(m + M)" if problem == "manipulator" else "p - jxy/(l m) r e3"
+    )
+    for i, c in enumerate(XYZ):
+        lay.add(
+            Variable(
+                f"position_error_{c}",
+                "output",
+                f"tracked point's error y[0:3] - y*[0:3], {c} (tracked point: {point}, "
+                "with the controller's constants)",
+                unit="m",
+            ),
+            "RL_VR_POSITION_ERROR" if i == 0 else None,
+        )
+    if problem == "slung":
+        lay.add(
+            Variable(
+                "rTn",
+                "output",
+                "r^T n = (r e3)^T (R e3); the controller's domain is r^T n > min_alignment",
+            ),
+            "RL_VR_RTN",
+        )
+    else:
+        lay.offsets["RL_VR_RTN"] = -1
+    lay.offsets["RL_N_OUTPUTS"] = len(lay.reals) - lay.offsets["RL_VR_OUTPUTS"]
+    for i, v in enumerate(
+        _param_variables(controller_params, "tunable", "believed by the controller")
+    ):
+        lay.add(v, "RL_VR_PARAMS" if i == 0 else None)
+    for i, name in enumerate(GAIN_FIELDS):
+        lay.add(
+            Variable(
+                f"gains.{name}",
+                "parameter",
+                f"controller gain {name} (CONTROL.md)",
+                float(gains[i]),
+                None,
+                "tunable",
+                "finite",
+            ),
+            "RL_VR_GAINS" if i == 0 else None,
+        )
+    ref_desc = {
+        "center_x": "circle centre x",
+        "center_y": "circle centre y",
+        "height": "mean height z0",
+        "radius": "circle radius (>= 0)",
+        "z_amplitude": "vertical oscillation amplitude (>= 0)",
+        "omega": "angular rate 2 pi / period of the circle",
+        "omega_z": "angular rate 2 pi / z_period",
+        "tilt": "tilt of r* from vertical",
+        "phase": "phase of the circle",
+    }
+    for i, name in enumerate(REFERENCE_FIELDS):
+        check = "nonneg" if name in ("radius", "z_amplitude") else "finite"
+        lay.add(
+            Variable(
+                f"reference.{name}",
+                "parameter",
+                f"built-in reference (the paper's family): {ref_desc[name]}",
+                float(reference[i]),
+                REFERENCE_UNITS[i],
+                "tunable",
+                check,
+            ),
+            "RL_VR_REFERENCE" if i == 0 else None,
+        )
+    if problem == "slung":
+        lay.add(
+            Variable(
+                "min_alignment",
+                "parameter",
+                "evaluation refused (fmi2Error/fmi2Discard) when r^T n <= min_alignment "
+                "(0 is the mathematical domain r^T n > 0)",
+                float(min_alignment),
+                None,
+                "tunable",
+                "unit",
+            ),
+            "RL_VR_MIN_ALIGNMENT",
+        )
+    else:
+        lay.offsets["RL_VR_MIN_ALIGNMENT"] = -1
+    lay.add(
+        Variable(
+            "use_external_reference",
+            "parameter",
+            "true: the reference jet comes from the jet.* inputs; false: the built-in "
+            "reference family (reference.* parameters)",
+            False,
+            None,
+            "tunable",
+            None,
+            type="Boolean",
+        ),
+        "RL_VB_USE_EXTERNAL_REFERENCE",
+    )
+    lay.offsets["RL_N_JET"] = prob.jet_size
+    lay.offsets["RL_N_U"] = prob.input_size
+    lay.offsets["RL_N_STATES"] = 0
+    lay.offsets["RL_VR_STATES"] = 0
+    lay.offsets["RL_VR_DERIVATIVES"] = 0
+    return lay.finish()
+
+
+Z_BLOCKS = (
+    ("p", "rod position, inertial", "m", XYZ, "m/s"),
+    ("q_r", "rod attitude unit quaternion", None, ("w", "x", "y", "z"), "1/s"),
+    ("q_R", "UAV attitude unit quaternion", None, ("w", "x", "y", "z"), "1/s"),
+    ("v", "rod velocity, inertial", "m/s", XYZ, "m/s2"),
+    ("omega", "rod angular velocity, rod body frame", "rad/s", XYZ, "rad/s2"),
+    ("Omega", "UAV angular velocity, UAV body frame", "rad/s", XYZ, "rad/s2"),
+)
+
+
+def plant_layout(
+    problem: str, z0: np.ndarray, u0: np.ndarray, plant_params: np.ndarray, max_step: float
+) -> Layout:
+    """Outputs x (36) then T (3); inputs u; states z (20) and their derivatives;
+    parameters: the constants and integrator.max_step (Co-Simulation)."""
+    prob = check_system(problem)
+    lay = Layout("plant", problem)
+    for i, v in enumerate(_state_variables("output", None)):
+        v.description = "state " + v.description
+        lay.add(v, "RL_VR_XOUT" if i == 0 else None)
+    lay.offsets["RL_VR_OUTPUTS"] = 0
+    for i, c in enumerate(XYZ):
+        lay.add(
+            Variable(
+                f"T_{c}",
+                "output",
+                f"internal force T of (6a) at the joint, inertial, {c}",
+                unit="N",
+            ),
+            "RL_VR_TENSION" if i == 0 else None,
+        )
+    lay.offsets["RL_N_OUTPUTS"] = len(lay.reals)
+    for i, v in enumerate(_input_variables(problem, "input", u0)):
+        v.description += (
+            " (held over a Co-Simulation step; start: the scenario's controller output at t = 0)"
+        )
+        lay.add(v, "RL_VR_U" if i == 0 else None)
+    states = []
+    k = 0
+    assert [b for b, *_ in Z_BLOCKS] == list(INTERNAL_SLICES)
+    for block, desc, unit, comps, _ in Z_BLOCKS:
+        for c in comps:
+            states.append(
+                lay.add(
+                    Variable(
+                        f"z.{block}_{c}", "state", f"z[{k + 1}]: {desc} {c}", float(z0[k]), unit
+                    ),
+                    "RL_VR_STATES" if k == 0 else None,
+                )
+            )
+            k += 1
+    k = 0
+    for _block, _desc, _unit, comps, dunit in Z_BLOCKS:
+        for _c in comps:
+            s = states[k]
+            lay.add(
+                Variable(
+                    f"der({s.name})",
+                    "derivative",
+                    f"time derivative of {s.name}",
+                    None,
+                    dunit,
+                    derivative_of=s.name,
+                ),
+                "RL_VR_DERIVATIVES" if k == 0 else None,
+            )
+            k += 1
+    for i, v in enumerate(_param_variables(plant_params, "fixed", "plant")):
+        lay.add(v, "RL_VR_PARAMS" if i == 0 else None)
+    lay.add(
+        Variable(
+            "integrator.max_step",
+            "parameter",
+            "Co-Simulation: largest RK4 substep; a communication step h is integrated in "
+            "max(1, ceil(h/max_step - 1e-6)) equal substeps (unused in Model Exchange)",
+            float(max_step),
+            "s",
+            "tunable",
+            "positive",
+        ),
+        "RL_VR_MAX_STEP",
+    )
+    lay.offsets["RL_N_STATES"] = len(states)
+    lay.offsets["RL_N_U"] = prob.input_size
+    lay.offsets["RL_Z_QR"] = INTERNAL_SLICES["q_r"][0]
+    lay.offsets["RL_Z_QUAV"] = INTERNAL_SLICES["q_R"][0]
+    return lay.finish()

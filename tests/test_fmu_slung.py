@@ -1,0 +1,199 @@
+"""Problem 2 (UAV-slung-manipulator): the controller FMU equals the Python
+controller at random states, refuses states outside its domain r^T n > 0
+(fmi2Error in Co-Simulation, fmi2Discard in Model Exchange, with a log message),
+and the closed loop with the plant FMU in fmpy and ecos follows the Drake loop
+of the paper's nominal slung scenario.
+
+Slow: the slung controller's generated C (the flatness map needs p* up to the
+6th derivative) takes about 30 s to compile."""
+
+from __future__ import annotations
+
+import copy
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Model,
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.validation import validate_fmu
+
+from rodlift_drake.model.functions import check_laws, feedback_function
+from rodlift_drake.scenario import load_scenario
+from rodlift_drake.simulate import simulate
+from rodlift_fmu import cosim
+from rodlift_fmu.build import export_fmu
+from rodlift_fmu.variables import state_names
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "diagrams" / "paper_slung_nominal.yaml"
+DURATION = 10.0
+C_TOL = 15.0  # m/s: measured first-order sampling constants 5.8 (fmpy) and 7.9 (ecos)
+
+
+class Logged:
+    def __init__(self):
+        self.messages: list[tuple[int, str]] = []
+        cb = fmi2CallbackFunctions()
+        self._logger = fmi2CallbackLoggerTYPE(
+            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode()))
+        )
+        cb.logger = self._logger
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks = cb
+
+
+@pytest.fixture(scope="module")
+def slung(tmp_path_factory):
+    root = tmp_path_factory.mktemp("slung")
+    data = copy.deepcopy(yaml.safe_load(SCENARIO.read_text()))
+    data["duration"] = DURATION
+    sc = load_scenario(data)
+    ctrl = export_fmu(sc, root / "controller.fmu", "controller")
+    plant = export_fmu(sc, root / "plant.fmu", "plant")
+    md = read_model_description(str(ctrl))
+    yield {
+        "sc": sc,
+        "ctrl": ctrl,
+        "plant": plant,
+        "md": md,
+        "dir": extract(str(ctrl), unzipdir=str(root / "u")),
+        "vr": {v.name: v.valueReference for v in md.modelVariables},
+        "outputs": [v.name for v in md.modelVariables if v.causality == "output"],
+        "fb": feedback_function(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade),
+    }
+    shutil.rmtree(root, ignore_errors=True)
+
+
+def _open(s, kind="cs", log=None):
+    md = s["md"]
+    cls = FMU2Slave if kind == "cs" else FMU2Model
+    ident = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
+    f = cls(guid=md.guid, unzipDirectory=s["dir"], modelIdentifier=ident, instanceName="slung")
+    f.instantiate(callbacks=(log or Logged()).callbacks)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    return f
+
+
+def _rot(rng, angle_max):
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    a = rng.uniform(0, angle_max)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(a) * k + (1 - math.cos(a)) * k @ k
+
+
+def _state(rng, l, r, R):  # noqa: E741
+    e3 = np.array([0.0, 0.0, 1.0])
+    p, v = rng.uniform(-3, 3, 3), rng.normal(0, 1, 3)
+    omega, Omega = rng.normal(0, 1.5, 3), rng.normal(0, 1.5, 3)
+    return np.concatenate(
+        [p, r.ravel(), p + l * r @ e3, R.ravel(), v, omega, v + l * r @ np.cross(omega, e3), Omega]
+    )
+
+
+def test_fmu_validates(slung):
+    assert validate_fmu(str(slung["ctrl"])) == []
+    assert validate_fmu(str(slung["plant"])) == []
+    assert slung["outputs"][-1] == "rTn"
+
+
+def test_outputs_equal_python_controller(slung):
+    sc, fb = slung["sc"], slung["fb"]
+    rng = np.random.default_rng(2)
+    f = _open(slung)
+    vr = slung["vr"]
+    xs, outs = [vr[n] for n in state_names()], [vr[n] for n in slung["outputs"]]
+    worst, t = 0.0, 0.0
+    for _ in range(220):
+        r = _rot(rng, 1.2)
+        x = _state(rng, sc.controller_params.l, r, _rot(rng, 0.6) @ r)  # r^T n >= cos 0.6
+        f.setReal(xs, list(x))
+        got = np.array(f.getReal(outs))
+        want = np.concatenate(
+            [
+                np.asarray(o).reshape(-1)
+                for o in fb(
+                    t, x, sc.reference.family_vector(), sc.gains, sc.controller_params.vector()
+                )
+            ]
+        )
+        scale = np.maximum(np.abs(want), 1e-6 * np.max(np.abs(want)))
+        err = float(np.max(np.abs(got - want) / scale))
+        worst = max(worst, err)
+        assert err <= 1e-10
+        h = float(rng.uniform(1e-3, 0.3))
+        f.doStep(t, h)
+        t += h
+    print(f"\nslung controller FMU vs feedback_function: max relative error {worst:.3g}")
+    f.freeInstance()
+
+
+def test_outside_the_domain_is_refused(slung):
+    sc = slung["sc"]
+    vr = slung["vr"]
+    xs, outs = [vr[n] for n in state_names()], [vr[n] for n in slung["outputs"]]
+    l = sc.controller_params.l  # noqa: E741
+    flip = np.diag([1.0, -1.0, -1.0])  # UAV upside down w.r.t. the rod: r^T n = -1
+    tilt = _rot(np.random.default_rng(0), 0.0)
+    quarter = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # r^T n = 0
+    slight = np.array([[1.0, 0, 0], [0, 0.03, -0.99955], [0, 0.99955, 0.03]])  # r^T n = 0.03
+    for kind, status in (("cs", 3), ("me", 2)):
+        log = Logged()
+        f = _open(slung, kind, log)
+        if kind == "me":
+            f.enterContinuousTimeMode()
+        for R, refused in ((flip, True), (quarter, True), (slight, True), (tilt, False)):
+            f.setReal(xs, list(_state(np.random.default_rng(1), l, np.eye(3), R)))
+            if refused:
+                with pytest.raises(FMICallException) as exc:
+                    f.getReal(outs)
+                assert f"status {status}" in str(exc.value)
+                assert any("r^T n" in m and "domain" in m for s, m in log.messages if s >= 2)
+                log.messages.clear()
+            else:
+                assert np.all(np.isfinite(f.getReal(outs)))
+        # min_alignment (0.05 from the scenario's guard) can be lowered to the domain r^T n > 0
+        if kind == "cs":
+            f.setReal([vr["min_alignment"]], [0.0])
+            f.setReal(xs, list(_state(np.random.default_rng(1), l, np.eye(3), slight)))
+            assert np.isfinite(f.getReal([vr["rTn"]])[0])
+            with pytest.raises(FMICallException):
+                f.setReal([vr["min_alignment"]], [1.0])
+        f.freeInstance()
+
+
+def test_closed_loop_follows_drake(slung):
+    sc = slung["sc"]
+    drake = simulate(sc)
+    e0 = drake.logs["position_error_norm"]
+    for run in (cosim.run_fmpy, cosim.run_ecos):
+        r = run(slung["plant"], slung["ctrl"], DURATION, 1e-3, 10)
+        m = cosim.error_metrics(sc, r.times, r.x)
+        dev = float(np.max(np.abs(m["position_error_norm"] - e0)))
+        print(
+            f"\nslung {r.master}: max |e - e_Drake| = {dev:.4g} m, tail max "
+            f"{m['position_error_tail_max_m']:.4g} (Drake "
+            f"{drake.summary['position_error_tail_max_m']:.4g})"
+        )
+        assert dev <= C_TOL * 1e-3
+        assert (
+            abs(m["position_error_tail_max_m"] - drake.summary["position_error_tail_max_m"])
+            <= C_TOL * 1e-3
+        )
