@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from rodlift_drake.scenario import load_scenario
-from rodlift_drake.simulate import simulate
+from rodlift_drake.simulation import simulate
 from rodlift_drake.systems.diagram import build_closed_loop
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"

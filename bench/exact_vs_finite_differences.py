@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from rodlift_drake.model.functions import check_laws, controller_function
-from rodlift_drake.simulate import simulate
+from rodlift_drake.simulation import simulate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 

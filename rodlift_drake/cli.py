@@ -15,7 +15,7 @@ DEFAULT_SCENARIO = {"name": "paper_manipulator_nominal", "problem": "manipulator
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from rodlift_drake.simulate import SimulationAborted, simulate
+    from rodlift_drake.simulation import SimulationAborted, simulate
 
     try:
         scenario = args.scenario if args.scenario is not None else DEFAULT_SCENARIO

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 if TYPE_CHECKING:
-    from rodlift_drake.simulate import SimulationResult
+    from rodlift_drake.simulation import SimulationResult
 
 
 def plot_result(result: SimulationResult, path: str | Path) -> None:

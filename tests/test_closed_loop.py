@@ -14,7 +14,7 @@ import pytest
 from rodlift_drake.cli import main as cli_main
 from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import load_scenario
-from rodlift_drake.simulate import SimulationAborted, simulate
+from rodlift_drake.simulation import SimulationAborted, simulate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SUMMARY_KEYS = {

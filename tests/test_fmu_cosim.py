@@ -39,7 +39,7 @@ import yaml
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.functions import check_laws, feedback_function, plant_functions
 from rodlift_drake.scenario import load_scenario
-from rodlift_drake.simulate import simulate
+from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
 from rodlift_fmu.build import export_fmu
 from rodlift_fmu.ssp import export_ssp

@@ -31,7 +31,7 @@ from fmpy.validation import validate_fmu
 
 from rodlift_drake.model.functions import check_laws, feedback_function
 from rodlift_drake.scenario import load_scenario
-from rodlift_drake.simulate import simulate
+from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
 from rodlift_fmu.build import export_fmu
 from rodlift_fmu.variables import state_names
