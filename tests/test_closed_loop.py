@@ -206,3 +206,13 @@ def test_animation_is_a_self_contained_html_file(tmp_path):
     html = (tmp_path / "animation.html").read_text()
     assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:500].lower()
     assert len(html) > 100_000 and "animation" in html
+
+
+def test_package_entry_point_runs_a_scenario_file(tmp_path):
+    import rodlift_drake
+
+    path = tmp_path / "short.yaml"
+    path.write_text(json.dumps(short("slung", duration=0.5)))
+    res = rodlift_drake.simulate(path)
+    assert isinstance(res, rodlift_drake.SimulationResult)
+    assert res.logs["x"].shape == (36, len(res.times)) and res.summary["problem"] == "slung"
