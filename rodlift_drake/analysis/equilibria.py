@@ -31,8 +31,9 @@ def branch_name(s1: int, s2: int) -> str:
     return ("+" if s1 > 0 else "-") + ("+" if s2 > 0 else "-")
 
 
-def flatness_point(problem: str, jet: np.ndarray, params: Params, branch: str
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def flatness_point(
+    problem: str, jet: np.ndarray, params: Params, branch: str
+) -> tuple[np.ndarray, np.ndarray]:
     """(y*, v*) of the sign pair ``branch`` for the reference jet."""
     s1, s2 = BRANCHES[branch]
     ys, vs = flatness_function(problem, s1, s2)(jet, params.vector())
@@ -56,9 +57,15 @@ class Equilibrium:
     newton_iterations: int
 
 
-def newton_equilibrium(problem: str, loop: AutoDiffLoop, y0: np.ndarray,
-                       plant_params: Params, t: float = 0.0, tol: float = 1e-12,
-                       max_iterations: int = 30) -> tuple[np.ndarray, np.ndarray, int]:
+def newton_equilibrium(
+    problem: str,
+    loop: AutoDiffLoop,
+    y0: np.ndarray,
+    plant_params: Params,
+    t: float = 0.0,
+    tol: float = 1e-11,
+    max_iterations: int = 30,
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Zero of the Diagram's derivatives near y0, in quotient coordinates.
     Returns (y, z, iterations); raises ``RuntimeError`` without convergence."""
     pv = plant_params.vector()
@@ -72,13 +79,21 @@ def newton_equilibrium(problem: str, loop: AutoDiffLoop, y0: np.ndarray,
             return y, z, it
         step = np.linalg.solve(frame.P @ AQ, -residual)
         y = retract(y + frame.B @ step)
-    raise RuntimeError(f"Newton on the quotient did not converge in {max_iterations} iterations "
-                       f"(|zdot| = {np.abs(zdot).max():.3g})")
+    raise RuntimeError(
+        f"Newton on the quotient did not converge in {max_iterations} iterations "
+        f"(|zdot| = {np.abs(zdot).max():.3g})"
+    )
 
 
-def equilibria(problem: str, loop: AutoDiffLoop, jet: np.ndarray, plant_params: Params,
-               controller_params: Params, t: float = 0.0, tol: float = 1e-12
-               ) -> list[Equilibrium]:
+def equilibria(
+    problem: str,
+    loop: AutoDiffLoop,
+    jet: np.ndarray,
+    plant_params: Params,
+    controller_params: Params,
+    t: float = 0.0,
+    tol: float = 1e-11,
+) -> list[Equilibrium]:
     """The four equilibria for the constant reference ``jet`` of the Diagram
     ``loop`` (controller constants ``controller_params``, plant ``plant_params``).
     The flatness maps use the controller's constants (that is where the
@@ -91,9 +106,15 @@ def equilibria(problem: str, loop: AutoDiffLoop, jet: np.ndarray, plant_params: 
         frame = quotient_frame(problem, z_flat, plant_params.vector())
         flat_res = float(np.abs(loop.value(t, z_flat)).max())
         y, z, its = newton_equilibrium(problem, loop, frame.y, plant_params, t=t, tol=tol)
-        out.append(Equilibrium(
-            branch=branch, y=y, z=z, residual=float(np.abs(loop.value(t, z)).max()),
-            flatness_residual=flat_res, shift=float(np.linalg.norm(y - frame.y)),
-            newton_iterations=its,
-        ))
+        out.append(
+            Equilibrium(
+                branch=branch,
+                y=y,
+                z=z,
+                residual=float(np.abs(loop.value(t, z)).max()),
+                flatness_residual=flat_res,
+                shift=float(np.linalg.norm(y - frame.y)),
+                newton_iterations=its,
+            )
+        )
     return out

@@ -23,13 +23,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortSelection, OutputPortSelection
-from pydrake.systems.primitives import Adder, FirstOrderTaylorApproximation, Linearize
+from pydrake.systems.framework import (
+    Diagram,
+    InputPortIndex,
+    InputPortSelection,
+    OutputPortIndex,
+    OutputPortSelection,
+)
+from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
 
-from rodlift_drake.systems.controller import Controller, FlatnessReference
 from rodlift_drake.systems.diagram import ClosedLoopConfig, build_closed_loop
-from rodlift_drake.systems.plant import Plant, hover_state
-from rodlift_drake.systems.transforms import InputTransform, StateTransform
 
 DEFAULT_EQUILIBRIUM_TOLERANCE = 1e-8
 
@@ -47,10 +50,16 @@ def _context(diagram: Diagram, z: np.ndarray, t: float):
 
 
 def _ports(diagram: Diagram):
-    inp = (InputPortSelection.kUseFirstInputIfItExists if diagram.num_input_ports()
-           else InputPortSelection.kNoInput)
-    out = (OutputPortSelection.kUseFirstOutputIfItExists if diagram.num_output_ports()
-           else OutputPortSelection.kNoOutput)
+    inp = (
+        InputPortSelection.kUseFirstInputIfItExists
+        if diagram.num_input_ports()
+        else InputPortSelection.kNoInput
+    )
+    out = (
+        OutputPortSelection.kUseFirstOutputIfItExists
+        if diagram.num_output_ports()
+        else OutputPortSelection.kNoOutput
+    )
     return inp, out
 
 
@@ -67,27 +76,41 @@ class LinearModel:
 
 
 def _model(lin, t: float, z: np.ndarray) -> LinearModel:
-    return LinearModel(A=np.array(lin.A()), B=np.array(lin.B()), C=np.array(lin.C()),
-                       D=np.array(lin.D()), time=float(t), z=np.array(z, dtype=float))
+    return LinearModel(
+        A=np.array(lin.A()),
+        B=np.array(lin.B()),
+        C=np.array(lin.C()),
+        D=np.array(lin.D()),
+        time=float(t),
+        z=np.array(z, dtype=float),
+    )
 
 
-def linearize_equilibrium(diagram: Diagram, z: np.ndarray, t: float = 0.0,
-                          equilibrium_check_tolerance: float = DEFAULT_EQUILIBRIUM_TOLERANCE
-                          ) -> LinearModel:
+def linearize_equilibrium(
+    diagram: Diagram,
+    z: np.ndarray,
+    t: float = 0.0,
+    equilibrium_check_tolerance: float = DEFAULT_EQUILIBRIUM_TOLERANCE,
+) -> LinearModel:
     """Drake ``Linearize`` at the equilibrium z (raises ``RuntimeError`` if
     |zdot| exceeds ``equilibrium_check_tolerance``)."""
     inp, out = _ports(diagram)
-    lin = Linearize(diagram, _context(diagram, z, t), input_port_index=inp,
-                    output_port_index=out,
-                    equilibrium_check_tolerance=equilibrium_check_tolerance)
+    lin = Linearize(
+        diagram,
+        _context(diagram, z, t),
+        input_port_index=inp,
+        output_port_index=out,
+        equilibrium_check_tolerance=equilibrium_check_tolerance,
+    )
     return _model(lin, t, z)
 
 
 def taylor(diagram: Diagram, z: np.ndarray, t: float = 0.0) -> LinearModel:
     """Drake ``FirstOrderTaylorApproximation`` at (t, z) (any point)."""
     inp, out = _ports(diagram)
-    lin = FirstOrderTaylorApproximation(diagram, _context(diagram, z, t), input_port_index=inp,
-                                        output_port_index=out)
+    lin = FirstOrderTaylorApproximation(
+        diagram, _context(diagram, z, t), input_port_index=inp, output_port_index=out
+    )
     return _model(lin, t, z)
 
 
@@ -128,48 +151,37 @@ class AutoDiffLoop:
 
 
 def ported_closed_loop(config: ClosedLoopConfig) -> Diagram:
-    """The closed loop of ``build_closed_loop`` with two exported ports: input
+    """The closed loop of ``build_closed_loop`` with its exported ports: input
     ``u_perturbation`` (added to the plant input u) and output ``y`` (f(x) as
     the controller computes it). With a zero input its dynamics are the same
     (tested: same A as the Diagram without ports)."""
-    problem, pc = config.problem, config.controller_params
-    x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0))
-    f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc))
-    ref = builder.AddNamedSystem("flatness_reference",
-                                 FlatnessReference(problem, config.reference, pc))
-    ctrl = builder.AddNamedSystem(
-        "controller", Controller(problem, pc, config.gains, config.laws, config.cascade))
-    ubar = builder.AddNamedSystem("input_transform", InputTransform(problem, pc, config.gains))
-    nu = ubar.GetOutputPort("u").size()
-    add = builder.AddNamedSystem("u_plus_perturbation", Adder(2, nu))
-    builder.Connect(plant.GetOutputPort("x"), f.GetInputPort("x"))
-    builder.Connect(f.GetOutputPort("y"), ctrl.GetInputPort("y"))
-    builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
-    builder.Connect(ctrl.GetOutputPort("v"), ubar.GetInputPort("v"))
-    builder.Connect(plant.GetOutputPort("x"), ubar.GetInputPort("x"))
-    builder.Connect(ubar.GetOutputPort("u"), add.get_input_port(0))
-    builder.Connect(add.get_output_port(0), plant.GetInputPort("u"))
-    builder.ExportInput(add.get_input_port(1), "u_perturbation")
-    builder.ExportOutput(f.GetOutputPort("y"), "y")
-    diagram = builder.Build()
-    diagram.set_name(f"rodlift_{problem}_closed_loop_ported")
+    diagram = build_closed_loop(config, with_loggers=False, exported_ports=True).diagram
+    diagram.set_name(f"rodlift_{config.problem}_closed_loop_ported")
     return diagram
 
 
-def linearize_ported(diagram: Diagram, z: np.ndarray, t: float = 0.0,
-                     equilibrium_check_tolerance: float | None = DEFAULT_EQUILIBRIUM_TOLERANCE
-                     ) -> LinearModel:
+def linearize_ported(
+    diagram: Diagram,
+    z: np.ndarray,
+    t: float = 0.0,
+    equilibrium_check_tolerance: float | None = DEFAULT_EQUILIBRIUM_TOLERANCE,
+) -> LinearModel:
     """A, B (u_perturbation), C, D (y) of the ported closed loop at (t, z), with a
     zero perturbation; ``Linearize`` if a tolerance is given, else the Taylor
     approximation."""
     ctx = _context(diagram, z, t)
+    inp, out = InputPortIndex(0), OutputPortIndex(0)
     diagram.get_input_port(0).FixValue(ctx, np.zeros(diagram.get_input_port(0).size()))
     if equilibrium_check_tolerance is None:
-        lin = FirstOrderTaylorApproximation(diagram, ctx, input_port_index=0,
-                                            output_port_index=0)
+        lin = FirstOrderTaylorApproximation(
+            diagram, ctx, input_port_index=inp, output_port_index=out
+        )
     else:
-        lin = Linearize(diagram, ctx, input_port_index=0, output_port_index=0,
-                        equilibrium_check_tolerance=equilibrium_check_tolerance)
+        lin = Linearize(
+            diagram,
+            ctx,
+            input_port_index=inp,
+            output_port_index=out,
+            equilibrium_check_tolerance=equilibrium_check_tolerance,
+        )
     return _model(lin, t, z)

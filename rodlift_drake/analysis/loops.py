@@ -23,9 +23,11 @@ from __future__ import annotations
 import functools
 
 import casadi as ca
+import numpy as np
 
 from rodlift_drake.model.embedding import INTERNAL_SIZE
 from rodlift_drake.model.functions import (
+    check_laws,
     check_system,
     controller_function,
     plant_functions,
@@ -33,7 +35,9 @@ from rodlift_drake.model.functions import (
 )
 from rodlift_drake.model.gains import GAIN_SIZE
 from rodlift_drake.model.plant import STATE_SIZE
-from rodlift_drake.params import PARAM_SIZE
+from rodlift_drake.params import PARAM_SIZE, Params
+from rodlift_drake.reference import Reference
+from rodlift_drake.systems.diagram import ClosedLoopConfig
 
 Laws = tuple[tuple[str, str], ...]
 
@@ -56,9 +60,13 @@ def transformed_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Funct
     y = ca.SX.sym("y", 18)
     v = controller_function(problem, laws, cascade, outputs=("v",))(y, jet, gv, pv)
     ydot = transform_functions(problem)["Y"](y, v, pv)
-    return ca.Function(f"transformed_loop_{problem}", [y, jet, gv, pv],
-                       [ydot, ca.jacobian(ydot, y)], ["y", "jet", "gains", "params"],
-                       ["ydot", "jacobian"])
+    return ca.Function(
+        f"transformed_loop_{problem}",
+        [y, jet, gv, pv],
+        [ydot, ca.jacobian(ydot, y)],
+        ["y", "jet", "gains", "params"],
+        ["ydot", "jacobian"],
+    )
 
 
 def _feedback_input(problem: str, laws: Laws, cascade: bool, x, jet, gv, pc):
@@ -79,10 +87,13 @@ def quotient_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Function
     pushed = ca.Function("pushed", [xs, jet, gv, pp, pc], [ca.jtimes(fx, xs, xdot)])
     y = ca.SX.sym("y", 18)
     ydot = pushed(transform_functions(problem)["h"](y, pp), jet, gv, pp, pc)
-    return ca.Function(f"quotient_loop_{problem}", [y, jet, gv, pp, pc],
-                       [ydot, ca.jacobian(ydot, y)],
-                       ["y", "jet", "gains", "plant_params", "controller_params"],
-                       ["ydot", "jacobian"])
+    return ca.Function(
+        f"quotient_loop_{problem}",
+        [y, jet, gv, pp, pc],
+        [ydot, ca.jacobian(ydot, y)],
+        ["y", "jet", "gains", "plant_params", "controller_params"],
+        ["ydot", "jacobian"],
+    )
 
 
 @functools.cache
@@ -94,10 +105,13 @@ def internal_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Function
     x = plant_functions(problem)["x_of_z"](z, pp)
     u = _feedback_input(problem, laws, cascade, x, jet, gv, pc)
     zdot = plant_functions(problem)["zdot"](z, u, pp)
-    return ca.Function(f"internal_loop_{problem}", [z, jet, gv, pp, pc],
-                       [zdot, ca.jacobian(zdot, z)],
-                       ["z", "jet", "gains", "plant_params", "controller_params"],
-                       ["zdot", "jacobian"])
+    return ca.Function(
+        f"internal_loop_{problem}",
+        [z, jet, gv, pp, pc],
+        [zdot, ca.jacobian(zdot, z)],
+        ["z", "jet", "gains", "plant_params", "controller_params"],
+        ["zdot", "jacobian"],
+    )
 
 
 @functools.cache
@@ -108,5 +122,85 @@ def quotient_map(problem: str) -> ca.Function:
     z = ca.SX.sym("z", INTERNAL_SIZE)
     pp = ca.SX.sym("plant_params", PARAM_SIZE)
     y = transform_functions(problem)["f"](plant_functions(problem)["x_of_z"](z, pp), pp)
-    return ca.Function(f"quotient_map_{problem}", [z, pp], [y, ca.jacobian(y, z)],
-                       ["z", "plant_params"], ["y", "L"])
+    return ca.Function(
+        f"quotient_map_{problem}",
+        [z, pp],
+        [y, ca.jacobian(y, z)],
+        ["z", "plant_params"],
+        ["y", "L"],
+    )
+
+
+@functools.cache
+def _value_only(fn: ca.Function) -> ca.Function:
+    """The first output alone (far cheaper than the Jacobian)."""
+    return fn.slice(fn.name() + "_value", list(range(fn.n_in())), [0])
+
+
+class ClosedLoopData:
+    """What the transformed loops need from a scenario: problem, laws, gains,
+    the plant's and the controller's constants, the reference (any ``Reference``;
+    its jet is evaluated numerically at each time)."""
+
+    def __init__(
+        self,
+        problem: str,
+        laws: dict[str, str],
+        cascade: bool,
+        gains: np.ndarray,
+        plant_params: Params,
+        controller_params: Params,
+        reference: Reference,
+    ):
+        self.problem = check_system(problem).name
+        self.laws = check_laws(problem, laws)
+        self.cascade = bool(cascade)
+        self.gains = np.asarray(gains, dtype=float)
+        self.plant_params = plant_params
+        self.controller_params = controller_params
+        self.reference = reference
+        self._pp = plant_params.vector()
+        self._pc = controller_params.vector()
+        self.evaluations = 0
+
+    @classmethod
+    def of(cls, config: ClosedLoopConfig) -> ClosedLoopData:
+        return cls(
+            config.problem,
+            config.laws,
+            config.cascade,
+            config.gains,
+            config.plant_params,
+            config.controller_params,
+            config.reference,
+        )
+
+    @property
+    def nominal(self) -> bool:
+        return bool(np.array_equal(self._pp, self._pc))
+
+    def jet(self, t: float) -> np.ndarray:
+        return self.reference.jet_vector(self.problem, float(t))
+
+    def _call(self, fn: ca.Function, t: float, y: np.ndarray, params: tuple, jacobian: bool):
+        self.evaluations += 1
+        if not jacobian:
+            fn = _value_only(fn)
+        out = fn(y, self.jet(t), self.gains, *params)
+        if not jacobian:
+            return np.asarray(out).reshape(-1)
+        return np.asarray(out[0]).reshape(-1), np.asarray(out[1])
+
+    def quotient(self, t: float, y: np.ndarray, jacobian: bool = True):
+        """(y', dy'/dy) of ``quotient_loop`` at time t (y' alone if not ``jacobian``)."""
+        fn = quotient_loop(self.problem, self.laws, self.cascade)
+        return self._call(fn, t, y, (self._pp, self._pc), jacobian)
+
+    def transformed(self, t: float, y: np.ndarray, jacobian: bool = True):
+        """(y', dy'/dy) of ``transformed_loop`` (controller's constants) at time t."""
+        fn = transformed_loop(self.problem, self.laws, self.cascade)
+        return self._call(fn, t, y, (self._pc,), jacobian)
+
+    def to_y(self, z: np.ndarray) -> np.ndarray:
+        """y = f_p(x(z))."""
+        return np.asarray(quotient_map(self.problem)(z, self._pp)[0]).reshape(-1)

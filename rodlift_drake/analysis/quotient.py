@@ -31,8 +31,14 @@ from rodlift_drake.model.embedding import INTERNAL_SLICES
 
 #: y blocks of the two unit vectors (and their rates 3 entries later), same in both problems.
 UNIT_BLOCKS = (6, 12)
-NEUTRAL_LABELS = ("|q_r|", "|q_R|", "rod spin angle", "rod spin rate", "UAV yaw angle",
-                  "UAV yaw rate")
+NEUTRAL_LABELS = (
+    "|q_r|",
+    "|q_R|",
+    "rod spin angle",
+    "rod spin rate",
+    "UAV yaw angle",
+    "UAV yaw rate",
+)
 REDUCED_SIZE = 14
 
 
@@ -44,8 +50,14 @@ def _quat_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """q (x) (0, w) / 2."""
     a, b, c, d = q
     x, y, z = w
-    return 0.5 * np.array([-b * x - c * y - d * z, a * x + c * z - d * y,
-                           a * y - b * z + d * x, a * z + b * y - c * x])
+    return 0.5 * np.array(
+        [
+            -b * x - c * y - d * z,
+            a * x + c * z - d * y,
+            a * y - b * z + d * x,
+            a * z + b * y - c * x,
+        ]
+    )
 
 
 def _block(name: str) -> slice:
@@ -112,8 +124,9 @@ class QuotientFrame:
     E: np.ndarray  # 20 x 6, neutral directions
 
 
-def quotient_frame(problem: str, z: np.ndarray, plant_params: np.ndarray,
-                   B: np.ndarray | None = None) -> QuotientFrame:
+def quotient_frame(
+    problem: str, z: np.ndarray, plant_params: np.ndarray, B: np.ndarray | None = None
+) -> QuotientFrame:
     """Quotient coordinates at z (B: reuse a tangent basis, e.g. at the same y on
     a periodic orbit)."""
     z = np.asarray(z, dtype=float)
@@ -141,8 +154,9 @@ class Reduction:
         triangular, up to the spin/yaw angle-rate pairs) neutral block."""
         out = []
         for i, label in enumerate(NEUTRAL_LABELS):
-            out.append({"direction": label, "eigenvalue": float(self.A_n[i, i]),
-                        "reason": _REASONS[label]})
+            out.append(
+                {"direction": label, "eigenvalue": float(self.A_n[i, i]), "reason": _REASONS[label]}
+            )
         return out
 
 
@@ -150,11 +164,11 @@ _REASONS = {
     "|q_r|": "redundant internal coordinate (the embedding normalises the rod quaternion)",
     "|q_R|": "redundant internal coordinate (the embedding normalises the UAV quaternion)",
     "rod spin angle": "symmetry of the closed loop (equivalence (12)): the spin angle "
-                      "about r e3 is not observed by f",
+    "about r e3 is not observed by f",
     "rod spin rate": "Proposition 1: e3^T omega' = e3^T tau_m / jzz = 0 (or -k_spin with "
-                     "the optional spin damping)",
+    "the optional spin damping)",
     "UAV yaw angle": "symmetry of the closed loop (equivalence (12)): the yaw angle "
-                     "about R e3 is not observed by f",
+    "about R e3 is not observed by f",
     "UAV yaw rate": "Remark 13: e3^T Omega' = tau_psi = -k_psi e3^T Omega",
 }
 

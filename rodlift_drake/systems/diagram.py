@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
@@ -58,11 +58,15 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink]
 
 
-def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> ClosedLoop:
+def build_closed_loop(
+    config: ClosedLoopConfig, with_loggers: bool = True, exported_ports: bool = False
+) -> ClosedLoop:
     """The Diagram Plant -> StateTransform -> Controller <- FlatnessReference;
     Controller -> InputTransform <- Plant; InputTransform -> Plant; with loggers,
     a TrackingError block y - y* and loggers on x, u, y, y*, the error, (V, W,
-    W_stated) and T."""
+    W_stated) and T. With ``exported_ports``, the Diagram has an input
+    ``u_perturbation`` added to the plant input (an ``Adder``) and an output ``y``
+    (the controller's f(x)), for linear models with meaningful B, C, D."""
     problem, pc = config.problem, config.controller_params
     x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
     builder = DiagramBuilder()
@@ -80,7 +84,16 @@ def build_closed_loop(config: ClosedLoopConfig, with_loggers: bool = True) -> Cl
     builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
     builder.Connect(ctrl.GetOutputPort("v"), ubar.GetInputPort("v"))
     builder.Connect(plant.GetOutputPort("x"), ubar.GetInputPort("x"))
-    builder.Connect(ubar.GetOutputPort("u"), plant.GetInputPort("u"))
+    if exported_ports:
+        add = builder.AddNamedSystem(
+            "u_plus_perturbation", Adder(2, plant.get_input_port(0).size())
+        )
+        builder.Connect(ubar.GetOutputPort("u"), add.get_input_port(0))
+        builder.Connect(add.get_output_port(0), plant.GetInputPort("u"))
+        builder.ExportInput(add.get_input_port(1), "u_perturbation")
+        builder.ExportOutput(f.GetOutputPort("y"), "y")
+    else:
+        builder.Connect(ubar.GetOutputPort("u"), plant.GetInputPort("u"))
     loggers = {}
     if with_loggers:
         error = builder.AddNamedSystem("tracking_error", TrackingError())

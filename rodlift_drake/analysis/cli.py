@@ -1,0 +1,82 @@
+"""``rodlift stability SCENARIO.yaml --out DIR``: the four equilibria, their verdicts,
+and for periodic references the Floquet multipliers (see ``analysis.stability``).
+
+Writes DIR/stability.json, DIR/poles.png and DIR/models/*.npz; prints a table.
+Exit code 0 when the analysis ran (whatever the verdicts), 2 on invalid input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rodlift_drake.analysis.linearization import DEFAULT_EQUILIBRIUM_TOLERANCE
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rodlift_drake.analysis.stability import StabilityOptions, stability
+
+    opts = StabilityOptions(
+        equilibrium_check_tolerance=args.equilibrium_check_tolerance,
+        hover_time=args.hover_time,
+        period=args.period,
+        segments=args.segments,
+        cross_checks=args.cross_checks,
+        floquet=not args.no_floquet,
+    )
+    result = stability(args.scenario, out_dir=args.out, options=opts, progress=not args.quiet)
+    print(result.table())
+    print(f"wrote {args.out}/stability.json, poles.png, models/*.npz", file=sys.stderr)
+    return 0
+
+
+def add_parsers(subparsers) -> None:
+    p = subparsers.add_parser(
+        "stability",
+        help="linearize the closed loop at the four equilibria (and Floquet for periodic "
+        "references), python-control verdicts",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", help="scenario YAML (e.g. diagrams/paper_manipulator.yaml)")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument(
+        "--equilibrium-check-tolerance",
+        type=float,
+        default=DEFAULT_EQUILIBRIUM_TOLERANCE,
+        help="Drake Linearize's equilibrium check on |z'| (default %(default)g)",
+    )
+    p.add_argument(
+        "--hover-time",
+        type=float,
+        default=0.0,
+        help="for a time-varying reference: the time at which it is frozen for the "
+        "hover equilibria (default 0, its initial point)",
+    )
+    p.add_argument(
+        "--period",
+        type=float,
+        default=None,
+        help="period of the reference (default: detected from the paper family)",
+    )
+    p.add_argument(
+        "--segments",
+        type=int,
+        default=None,
+        help="multiple-shooting segments per period (default: one per second, at least 4)",
+    )
+    p.add_argument(
+        "--cross-checks",
+        choices=("none", "stable", "all"),
+        default="stable",
+        help="Drake-Diagram monodromy and nonlinear perturbation check: for the "
+        "(+,+) orbit (stable, default), every orbit (all), or none",
+    )
+    p.add_argument(
+        "--no-floquet",
+        action="store_true",
+        help="hover equilibria only, even for a periodic reference",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
+    p.set_defaults(run=_run)

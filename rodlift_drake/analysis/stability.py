@@ -1,0 +1,400 @@
+"""Stability of the four equilibrium classes (Theorems 14, 16, 21): the entry point.
+
+``stability(scenario, out_dir=None)`` returns (and, with ``out_dir``, writes)
+the analysis of a scenario:
+
+1. **Hover equilibria.** The constant reference is the scenario's own if it is
+   a hover, otherwise the scenario reference frozen at ``hover_time`` (default
+   0: the reference's initial point p*(0), r*(0)). The four equilibria come
+   from the flatness maps through h; the closed-loop Diagram's residual |z'|
+   is checked (under mismatch, Newton on the quotient moves the point first);
+   Drake ``Linearize`` (``equilibrium_check_tolerance``) gives A (20 x 20); the
+   reduction to the quotient removes the six neutral directions (A E = E A_n
+   checked) and leaves A_q (14 x 14); a ported copy of the Diagram (input: an
+   additive perturbation of the plant input u; output: y) gives B, C, D;
+   python-control gives poles, damping and the verdict. Cross-check: the
+   eigenvalues of the transformed closed loop y' = Y(y, v_cl(y)) (nominal; the
+   plant pushed through f under mismatch) on the tangent space of Y.
+2. **Periodic orbits** (periodic references only, period from the reference or
+   ``period``): for each branch, the closed-loop orbit (the flatness
+   trajectory y*_{s1,s2}(t); found by multiple shooting under mismatch), the
+   reduced monodromy and its Floquet multipliers. Cross-checks for (+,+)
+   (all branches with ``cross_checks="all"``): the monodromy of the Drake
+   Diagram itself (AutoDiffXd along the orbit) and, for (+,+), the largest
+   multiplier from +-eps perturbations of the nonlinear Diagram.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rodlift_drake.analysis import report
+from rodlift_drake.analysis.equilibria import BRANCHES, equilibria
+from rodlift_drake.analysis.floquet import (
+    drake_monodromy,
+    is_constant,
+    periodic_orbit,
+    perturbation_multiplier,
+    reference_period,
+)
+from rodlift_drake.analysis.linearization import (
+    DEFAULT_EQUILIBRIUM_TOLERANCE,
+    AutoDiffLoop,
+    closed_loop_diagram,
+    linearize_equilibrium,
+    linearize_ported,
+    ported_closed_loop,
+)
+from rodlift_drake.analysis.loops import ClosedLoopData
+from rodlift_drake.analysis.quotient import NEUTRAL_LABELS, quotient_frame, reduce
+from rodlift_drake.reference import HoverReference, Reference
+from rodlift_drake.scenario import Scenario, load_scenario
+
+BRANCH_MEANING = {
+    "manipulator": {
+        "+": ("UAV upright, n = +a/|a|", "rod along +r*"),
+        "-": ("UAV inverted, n = -a/|a|", "rod along -r*"),
+    },
+    "slung": {
+        "+": ("rod along +a/|a|", "UAV along +q/|q|"),
+        "-": ("rod along -a/|a|", "UAV along -q/|q|"),
+    },
+}
+CROSS_CHECKS = ("none", "stable", "all")
+
+
+@dataclass
+class StabilityOptions:
+    equilibrium_check_tolerance: float = DEFAULT_EQUILIBRIUM_TOLERANCE
+    hover_time: float = 0.0  # where a time-varying reference is frozen for the hover analysis
+    period: float | None = None  # override the detected period
+    segments: int | None = None  # multiple-shooting segments (default: one per second)
+    cross_checks: str = "stable"  # "none", "stable" ((+,+) only), "all"
+    floquet: bool = True  # analyse periodic orbits when the reference is periodic
+
+
+@dataclass
+class StabilityReport:
+    summary: dict[str, Any]  # the content of stability.json
+    models: dict[str, dict[str, np.ndarray]]  # per branch: the .npz arrays
+    floquet: dict[str, dict[str, np.ndarray]]
+    systems: dict[str, Any]  # per branch: the reduced control.StateSpace
+
+    def table(self) -> str:
+        return report.table(self.summary)
+
+    def write(self, out_dir: str | Path) -> list[Path]:
+        return report.write_outputs(self.summary, self.models, self.floquet, Path(out_dir))
+
+
+def hover_reference(scenario: Scenario, t: float = 0.0) -> tuple[Reference, dict[str, Any]]:
+    """The scenario's constant reference, or its reference frozen at time t."""
+    ref = scenario.reference
+    p_jet, r_jet = ref.jets(t, 0)
+    axis = np.array([0.0, 0.0, 1.0]) if r_jet is None else np.asarray(r_jet[0])
+    position = np.asarray(p_jet[0])
+    if is_constant(ref, scenario.problem):
+        return ref, {
+            "position": position.tolist(),
+            "axis": axis.tolist(),
+            "source": "the scenario's constant reference",
+        }
+    return HoverReference(position=position, axis=axis), {
+        "position": position.tolist(),
+        "axis": axis.tolist(),
+        "source": f"the scenario's reference frozen at t = {t:g} s",
+    }
+
+
+def _y_tangent_check(
+    data: ClosedLoopData, eq_y: np.ndarray, frame, A_q: np.ndarray, t: float
+) -> dict[str, Any]:
+    """Eigenvalues of the transformed loop's linearization on T_y Y against A_q."""
+    if data.nominal:
+        _, J = data.transformed(t, eq_y)
+        loop = "transformed closed loop Y(y, v_cl(t, y)) (29)-(30) / (60)"
+    else:
+        _, J = data.quotient(t, eq_y)
+        loop = (
+            "plant closed loop pushed through f_p at h_p(y) (under mismatch Y(y, v_cl) "
+            "is not the plant's)"
+        )
+    B = frame.B
+    A_y = B.T @ J @ B
+    tangency = float(np.abs(J @ B - B @ A_y).max() / max(1.0, np.abs(J).max()))
+    ev_y = np.linalg.eigvals(A_y)
+    return {
+        "loop": loop,
+        "eigenvalue_difference": report.match(np.linalg.eigvals(A_q), ev_y),
+        "matrix_difference": float(np.abs(A_q - A_y).max()),
+        "tangency_error": tangency,
+        "max_real_part": float(ev_y.real.max()),
+    }
+
+
+def _equilibrium_entry(
+    problem: str, data: ClosedLoopData, diagram, ported, eq, opts: StabilityOptions, t: float
+):
+    pv = data.plant_params.vector()
+    lin = linearize_equilibrium(diagram, eq.z, t, opts.equilibrium_check_tolerance)
+    frame = quotient_frame(problem, eq.z, pv)
+    red = reduce(lin.A, frame)
+    full = linearize_ported(ported, eq.z, t, opts.equilibrium_check_tolerance)
+    B_q, C_q = frame.P @ full.B, full.C @ frame.Q
+    v = report.verdict(red.A_q, B_q, C_q, full.D)
+    s1, s2 = BRANCHES[eq.branch]
+    meaning = BRANCH_MEANING[problem]
+    neutral_max = float(np.max(red.removed_eigenvalues.real))
+    warnings = []
+    if neutral_max > report.STABILITY_MARGIN:
+        bad = [r["direction"] for r in red.removed() if r["eigenvalue"] > report.STABILITY_MARGIN]
+        warnings.append(
+            f"removed direction(s) {', '.join(bad)} grow (eigenvalue "
+            f"{neutral_max:.3g}): invisible in the quotient, unstable in X"
+        )
+    if red.invariance_error > 1e-8:
+        warnings.append(
+            f"neutral subspace not invariant (A E - E A_n = "
+            f"{red.invariance_error:.3g}): the reduction is not exact here"
+        )
+    entry = {
+        "branch": eq.branch,
+        "signs": {"s1": s1, "s2": s2},
+        "meaning": f"{meaning['+' if s1 > 0 else '-'][0]}; {meaning['+' if s2 > 0 else '-'][1]}",
+        "residual": eq.residual,
+        "flatness_point_residual": eq.flatness_residual,
+        "equilibrium_shift": eq.shift,
+        "newton_iterations": eq.newton_iterations,
+        **{
+            k: v[k]
+            for k in (
+                "max_real_part",
+                "stable",
+                "poles",
+                "damping",
+                "natural_frequency",
+                "unstable_poles",
+            )
+        },
+        "removed": red.removed(),
+        "removed_eigenvalues": report.complex_pairs(red.removed_eigenvalues),
+        "neutral_max_real_part": neutral_max,
+        "warnings": warnings,
+        "invariance_error": red.invariance_error,
+        "kernel_error": red.kernel_error,
+        "quotient_map_rank": red.rank,
+        "spectrum_split_error": report.match(
+            red.full_eigenvalues,
+            np.concatenate([np.linalg.eigvals(red.A_q), red.removed_eigenvalues]),
+        ),
+        "ported_A_difference": float(np.abs(full.A - lin.A).max()),
+        "y_tangent_check": _y_tangent_check(data, eq.y, frame, red.A_q, t),
+        "y": eq.y.tolist(),
+    }
+    model = {
+        "A": red.A_q,
+        "B": B_q,
+        "C": C_q,
+        "D": full.D,
+        "P": frame.P,
+        "Q": frame.Q,
+        "E": frame.E,
+        "tangent_basis": frame.B,
+        "z": eq.z,
+        "y": eq.y,
+        "A_full": lin.A,
+        "B_full": full.B,
+        "C_full": full.C,
+        "D_full": full.D,
+        "A_neutral": red.A_n,
+        "neutral_labels": np.array(NEUTRAL_LABELS),
+        "description": np.array(
+            "reduced model d(xi)/dt = A xi + B du, dy = C xi + D du; xi = P dz (quotient "
+            "coordinates, P = tangent_basis^T dy/dz), dz = Q xi (+ E c, neutral); du: additive "
+            "perturbation of the plant input u; dy: the controller's transformed state y = f(x); "
+            "z: the Plant's internal state (p, q_r, q_R, v, omega, Omega)"
+        ),
+    }
+    return entry, model, v["system"]
+
+
+def _orbit_entry(
+    data: ClosedLoopData,
+    loop: AutoDiffLoop | None,
+    branch: str,
+    period: float,
+    opts: StabilityOptions,
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    start = time.perf_counter()
+    orbit = periodic_orbit(data, branch, period, segments=opts.segments)
+    mu = orbit.multipliers
+    max_abs = float(np.abs(mu).max())
+    entry: dict[str, Any] = {
+        "floquet_multipliers": report.complex_pairs(mu),
+        "max_abs_multiplier": max_abs,
+        "orbit_stable": bool(max_abs < 1 - report.STABILITY_MARGIN),
+        "floquet_exponent_max_real": float(np.log(max_abs) / period),
+        "orbit": {
+            "period": period,
+            "segments": len(orbit.segment_maps),
+            "closure_residual": orbit.closure_residual,
+            "newton_iterations": orbit.newton_iterations,
+            "shift_from_flatness_orbit": orbit.shift,
+            "loop": "quotient loop on Y (plant pushed through f_p)",
+        },
+    }
+    check_all = opts.cross_checks == "all"
+    if loop is not None and (check_all or (opts.cross_checks == "stable" and branch == "++")):
+        dm = drake_monodromy(loop, data, orbit)
+        entry["drake_floquet"] = {
+            "multipliers": report.complex_pairs(dm.multipliers),
+            "max_relative_difference": report.match(mu, dm.multipliers, relative=True),
+            "max_difference": report.match(mu, dm.multipliers),
+            "removed_multipliers": report.complex_pairs(dm.removed_multipliers),
+            "neutral_leak": dm.neutral_leak,
+            "neutral_leak_by_direction": dict(
+                zip(NEUTRAL_LABELS, map(float, dm.leak_by_direction), strict=True)
+            ),
+            "closure_residual": dm.closure_residual,
+            "method": "variational equation of the AutoDiffXd Diagram in z along the orbit "
+            "(multiple shooting, the same nodes and tangent bases), reduced P_end Phi Q_start",
+        }
+        leaky = [k for k, v in zip(NEUTRAL_LABELS, dm.leak_by_direction, strict=True) if v > 1e-8]
+        if leaky:
+            entry["drake_floquet"]["note"] = (
+                f"{', '.join(leaky)}: not invariant along this orbit (the conserved rod spin "
+                "rate couples into the quotient through gyroscopic terms no joint torque "
+                "cancels: problem 2 has none, and under mismatch the controller's jzz is "
+                "wrong); the reduction is exact on the invariant set e3^T omega = 0 "
+                "(Assumption 18), which is what these multipliers describe"
+            )
+        if branch == "++":
+            pc = perturbation_multiplier(loop, data, orbit)
+            entry["perturbation_check"] = {
+                "multiplier": [pc.multiplier.real, pc.multiplier.imag],
+                "estimate": report.complex_pairs(pc.estimate),
+                "relative_error": pc.relative_error,
+                "off_subspace": pc.off_subspace,
+                "epsilon": pc.epsilon,
+                "method": "Drake Simulator (RK5, accuracy 1e-12) of the nonlinear Diagram for "
+                "one period from +-epsilon along the multiplier's real invariant subspace",
+            }
+    entry["orbit"]["wall_time_s"] = time.perf_counter() - start
+    arrays = {
+        "monodromy": orbit.monodromy,
+        "segment_maps": np.array(orbit.segment_maps),
+        "times": orbit.times,
+        "nodes": orbit.nodes,
+        "bases": np.array(orbit.bases),
+        "multipliers": mu,
+    }
+    return entry, arrays
+
+
+def stability(
+    scenario: str | Path | dict[str, Any] | Scenario,
+    out_dir: str | Path | None = None,
+    options: StabilityOptions | None = None,
+    progress: bool = False,
+) -> StabilityReport:
+    """Analyse a scenario (see the module docstring); write the files to ``out_dir``."""
+    opts = options or StabilityOptions()
+    if opts.cross_checks not in CROSS_CHECKS:
+        raise ValueError(f"cross_checks must be one of {CROSS_CHECKS}, got {opts.cross_checks!r}")
+    if not (opts.equilibrium_check_tolerance > 0):
+        raise ValueError("equilibrium_check_tolerance must be > 0")
+    sc = load_scenario(scenario)
+    started = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress:
+            import sys
+
+            print(f"  [{time.perf_counter() - started:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    problem = sc.problem
+    base = sc.closed_loop_config()
+    ref_h, hover_info = hover_reference(sc, opts.hover_time)
+    cfg_h = dataclasses.replace(base, reference=ref_h)
+    diagram_h = closed_loop_diagram(cfg_h)
+    ported_h = ported_closed_loop(cfg_h)
+    data_h = ClosedLoopData.of(cfg_h)
+    loop_h = AutoDiffLoop(diagram_h)
+    jet = ref_h.jet_vector(problem, 0.0)
+    say("hover equilibria")
+    eqs = equilibria(problem, loop_h, jet, sc.plant_params, sc.controller_params)
+    entries, models, systems = [], {}, {}
+    for eq in eqs:
+        entry, model, system = _equilibrium_entry(
+            problem, data_h, diagram_h, ported_h, eq, opts, 0.0
+        )
+        entries.append(entry)
+        models[eq.branch] = model
+        systems[eq.branch] = system
+        say(f"  ({eq.branch}) max Re = {entry['max_real_part']:.4f}")
+    period = opts.period if opts.period is not None else reference_period(sc.reference, problem)
+    floquet_arrays: dict[str, dict[str, np.ndarray]] = {}
+    periodic = None
+    if opts.floquet and period is not None and not is_constant(sc.reference, problem):
+        if not (period > 0 and math.isfinite(period)):
+            raise ValueError(f"period must be finite and > 0, got {period!r}")
+        data = ClosedLoopData.of(base)
+        loop = AutoDiffLoop(closed_loop_diagram(base)) if opts.cross_checks != "none" else None
+        for entry in entries:
+            say(f"periodic orbit ({entry['branch']})")
+            extra, arrays = _orbit_entry(data, loop, entry["branch"], period, opts)
+            entry.update(extra)
+            floquet_arrays[entry["branch"]] = arrays
+            say(f"  ({entry['branch']}) max|mu| = {entry['max_abs_multiplier']:.3e}")
+        periodic = {
+            "period": period,
+            "segments": entries[0]["orbit"]["segments"],
+            "reference": sc.reference.describe(),
+        }
+    others = [e for e in entries if e["branch"] != "++"]
+    plus = next(e for e in entries if e["branch"] == "++")
+    claim = {
+        "statement": "only the (+,+) equilibrium class is (exponentially) stable; each of the "
+        "other three has a pole in the open right half-plane (Theorems 14, 16, 21)",
+        "hover_confirmed": bool(plus["stable"] and all(e["unstable_poles"] > 0 for e in others)),
+    }
+    if periodic is not None:
+        claim["orbit_confirmed"] = bool(
+            plus["orbit_stable"] and all(e["max_abs_multiplier"] > 1 for e in others)
+        )
+    summary = {
+        "scenario": sc.name,
+        "problem": problem,
+        "mismatch": not np.array_equal(sc.plant_params.vector(), sc.controller_params.vector()),
+        "plant_params": sc.plant_params.as_dict(),
+        "controller_params": sc.controller_params.as_dict(),
+        "laws": sc.laws,
+        "cascade": sc.cascade,
+        "hover": hover_info,
+        "equilibrium_check_tolerance": opts.equilibrium_check_tolerance,
+        "reduction": {
+            "state": "Plant internal z = (p, q_r, q_R, v, omega, Omega), 20",
+            "removed_directions": list(NEUTRAL_LABELS),
+            "quotient_dimension": 14,
+            "quotient_coordinates": "xi = B(y)^T dy, dy = d f_p(x(z)) dz, B an orthonormal "
+            "basis of T_y Y (n^T n = 1, n^T varpi = 0, r^T r = 1, "
+            "r^T w = 0)",
+            "linear_model_input": "additive perturbation of the plant input u",
+            "linear_model_output": "y = f(x) as the controller computes it",
+        },
+        "periodic": periodic,
+        "paper_claim": claim,
+        "equilibria": entries,
+        "wall_time_s": time.perf_counter() - started,
+    }
+    out = StabilityReport(summary=summary, models=models, floquet=floquet_arrays, systems=systems)
+    if out_dir is not None:
+        out.write(out_dir)
+    return out

@@ -1,0 +1,237 @@
+"""Hover equilibria of both problems (Theorems 14, 16, 21): Drake's linearization of the
+closed-loop Diagram against finite differences of the nonlinear loop (full state and
+quotient coordinates), the reduction (neutral directions invariant, removed
+eigenvalues), the verdicts (only (+,+) stable), the independent Y-tangent cross-check,
+the moved equilibrium under mismatch, and a destabilising gain."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rodlift_drake.analysis.equilibria import BRANCHES, equilibria, flatness_point, lift
+from rodlift_drake.analysis.linearization import (
+    AutoDiffLoop,
+    closed_loop_diagram,
+    linearize_equilibrium,
+    linearize_ported,
+    ported_closed_loop,
+    taylor,
+    time_derivatives,
+)
+from rodlift_drake.analysis.loops import ClosedLoopData
+from rodlift_drake.analysis.quotient import quotient_frame, reduce, retract
+from rodlift_drake.analysis.stability import StabilityOptions, stability
+from rodlift_drake.scenario import load_scenario
+
+PROBLEMS = ("manipulator", "slung")
+MISMATCH = {"m": 0.27, "jxy": 0.0056, "jzz": 0.0008}
+HOVER = {"type": "hover", "position": [0.3, -0.2, 1.0], "axis": [0.2, -0.3, 0.9]}
+
+
+def hover_scenario(problem: str, **extra) -> dict:
+    return {"problem": problem, "duration": 1.0, "reference": dict(HOVER), **extra}
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return {p: stability(hover_scenario(p)) for p in PROBLEMS}
+
+
+def _setup(problem: str, **extra):
+    sc = load_scenario(hover_scenario(problem, **extra))
+    cfg = sc.closed_loop_config()
+    diagram = closed_loop_diagram(cfg)
+    return sc, cfg, diagram, AutoDiffLoop(diagram)
+
+
+def central_jacobian(fun, x0: np.ndarray, h: float) -> np.ndarray:
+    cols = []
+    for j in range(x0.size):
+        e = np.zeros(x0.size)
+        e[j] = h
+        cols.append((fun(x0 + e) - fun(x0 - e)) / (2 * h))
+    return np.column_stack(cols)
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_reduced_linearization_matches_finite_differences(problem):
+    """Drake's Linearize (AutoDiffXd through every block) against central differences
+    of the float Diagram's z', in z and in the quotient coordinates xi (the nonlinear
+    loop evaluated at lift(retract(y + B xi)), projected by P)."""
+    sc, _, diagram, _ = _setup(problem)
+    jet = sc.reference.jet_vector(problem, 0.0)
+    y, _ = flatness_point(problem, jet, sc.controller_params, "++")
+    z = lift(problem, y, sc.plant_params)
+    lin = linearize_equilibrium(diagram, z)
+    A_fd = central_jacobian(lambda zz: time_derivatives(diagram, zz), z, 1e-6)
+    assert np.abs(lin.A - A_fd).max() < 1e-6 * max(1.0, np.abs(A_fd).max())
+    frame = quotient_frame(problem, z, sc.plant_params.vector())
+    red = reduce(lin.A, frame)
+
+    def quotient_rate(xi):
+        zz = lift(problem, retract(y + frame.B @ xi), sc.plant_params)
+        return frame.P @ time_derivatives(diagram, zz)
+
+    Aq_fd = central_jacobian(quotient_rate, np.zeros(14), 1e-6)
+    assert red.A_q.shape == (14, 14)
+    assert np.abs(red.A_q - Aq_fd).max() < 1e-6 * max(1.0, np.abs(Aq_fd).max())
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_taylor_and_autodiff_loop_off_equilibrium(problem):
+    """FirstOrderTaylorApproximation on a point of the paper's orbit, the Diagram
+    converted once (AutoDiffLoop), and finite differences agree; Linearize refuses
+    the point unless its equilibrium_check_tolerance is relaxed."""
+    sc = load_scenario({"problem": problem, "duration": 1.0})
+    diagram = closed_loop_diagram(sc.closed_loop_config())
+    t = 1.3
+    y, _ = flatness_point(problem, sc.reference.jet_vector(problem, t), sc.controller_params, "++")
+    z = lift(problem, y, sc.plant_params)
+    A_taylor = taylor(diagram, z, t).A
+    A_ad = AutoDiffLoop(diagram).jacobian(t, z)
+    A_fd = central_jacobian(lambda zz: time_derivatives(diagram, zz, t), z, 1e-6)
+    scale = max(1.0, np.abs(A_fd).max())
+    assert np.abs(A_taylor - A_ad).max() < 1e-12 * scale
+    assert np.abs(A_taylor - A_fd).max() < 1e-6 * scale
+    residual = np.abs(time_derivatives(diagram, z, t)).max()
+    assert residual > 1e-3  # a moving point of the orbit, not an equilibrium
+    with pytest.raises(RuntimeError):
+        linearize_equilibrium(diagram, z, t, equilibrium_check_tolerance=1e-6)
+    relaxed = linearize_equilibrium(diagram, z, t, equilibrium_check_tolerance=10 * residual)
+    assert np.abs(relaxed.A - A_taylor).max() < 1e-12 * scale
+
+
+def test_ported_loop_has_the_same_A_and_its_B_is_the_input_sensitivity():
+    sc, cfg, diagram, _ = _setup("manipulator")
+    jet = sc.reference.jet_vector("manipulator", 0.0)
+    y, _ = flatness_point("manipulator", jet, sc.controller_params, "++")
+    z = lift("manipulator", y, sc.plant_params)
+    ported = ported_closed_loop(cfg)
+    lin = linearize_ported(ported, z)
+    assert lin.B.shape == (20, 7) and lin.C.shape == (18, 20) and lin.D.shape == (18, 7)
+    assert np.abs(lin.A - linearize_equilibrium(diagram, z).A).max() == 0.0
+    ctx = ported.CreateDefaultContext()
+    ctx.SetContinuousState(z)
+
+    def zdot(du):
+        ported.get_input_port(0).FixValue(ctx, du)
+        return ported.EvalTimeDerivatives(ctx).CopyToVector()
+
+    B_fd = central_jacobian(zdot, np.zeros(7), 1e-6)
+    assert np.abs(lin.B - B_fd).max() < 1e-7 * max(1.0, np.abs(B_fd).max())
+    assert np.allclose(lin.D, 0.0)
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_only_plus_plus_is_stable_at_hover(nominal, problem):
+    """Theorems 14/16 (problem 1) and 21 (problem 2) at a hover: the four equilibria
+    are equilibria of the Diagram, (+,+) is exponentially stable on the quotient,
+    each of the others has a pole in the open right half-plane."""
+    summary = nominal[problem].summary
+    entries = {e["branch"]: e for e in summary["equilibria"]}
+    assert set(entries) == set(BRANCHES)
+    for branch, e in entries.items():
+        assert e["residual"] < 1e-10
+        assert e["newton_iterations"] == 0  # nominal: the flatness point is the equilibrium
+        assert len(e["poles"]) == 14
+        assert e["stable"] == (branch == "++")
+        if branch == "++":
+            assert e["max_real_part"] < -0.5
+        else:
+            assert e["max_real_part"] > 0.5 and e["unstable_poles"] >= 1
+    assert summary["paper_claim"]["hover_confirmed"]
+    # the saved reduced model reproduces the poles in python-control
+    sys = nominal[problem].systems["++"]
+    assert np.isclose(max(np.asarray(sys.poles()).real), entries["++"]["max_real_part"])
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_reduction_removes_exactly_the_neutral_directions(nominal, problem):
+    for e in nominal[problem].summary["equilibria"]:
+        assert e["quotient_map_rank"] == 14
+        assert e["invariance_error"] < 1e-10  # A E = E A_n
+        assert e["kernel_error"] < 1e-12  # P E = 0
+        assert e["spectrum_split_error"] < 1e-6  # eig(A) = eig(A_q) + eig(A_n)
+        removed = {r["direction"]: r["eigenvalue"] for r in e["removed"]}
+        assert abs(removed["UAV yaw rate"] + 1.0) < 1e-9  # -k_psi, Remark 13
+        for name in ("|q_r|", "|q_R|", "rod spin angle", "rod spin rate", "UAV yaw angle"):
+            assert abs(removed[name]) < 1e-9
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_drake_quotient_agrees_with_the_transformed_loop_on_the_tangent_space(nominal, problem):
+    """Independent cross-check: y' = Y(y, v_cl(y)) linearized on T_y Y (never touching
+    the plant) has the eigenvalues of the Drake quotient system, and in the same
+    basis B the same matrix."""
+    for e in nominal[problem].summary["equilibria"]:
+        check = e["y_tangent_check"]
+        assert check["loop"].startswith("transformed")
+        assert check["eigenvalue_difference"] < 1e-8
+        assert check["matrix_difference"] < 1e-9
+        assert check["tangency_error"] < 1e-12
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
+    sc, cfg, diagram, loop = _setup(problem, controller_model=MISMATCH)
+    jet = sc.reference.jet_vector(problem, 0.0)
+    eqs = equilibria(problem, loop, jet, sc.plant_params, sc.controller_params)
+    for eq in eqs:
+        assert eq.flatness_residual > 0.05  # the controller's believed equilibrium is not one
+        assert eq.residual < 1e-10 and eq.newton_iterations >= 1
+        assert 0.01 < eq.shift < 1.0
+        lin = linearize_equilibrium(diagram, eq.z, equilibrium_check_tolerance=1e-9)
+        red = reduce(lin.A, quotient_frame(problem, eq.z, sc.plant_params.vector()))
+        assert red.invariance_error < 1e-9
+        max_re = np.linalg.eigvals(red.A_q).real.max()
+        assert (max_re < -0.5) if eq.branch == "++" else (max_re > 0.5)
+        # cross-check with the plant pushed through f (CasADi, no Drake)
+        data = ClosedLoopData.of(cfg)
+        frame = quotient_frame(problem, eq.z, sc.plant_params.vector())
+        ydot, J = data.quotient(0.0, eq.y)
+        assert np.abs(ydot).max() < 1e-9
+        ev = np.linalg.eigvals(frame.B.T @ J @ frame.B)
+        assert (
+            np.abs(np.sort_complex(ev) - np.sort_complex(np.linalg.eigvals(red.A_q))).max() < 1e-7
+        )
+
+
+@pytest.mark.parametrize(
+    "problem,gains",
+    [
+        ("manipulator", {"position": {"kp": -1.5}}),
+        ("slung", {"rod_axis": {"kd": -1.0}}),
+    ],
+)
+def test_a_negative_gain_makes_plus_plus_unstable(problem, gains):
+    """The check can fail: with a destabilising gain the (+,+) verdict flips."""
+    res = stability(hover_scenario(problem, gains=gains))
+    pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
+    assert not pp["stable"] and pp["max_real_part"] > 0.1
+    assert not res.summary["paper_claim"]["hover_confirmed"]
+
+
+def test_negative_yaw_gain_shows_in_the_removed_eigenvalues():
+    """The yaw rate is a removed direction: a negative k_psi leaves the quotient
+    verdict unchanged and is reported as an unstable removed eigenvalue; the
+    optional spin damping k_spin shows as the spin-rate eigenvalue -k_spin."""
+    gains = {"yaw": {"k_psi": -0.5}, "spin": {"k_spin": 2.0}}
+    res = stability(hover_scenario("manipulator", gains=gains))
+    pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
+    assert pp["stable"]
+    removed = {r["direction"]: r["eigenvalue"] for r in pp["removed"]}
+    assert abs(removed["UAV yaw rate"] - 0.5) < 1e-9
+    assert abs(removed["rod spin rate"] + 2.0) < 1e-9
+    assert abs(pp["neutral_max_real_part"] - 0.5) < 1e-9
+    assert any("yaw rate" in w for w in pp["warnings"])
+    assert "warning (++)" in res.table()
+
+
+def test_equilibrium_options_are_validated():
+    with pytest.raises(ValueError):
+        stability(
+            hover_scenario("manipulator"), options=StabilityOptions(equilibrium_check_tolerance=0.0)
+        )
+    with pytest.raises(ValueError):
+        stability(hover_scenario("manipulator"), options=StabilityOptions(cross_checks="some"))
