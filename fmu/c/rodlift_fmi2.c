@@ -198,6 +198,43 @@ static void rl_reset_data(RLInstance *c) {
 #endif
 }
 
+/* ------------------------------------------------ work space of the model */
+
+/* The generated CasADi functions share one work space, sized for the largest. */
+typedef struct {
+    casadi_int arg, res, iw, w;
+} RLWork;
+
+static void rl_work_need(RLWork *need, casadi_int a, casadi_int r, casadi_int iw, casadi_int w) {
+    if (a > need->arg) need->arg = a;
+    if (r > need->res) need->res = r;
+    if (iw > need->iw) need->iw = iw;
+    if (w > need->w) need->w = w;
+}
+
+/* Allocates the work space and ``scratch`` doubles; 0 on success. */
+static int rl_work_alloc(RLInstance *c, const RLWork *need, size_t scratch) {
+    c->arg = (const double **)rl_calloc(c, (size_t)need->arg, sizeof(double *));
+    c->res = (double **)rl_calloc(c, (size_t)need->res, sizeof(double *));
+    c->iw = (long long *)rl_calloc(c, (size_t)need->iw, sizeof(casadi_int));
+    c->w = (double *)rl_calloc(c, (size_t)need->w, sizeof(double));
+    c->scratch = (double *)rl_calloc(c, scratch, sizeof(double));
+    return (c->arg && c->res && c->iw && c->w && c->scratch) ? 0 : 1;
+}
+
+static void rl_model_teardown(RLInstance *c) {
+    rl_free(c, (void *)c->arg);
+    rl_free(c, c->res);
+    rl_free(c, c->iw);
+    rl_free(c, c->w);
+    rl_free(c, c->scratch);
+    c->arg = NULL;
+    c->res = NULL;
+    c->iw = NULL;
+    c->w = NULL;
+    c->scratch = NULL;
+}
+
 /* ------------------------------------------------------------ the component */
 
 #if defined(RL_COMPONENT_CONTROLLER)

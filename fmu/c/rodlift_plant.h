@@ -20,40 +20,16 @@
 #define RL_MAX_SUBSTEPS 100000000.0
 
 static int rl_model_setup(RLInstance *c) {
-    casadi_int a = 0, r = 0, iw = 0, w = 0, a2 = 0, r2 = 0, iw2 = 0, w2 = 0;
+    RLWork need = {3, 1, 0, 0};
+    casadi_int a = 0, r = 0, iw = 0, w = 0;
     RL_FN_ZDOT_WORK(&a, &r, &iw, &w);
-    RL_FN_XOFZ_WORK(&a2, &r2, &iw2, &w2);
-    if (a2 > a) a = a2;
-    if (r2 > r) r = r2;
-    if (iw2 > iw) iw = iw2;
-    if (w2 > w) w = w2;
-    RL_FN_TENSION_WORK(&a2, &r2, &iw2, &w2);
-    if (a2 > a) a = a2;
-    if (r2 > r) r = r2;
-    if (iw2 > iw) iw = iw2;
-    if (w2 > w) w = w2;
-    if (a < 3) a = 3;
-    if (r < 1) r = 1;
-    c->arg = (const double **)rl_calloc(c, (size_t)a, sizeof(double *));
-    c->res = (double **)rl_calloc(c, (size_t)r, sizeof(double *));
-    c->iw = (long long *)rl_calloc(c, (size_t)iw, sizeof(casadi_int));
-    c->w = (double *)rl_calloc(c, (size_t)w, sizeof(double));
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_XOFZ_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_TENSION_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
     /* z, zt, k1..k4 */
-    c->scratch = (double *)rl_calloc(c, 6 * RL_N_STATES, sizeof(double));
-    return (c->arg && c->res && c->iw && c->w && c->scratch) ? 0 : 1;
-}
-
-static void rl_model_teardown(RLInstance *c) {
-    rl_free(c, (void *)c->arg);
-    rl_free(c, c->res);
-    rl_free(c, c->iw);
-    rl_free(c, c->w);
-    rl_free(c, c->scratch);
-    c->arg = NULL;
-    c->res = NULL;
-    c->iw = NULL;
-    c->w = NULL;
-    c->scratch = NULL;
+    return rl_work_alloc(c, &need, 6 * RL_N_STATES);
 }
 
 static int rl_plant_zdot(RLInstance *c, const double *z, double *zdot) {
