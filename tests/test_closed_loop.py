@@ -216,3 +216,14 @@ def test_package_entry_point_runs_a_scenario_file(tmp_path):
     res = rodlift_drake.simulate(path)
     assert isinstance(res, rodlift_drake.SimulationResult)
     assert res.logs["x"].shape == (36, len(res.times)) and res.summary["problem"] == "slung"
+
+
+@pytest.mark.slow
+def test_readme_main_job_runs_on_embedded_defaults(tmp_path):
+    """README's first command: ``rodlift simulate --out DIR`` with no scenario runs the
+    paper's nominal UAV-manipulator scenario."""
+    out = tmp_path / "out"
+    assert cli_main(["simulate", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenario"] == "paper_manipulator_nominal" and summary["duration_s"] == 20.0
+    assert summary["position_error_tail_max_m"] < 1e-3
