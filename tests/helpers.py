@@ -64,3 +64,34 @@ def random_state(
 def rel(a: np.ndarray, ref: np.ndarray) -> float:
     a, ref = np.asarray(a, dtype=float), np.asarray(ref, dtype=float)
     return float(np.max(np.abs(a - ref)) / max(1.0, float(np.max(np.abs(ref)))))
+
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def constrained_state(
+    params: Params,
+    rng: np.random.Generator,
+    r: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+) -> np.ndarray:
+    """A random point of the constrained state space X (3), built directly (not
+    through the model's h): P = p + l r e3, V = v + l r S(omega) e3."""
+    r = random_rotation(rng) if r is None else r
+    R = random_rotation(rng) if R is None else R
+    p = rng.uniform(-3.0, 3.0, 3)
+    v, omega, Omega = rng.normal(0.0, 1.5, 3), rng.normal(0.0, 2.0, 3), rng.normal(0.0, 2.0, 3)
+    P = p + params.l * r @ E3
+    V = v + params.l * r @ skew(omega) @ E3
+    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
+
+
+def random_input(params: Params, nu: int, rng: np.random.Generator) -> np.ndarray:
+    """Random plant input with a thrust between 0.2 and 2 times the hover thrust."""
+    u = rng.normal(0.0, 1.0, nu)
+    u[0] = (params.m + params.M) * params.g * rng.uniform(0.2, 2.0)
+    return u

@@ -13,17 +13,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Model,
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
 )
 
+from fmu_helpers import FMI_ERROR, Logged
+from helpers import random_rotation
 from rodlift_drake.model.functions import (
     check_laws,
     feedback_function,
@@ -39,29 +37,6 @@ from rodlift_fmu.variables import jet_names, state_names
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "paper_manipulator_nominal.yaml"
 REL_TOL = 1e-10
-FMI_ERROR, FMI_DISCARD = 3, 2
-
-
-class Logged:
-    """fmpy callbacks that keep the FMU's log messages."""
-
-    def __init__(self):
-        self.messages: list[tuple[int, str, str]] = []
-        cb = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._log)
-        cb.logger = self._logger
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.callbacks = cb
-
-    def _log(self, env, name, status, category, message):
-        self.messages.append((status, category.decode(), message.decode()))
-
-    def errors(self) -> list[str]:
-        return [m for s, _, m in self.messages if s >= FMI_DISCARD]
-
-    def clear(self) -> None:
-        self.messages.clear()
 
 
 class Ctrl:
@@ -118,18 +93,6 @@ def fmu(tmp_path_factory):
         "fb_jet": feedback_function(sc.problem, key, sc.cascade, jet_input=True),
     }
     shutil.rmtree(root, ignore_errors=True)
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def random_state(rng: np.random.Generator, l: float, near_hover: bool = False) -> np.ndarray:  # noqa: E741

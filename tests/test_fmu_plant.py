@@ -12,17 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import calloc, extract, free, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Model,
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
 )
 
+from fmu_helpers import Logged
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.functions import plant_functions
 from rodlift_drake.params import FIELDS
@@ -32,22 +29,6 @@ from rodlift_fmu.variables import input_names, state_names
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "paper_manipulator_nominal.yaml"
-
-
-class Logged:
-    def __init__(self):
-        self.messages: list[tuple[int, str]] = []
-        cb = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode()))
-        )
-        cb.logger = self._logger
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.callbacks = cb
-
-    def errors(self) -> list[str]:
-        return [m for s, m in self.messages if s >= 2]
 
 
 @pytest.fixture(scope="module")

@@ -17,18 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Model,
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
 )
 from fmpy.validation import validate_fmu
 
+from fmu_helpers import Logged
 from rodlift_drake.model.functions import check_laws, feedback_function
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
@@ -42,19 +39,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "paper_slung_nominal.yaml"
 DURATION = 10.0
 C_TOL = 15.0  # m/s: measured first-order sampling constants 5.8 (fmpy) and 7.9 (ecos)
-
-
-class Logged:
-    def __init__(self):
-        self.messages: list[tuple[int, str]] = []
-        cb = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode()))
-        )
-        cb.logger = self._logger
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.callbacks = cb
 
 
 @pytest.fixture(scope="module")
@@ -165,8 +149,8 @@ def test_outside_the_domain_is_refused(slung):
                 with pytest.raises(FMICallException) as exc:
                     f.getReal(outs)
                 assert f"status {status}" in str(exc.value)
-                assert any("r^T n" in m and "domain" in m for s, m in log.messages if s >= 2)
-                log.messages.clear()
+                assert any("r^T n" in m and "domain" in m for m in log.errors())
+                log.clear()
             else:
                 assert np.all(np.isfinite(f.getReal(outs)))
         # min_alignment (0.05 from the scenario's guard) can be lowered to the domain r^T n > 0

@@ -23,15 +23,11 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Sine
 
+from helpers import E3, skew
 from rodlift_drake.params import paper
 from rodlift_drake.systems.plant import Plant
 
-E3 = np.array([0.0, 0.0, 1.0])
 ACCURACY = 1e-10
-
-
-def skew(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def rotation(axis, angle):

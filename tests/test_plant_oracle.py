@@ -12,48 +12,22 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from scipy.spatial.transform import Rotation
 
+from helpers import E3, constrained_state, random_input, skew
+from helpers import rel as rel_err
 from rodlift_drake.model import tension, vector_field
 from rodlift_drake.params import paper
 from rodlift_drake.systems.multibody_oracle import build_oracle
 from rodlift_drake.systems.plant import hover_state
 
-E3 = np.array([0.0, 0.0, 1.0])
 N_STATES = 120
 TOL = 1e-9
 VALID_J = (0.1, 0.12, 0.2)
 CASES = [(system, J) for system in ("manipulator", "slung") for J in ("paper", "valid")]
 
 
-def skew(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def params_of(system, J):
     p = paper(system)
     return p if J == "paper" else p.replace(J=VALID_J)
-
-
-def random_state(params, rng, r=None, R=None):
-    """A random point of the constrained state space X (3)."""
-    r = Rotation.random(random_state=rng).as_matrix() if r is None else r
-    R = Rotation.random(random_state=rng).as_matrix() if R is None else R
-    p = rng.uniform(-3.0, 3.0, 3)
-    v = rng.normal(0.0, 1.5, 3)
-    omega = rng.normal(0.0, 2.0, 3)
-    Omega = rng.normal(0.0, 2.0, 3)
-    P = p + params.l * r @ E3
-    V = v + params.l * r @ skew(omega) @ E3
-    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
-
-
-def random_input(params, nu, rng):
-    u = rng.normal(0.0, 1.0, nu)
-    u[0] = (params.m + params.M) * params.g * rng.uniform(0.2, 2.0)
-    return u
-
-
-def rel_err(a, ref):
-    return float(np.max(np.abs(np.asarray(a) - ref)) / max(1.0, np.max(np.abs(ref))))
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +48,7 @@ def test_vector_field_and_tension_match_multibody_oracle(system, J, max_errors):
     rng = np.random.default_rng(1000 + CASES.index((system, J)))
     worst = {"accelerations": 0.0, "tension": 0.0, "reaction torque": 0.0, "Newton": 0.0}
     for _ in range(N_STATES):
-        x = random_state(params, rng)
+        x = constrained_state(params, rng)
         u = random_input(params, nu, rng)
         ref_acc = oracle.accelerations(x, u)
         ref_T, ref_torque = oracle.joint_reaction(x, u)
@@ -100,7 +74,7 @@ def test_oracle_proposition_1(system):
     oracle = build_oracle(params)
     rng = np.random.default_rng(7)
     for _ in range(20):
-        x = random_state(params, rng)
+        x = constrained_state(params, rng)
         u = random_input(params, nu, rng)
         expected = u[6] / params.jzz if nu == 7 else 0.0
         assert abs(oracle.accelerations(x, u)[5] - expected) < 1e-9 * max(1.0, abs(expected))
@@ -115,7 +89,7 @@ def test_oracle_rebases_the_ball_joint_at_the_rpy_singularity():
     for _ in range(5):
         r = Rotation.random(random_state=rng).as_matrix()
         rel = Rotation.from_euler("xyz", [rng.uniform(-1, 1), np.pi / 2, rng.uniform(-1, 1)])
-        x = random_state(params, rng, r=r, R=r @ rel.as_matrix())
+        x = constrained_state(params, rng, r=r, R=r @ rel.as_matrix())
         u = random_input(params, 7, rng)
         acc = oracle.accelerations(x, u)
         np.testing.assert_allclose(oracle.ball_joint.get_angles(oracle.context), 0.0, atol=0)
@@ -170,7 +144,7 @@ def test_kinematics_and_tangency(system, J):
     rng = np.random.default_rng(5)
     l = params.l
     for _ in range(N_STATES):
-        x = random_state(params, rng)
+        x = constrained_state(params, rng)
         u = random_input(params, nu, rng)
         xd = vector_field(x, u, params)
         r, R = x[3:12].reshape(3, 3), x[15:24].reshape(3, 3)

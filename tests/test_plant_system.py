@@ -12,42 +12,19 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
 from scipy.spatial.transform import Rotation
 
+from helpers import E3, constrained_state, random_input, skew
+from helpers import rel as rel_err
 from rodlift_drake.model import tension, vector_field
 from rodlift_drake.params import paper
 from rodlift_drake.systems.plant import Plant, hover_state
 
-E3 = np.array([0.0, 0.0, 1.0])
 SYSTEMS = [("manipulator", 7), ("slung", 4)]
-
-
-def skew(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-def random_state(params, rng):
-    r = Rotation.random(random_state=rng).as_matrix()
-    R = Rotation.random(random_state=rng).as_matrix()
-    p = rng.uniform(-2.0, 2.0, 3)
-    v, omega, Omega = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.5, 3), rng.normal(0.0, 1.5, 3)
-    P = p + params.l * r @ E3
-    V = v + params.l * r @ skew(omega) @ E3
-    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
-
-
-def random_input(params, nu, rng):
-    u = rng.normal(0.0, 0.5, nu)
-    u[0] = (params.m + params.M) * params.g * rng.uniform(0.5, 1.5)
-    return u
 
 
 def hover_input(params, nu):
     u = np.zeros(nu)
     u[0] = (params.m + params.M) * params.g
     return u
-
-
-def rel_err(a, ref):
-    return float(np.max(np.abs(np.asarray(a) - ref)) / max(1.0, np.max(np.abs(ref))))
 
 
 def output_x(plant, context):
@@ -75,7 +52,7 @@ def test_output_x_at_initial_state_equals_x0(system, nu):
         output_x(default, default.CreateDefaultContext()), hover_state(params), atol=1e-15
     )
     for _ in range(10):
-        x0 = random_state(params, rng)
+        x0 = constrained_state(params, rng)
         plant = Plant(system=system, params=params, x0=x0)
         ctx = plant.CreateDefaultContext()
         np.testing.assert_allclose(output_x(plant, ctx), x0, rtol=0, atol=1e-14)
@@ -99,7 +76,7 @@ def test_set_state_round_trips_half_turns_and_random_rotations():
                  for a in axes]  # fmt: skip
     rotations += list(Rotation.random(200, random_state=rng).as_matrix())
     for i, rot in enumerate(rotations):
-        x = random_state(params, rng)
+        x = constrained_state(params, rng)
         other = rotations[(i + 3) % len(rotations)]
         x[3:12], x[15:24] = rot.ravel(), other.ravel()
         x[12:15] = x[0:3] + params.l * rot @ E3
@@ -114,7 +91,7 @@ def test_set_state_projects_small_rotation_errors(name, block):
     plant = Plant(system="manipulator", params=params)
     ctx = plant.CreateDefaultContext()
     rng = np.random.default_rng(2)
-    x = random_state(params, rng)
+    x = constrained_state(params, rng)
     x[block] += 1e-8 * rng.uniform(-1.0, 1.0, 9)
     if name == "r":  # keep the joint constraint consistent with the perturbed axis
         x[12:15] = x[0:3] + params.l * x[3:12].reshape(3, 3)[:, 2]
@@ -132,11 +109,11 @@ def test_set_state_rejects_large_rotation_errors(name, block):
     plant = Plant(system="manipulator", params=params)
     ctx = plant.CreateDefaultContext()
     rng = np.random.default_rng(3)
-    x = random_state(params, rng)
+    x = constrained_state(params, rng)
     x[block] += 1e-3 * rng.uniform(-1.0, 1.0, 9)
     with pytest.raises(ValueError, match=rf"rotation {name} is not orthonormal"):
         plant.SetStateFromX(ctx, x)
-    x = random_state(params, rng)
+    x = constrained_state(params, rng)
     x[block] = (np.diag([1.0, 1.0, -1.0]) @ x[block].reshape(3, 3)).ravel()
     with pytest.raises(ValueError, match=rf"rotation {name} has det <= 0"):
         plant.SetStateFromX(ctx, x)
@@ -149,7 +126,7 @@ def test_set_state_rejects_joint_constraint_violations():
     params = paper("slung")
     plant = Plant(system="slung", params=params)
     ctx = plant.CreateDefaultContext()
-    x = random_state(params, np.random.default_rng(4))
+    x = constrained_state(params, np.random.default_rng(4))
     bad = x.copy()
     bad[12:15] += [1e-3, 0.0, 0.0]
     with pytest.raises(ValueError, match=r"joint constraint P = p \+ l r e3"):
@@ -182,7 +159,7 @@ def test_time_derivative_of_output_x_matches_vector_field(system, nu, report):
     rng = np.random.default_rng(21)
     worst_ad = worst_fd = worst_T = 0.0
     for _ in range(20):
-        x, u = random_state(params, rng), random_input(params, nu, rng)
+        x, u = constrained_state(params, rng), random_input(params, nu, rng)
         plant.SetStateFromX(ctx, x)
         plant.get_input_port(0).FixValue(ctx, u)
         z = ctx.get_continuous_state_vector().CopyToVector()
@@ -296,7 +273,7 @@ def test_taylor_approximation_off_equilibrium_matches_finite_differences(system,
     rng = np.random.default_rng(31 + nu)
     worst: dict[str, float] = {}
     for _ in range(3):
-        x0, u0 = random_state(params, rng), random_input(params, nu, rng)
+        x0, u0 = constrained_state(params, rng), random_input(params, nu, rng)
         plant.SetStateFromX(ctx, x0)
         plant.get_input_port(0).FixValue(ctx, u0)
         z0 = ctx.get_continuous_state_vector().CopyToVector()
