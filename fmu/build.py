@@ -33,6 +33,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu import codegen
@@ -50,8 +51,8 @@ DEFAULT_STEP = 1e-3
 DEFAULT_PLANT_MAX_STEP = 1e-3
 
 
-class BuildError(RuntimeError):
-    """The C compiler failed (its output is in the message)."""
+class BuildError(ToolError):
+    """The C compiler failed or is missing (its output is in the message)."""
 
 
 def fmi_include_dir() -> Path:
@@ -111,7 +112,7 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
     ref = sc.reference.family_vector()
     if ref is None:
-        raise ValueError(
+        raise InvalidInput(
             "the controller FMU's built-in reference is the paper's family "
             "(reference type paper or hover); feed other references through the "
             "jet.* inputs with use_external_reference = true"
@@ -159,7 +160,7 @@ def controller_spec(sc: Scenario) -> FmuSpec:
 def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpec:
     problem = sc.problem
     if not (np.isfinite(max_step) and max_step > 0):
-        raise ValueError(f"plant max_step must be finite and > 0, got {max_step!r}")
+        raise InvalidInput(f"plant max_step must be finite and > 0, got {max_step!r}")
     z0 = state_to_internal(sc.x0, sc.plant_params.l)
     ref = sc.reference.family_vector()
     if ref is not None:
@@ -358,7 +359,7 @@ def export_fmu(
     (``controller_model``), gains, reference family and x0 (inputs); the
     plant's constants and z0 = state_to_internal(x0). Returns ``out``."""
     if component not in COMPONENTS:
-        raise ValueError(f"component must be one of {list(COMPONENTS)}, got {component!r}")
+        raise InvalidInput(f"component must be one of {list(COMPONENTS)}, got {component!r}")
     sc = load_scenario(scenario)
     spec = controller_spec(sc) if component == "controller" else plant_spec(sc, plant_max_step)
     return build_fmu(spec, out, cc=cc, opt=opt, build_dir=build_dir)

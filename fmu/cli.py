@@ -1,4 +1,5 @@
-"""``rodlift export-fmu`` and ``rodlift export-ssp`` (hooked into ``rodlift_drake.cli``).
+"""``rodlift export-fmu`` and ``rodlift export-ssp``, registered with the ``rodlift``
+command through the entry-point group ``rodlift.commands``.
 
 ::
 
@@ -12,17 +13,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from rodlift_fmu.build import DEFAULT_PLANT_MAX_STEP, DEFAULT_STEP, BuildError
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
-    return value
+from rodlift_drake.cli import Formatter
+from rodlift_drake.cli import positive_float as _positive
+from rodlift_fmu.build import DEFAULT_PLANT_MAX_STEP, DEFAULT_STEP
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -33,30 +26,26 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--plant-max-step",
         type=_positive,
         default=DEFAULT_PLANT_MAX_STEP,
-        help="plant FMU, Co-Simulation: largest RK4 substep in s (default %(default)g)",
+        help="plant FMU, Co-Simulation: largest RK4 substep in s",
     )
     p.add_argument(
         "--opt-level",
         choices=("0", "1", "2", "3"),
         default="2",
-        help="C compiler optimisation level of the binary (default %(default)s)",
+        help="C compiler optimisation level of the binary",
     )
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
     from rodlift_fmu.build import export_fmu
 
-    try:
-        out = export_fmu(
-            args.scenario,
-            args.out,
-            args.component,
-            plant_max_step=args.plant_max_step,
-            opt=f"-O{args.opt_level}",
-        )
-    except BuildError as exc:
-        print(f"rodlift export-fmu: {exc}", file=sys.stderr)
-        return 3
+    out = export_fmu(
+        args.scenario,
+        args.out,
+        args.component,
+        plant_max_step=args.plant_max_step,
+        opt=f"-O{args.opt_level}",
+    )
     print(
         f"wrote {out} ({args.component}, FMI 2.0 Model Exchange + Co-Simulation)", file=sys.stderr
     )
@@ -66,24 +55,22 @@ def _export_fmu(args: argparse.Namespace) -> int:
 def _export_ssp(args: argparse.Namespace) -> int:
     from rodlift_fmu.ssp import export_ssp
 
-    try:
-        out = export_ssp(
-            args.scenario,
-            args.out,
-            step=args.step,
-            plant_max_step=args.plant_max_step,
-            opt=f"-O{args.opt_level}",
-        )
-    except BuildError as exc:
-        print(f"rodlift export-ssp: {exc}", file=sys.stderr)
-        return 3
+    out = export_ssp(
+        args.scenario,
+        args.out,
+        step=args.step,
+        plant_max_step=args.plant_max_step,
+        opt=f"-O{args.opt_level}",
+    )
     print(f"wrote {out} (SSP 1.0: plant.fmu + controller.fmu, closed loop)", file=sys.stderr)
     return 0
 
 
-def add_parsers(subparsers) -> None:
+def add_parsers(subparsers, parents) -> None:
     p = subparsers.add_parser(
         "export-fmu",
+        parents=parents,
+        formatter_class=Formatter,
         help="export the controller (or the plant) of a scenario as an FMI 2.0 FMU",
         description="Export the controller (measured state x in, plant input u out) or the "
         "plant of a scenario as a native FMI 2.0 FMU (Model Exchange and "
@@ -96,11 +83,13 @@ def add_parsers(subparsers) -> None:
         "--component",
         choices=("controller", "plant"),
         default="controller",
-        help="which FMU (default %(default)s)",
+        help="which FMU",
     )
     p.set_defaults(run=_export_fmu)
     p = subparsers.add_parser(
         "export-ssp",
+        parents=parents,
+        formatter_class=Formatter,
         help="export plant + controller FMUs of a scenario as an SSP closed loop",
         description="Write an SSP 1.0 file with the plant and controller FMUs of a scenario "
         "connected in a closed loop (plant x -> controller x, controller u -> plant u).",
@@ -111,6 +100,6 @@ def add_parsers(subparsers) -> None:
         "--step",
         type=_positive,
         default=DEFAULT_STEP,
-        help="communication step of the default experiment in s (default %(default)g)",
+        help="communication step of the default experiment in s",
     )
     p.set_defaults(run=_export_ssp)

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.scenario import Scenario, load_scenario
 
 TAIL_SECONDS = 2.0
@@ -71,7 +72,7 @@ def _problem_of(md: Any) -> str:
 def _steps(duration: float, step: float) -> int:
     n = int(round(duration / step))
     if n <= 0 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration {duration} must be a whole number of steps {step}")
+        raise InvalidInput(f"duration {duration} must be a whole number of steps {step}")
     return n
 
 
@@ -218,7 +219,7 @@ def run_libcosim(
     n = _steps(duration, step)
     step_ns = int(round(step * 1e9))
     if step_ns <= 0 or abs(step_ns - step * 1e9) > 1e-3:
-        raise ValueError(f"libcosim needs a whole number of nanoseconds, got step {step}")
+        raise InvalidInput(f"libcosim needs a whole number of nanoseconds, got step {step}")
     pmd, pvars = _variables(plant_fmu)
     _, cvars = _variables(controller_fmu)
     problem = _problem_of(pmd)

@@ -17,6 +17,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu.build import (
     DEFAULT_PLANT_MAX_STEP,
@@ -107,7 +108,7 @@ def export_ssp(
 ) -> Path:
     """Build both FMUs of ``scenario`` and write the ``.ssp`` to ``out``."""
     if not (step > 0):
-        raise ValueError(f"step must be > 0, got {step!r}")
+        raise InvalidInput(f"step must be > 0, got {step!r}")
     sc = load_scenario(scenario)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ __all__ = ["Params", "SimulationResult", "load_scenario", "paper", "simulate"]
 _LAZY = {
     "simulate": "rodlift_drake.simulation",
     "SimulationResult": "rodlift_drake.simulation",
-    "SimulationAborted": "rodlift_drake.simulation",
+    "SimulationAborted": "rodlift_drake.errors",
     "load_scenario": "rodlift_drake.scenario",
 }
 

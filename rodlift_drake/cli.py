@@ -1,87 +1,252 @@
-"""The ``rodlift`` command: ``simulate``, ``stability``, ``export-fmu``, ``export-ssp``."""
+"""The ``rodlift`` command.
+
+Subcommands: ``simulate`` and ``diagram`` (here), ``stability``
+(``rodlift_drake.analysis``), ``verify`` (``rodlift_drake.verify``), and those that
+other installed packages register under the entry-point group
+``rodlift.commands`` (``rodlift_fmu``: ``export-fmu``, ``export-ssp``). A
+registered ``add_parsers(subparsers, parents)`` adds its parsers (with
+``parents`` for the common options) and sets ``run`` on each, a function of the
+parsed arguments that returns an exit code or raises a ``RodliftError``.
+
+Exit codes: see ``rodlift_drake.errors`` (0 success, 1 internal error, 2 invalid
+input, 3 stopped by a guard, 4 a needed tool failed, 130 interrupted).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+import traceback
+from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
-from rodlift_drake.scenario import ScenarioError
+from rodlift_drake.errors import (
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_INVALID,
+    RodliftError,
+    SimulationAborted,
+)
 
 #: The embedded default: the paper's UAV-manipulator scenario (Sec. 7, Fig. 8)
 #: without parameter mismatch; every omitted section takes the paper's values.
 DEFAULT_SCENARIO = {"name": "paper_manipulator_nominal", "problem": "manipulator", "duration": 20.0}
 
+ENTRY_POINT_GROUP = "rodlift.commands"
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with a one-line error (and exit code 2) instead of the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INVALID, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """Keep the examples' layout in the epilogs."""
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not (0 < value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
+def written_files(out: Path, names: Sequence[str]) -> str:
+    """The closing line of a command: every file it wrote."""
+    return f"wrote {', '.join(str(Path(out) / n) for n in names)}"
+
+
+# --- simulate ------------------------------------------------------------------
+
+SIMULATE_EXAMPLES = """\
+examples:
+  rodlift simulate --out out                      # the paper's nominal UAV-manipulator run
+  rodlift simulate diagrams/paper_slung.yaml --out out/slung --engine fused
+"""
+
 
 def _simulate(args: argparse.Namespace) -> int:
-    from rodlift_drake.simulation import SimulationAborted, simulate
+    from rodlift_drake.outputs import check_output_directory
+    from rodlift_drake.simulation import simulate
 
+    check_output_directory(args.out)
+    scenario = args.scenario if args.scenario is not None else DEFAULT_SCENARIO
     try:
-        scenario = args.scenario if args.scenario is not None else DEFAULT_SCENARIO
-        result = simulate(scenario, out_dir=args.out, progress=not args.quiet)
+        result = simulate(scenario, out_dir=args.out, progress=not args.quiet, engine=args.engine)
     except SimulationAborted as exc:
-        print(f"rodlift simulate: {exc}\n  logs up to the stop are in {args.out}", file=sys.stderr)
-        return 3
-    print(json.dumps(result.summary, indent=2))
-    print(f"wrote {args.out}/log.csv, summary.json, figure.png", file=sys.stderr)
+        print(f"rodlift simulate: {exc}", file=sys.stderr)
+        if exc.result is not None and getattr(exc.result, "files", None):
+            print(f"  the logs up to the stop: {written_files(args.out, exc.result.files)}")
+        return exc.exit_code
+    if not args.quiet:
+        print(json.dumps(result.summary, indent=2))
+    print(written_files(args.out, result.files))
     return 0
+
+
+# --- diagram -------------------------------------------------------------------
+
+DIAGRAM_SUFFIXES = (".svg", ".png", ".pdf", ".dot")
+DIAGRAM_EXAMPLES = """\
+examples:
+  rodlift diagram diagrams/paper_manipulator.yaml --out loop.svg
+  rodlift diagram diagrams/paper_slung.yaml --out loop.dot --depth 2
+"""
 
 
 def _diagram(args: argparse.Namespace) -> int:
+    from rodlift_drake.outputs import check_output_file
     from rodlift_drake.scenario import load_scenario
     from rodlift_drake.systems.diagram import build_closed_loop, render_block_diagram
 
+    out = check_output_file(args.out, DIAGRAM_SUFFIXES)
     scenario = load_scenario(args.scenario)
     loop = build_closed_loop(scenario.closed_loop_config(), with_loggers=False)
-    print(render_block_diagram(loop.diagram, str(args.out)))
+    render_block_diagram(loop.diagram, out, max_depth=args.depth)
+    print(f"wrote {out}")
     return 0
 
 
-def _command_modules() -> list:
-    """Subcommands living with their layer: ``stability`` (analysis), ``export-fmu``
-    and ``export-ssp`` (the FMU package); each module has ``add_parsers(subparsers)``,
-    whose parsers set ``run``."""
-    import importlib
+# --- the parser ------------------------------------------------------------------
 
-    modules = []
-    for name in ("rodlift_drake.analysis.cli", "rodlift_fmu.cli"):
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(dist: str) -> str:
         try:
-            modules.append(importlib.import_module(name))
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-    return modules
+            return version(dist)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return (
+        f"rodlift {of('rodlift-drake')} (drake {of('drake')}, casadi {of('casadi')}, "
+        f"fmpy {of('fmpy')})"
+    )
+
+
+def _register_plugins(sub, parents) -> None:
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            add_parsers = ep.load()
+        except Exception as exc:  # a broken plugin must not break the other commands
+            print(
+                f"rodlift: commands of {ep.value} unavailable ({type(exc).__name__}: {exc})",
+                file=sys.stderr,
+            )
+            continue
+        add_parsers(sub, parents)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rodlift`` argument parser with every subcommand."""
+    from rodlift_drake.analysis import cli as analysis_cli
+    from rodlift_drake.verify import cli as verify_cli
+
+    common = ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", help="show the traceback of an internal error"
+    )
+    parents = [common]
+    parser = ArgumentParser(
+        prog="rodlift",
+        description="Aerial transport of a rod-like object (Pereira & Dimarogonas): "
+        "simulate, analyse and export the paper's closed loops.",
+        parents=parents,
+    )
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser)
+
+    p = sub.add_parser(
+        "simulate",
+        parents=parents,
+        help="run a scenario's closed loop and write log.csv, summary.json, figure.png",
+        description="Run a scenario (the paper's nominal UAV-manipulator run if none is "
+        "given) and write its output set into --out, whole or not at all.",
+        epilog=SIMULATE_EXAMPLES,
+        formatter_class=Formatter,
+    )
+    p.add_argument("scenario", nargs="?", default=None, help="scenario YAML")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument(
+        "--engine",
+        choices=("diagram", "fused"),
+        default=None,
+        help="override the scenario's engine (diagram: the modular Drake Diagram; fused: "
+        "one compiled closed-loop function)",
+    )
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress and no summary; errors still print"
+    )
+    p.set_defaults(run=_simulate)
+
+    p = sub.add_parser(
+        "diagram",
+        parents=parents,
+        help="render a scenario's closed-loop block diagram",
+        description="Render the closed-loop Drake Diagram of a scenario (Graphviz).",
+        epilog=DIAGRAM_EXAMPLES,
+        formatter_class=Formatter,
+    )
+    p.add_argument("scenario", help="scenario YAML")
+    p.add_argument(
+        "--out", required=True, type=Path, help=f"output file ({', '.join(DIAGRAM_SUFFIXES)})"
+    )
+    p.add_argument("--depth", type=positive_int, default=1, help="subsystem depth to draw")
+    p.set_defaults(run=_diagram)
+
+    analysis_cli.add_parsers(sub, parents)
+    verify_cli.add_parsers(sub, parents)
+    _register_plugins(sub, parents)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="rodlift", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("simulate", help="run a scenario's closed-loop Diagram")
-    p.add_argument(
-        "scenario",
-        nargs="?",
-        default=None,
-        help="scenario YAML (default: the paper's nominal UAV-manipulator run)",
-    )
-    p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
-    p.set_defaults(run=_simulate)
-    p = sub.add_parser("diagram", help="render a scenario's closed-loop block diagram")
-    p.add_argument("scenario", help="scenario YAML")
-    p.add_argument("--out", required=True, type=Path, help="output .svg, .png or .dot")
-    p.set_defaults(run=_diagram)
-    for module in _command_modules():
-        module.add_parsers(sub)
-    args = parser.parse_args(argv)
+    parser = build_parser()
     try:
-        return args.run(args)
-    except ScenarioError as exc:
-        print(f"rodlift {args.command}: invalid scenario: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:
-        print(f"rodlift {args.command}: {exc}", file=sys.stderr)
-        return 2
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed
+        return int(exc.code or 0)
+    name = f"rodlift {args.command}"
+    try:
+        return int(args.run(args))
+    except RodliftError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug in rodlift, not in the input
+        if args.debug:
+            traceback.print_exc()
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        print(
+            f"{name}: internal error ({type(exc).__name__}: {first}); please report it"
+            + ("" if args.debug else " (run with --debug for the traceback)"),
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from rodlift_drake.errors import ParameterError
+
 #: Layout of ``Params.vector()``: rod mass m, UAV mass M, rod inertia (jxy, jxy,
 #: jzz) (1), UAV inertia diag(J) , joint distance l, gravity g.
 FIELDS = ("m", "M", "jxy", "jzz", "Jxx", "Jyy", "Jzz", "l", "g")
@@ -57,9 +59,9 @@ class Params:
                 raise TypeError
             j_tuple = tuple(float(v) for v in self.J)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"Params.J must be three numbers, got {self.J!r}") from exc
+            raise ParameterError(f"Params.J must be three numbers, got {self.J!r}") from exc
         if len(j_tuple) != 3:
-            raise ValueError(f"Params.J must have three diagonal entries, got {len(j_tuple)}")
+            raise ParameterError(f"Params.J must have three diagonal entries, got {len(j_tuple)}")
         object.__setattr__(self, "J", j_tuple)
         for name in ("m", "M", "jxy", "jzz", "l", "g"):
             value = getattr(self, name)
@@ -68,11 +70,11 @@ class Params:
                     raise TypeError
                 value = float(value)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"Params.{name} must be a number, got {value!r}") from exc
+                raise ParameterError(f"Params.{name} must be a number, got {value!r}") from exc
             object.__setattr__(self, name, value)
         for name, value in self.as_dict().items():
             if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(
+                raise ParameterError(
                     f"Params.{name} must be finite and > 0 (non-physical value {value!r})"
                 )
 
@@ -97,7 +99,7 @@ class Params:
     def from_vector(cls, vec: Any) -> Params:
         v = np.asarray(vec, dtype=float).reshape(-1)
         if v.size != PARAM_SIZE:
-            raise ValueError(f"parameter vector must have {PARAM_SIZE} entries, got {v.size}")
+            raise ParameterError(f"parameter vector must have {PARAM_SIZE} entries, got {v.size}")
         return cls(m=v[0], M=v[1], jxy=v[2], jzz=v[3], J=tuple(v[4:7]), l=v[7], g=v[8])
 
     @classmethod
@@ -107,11 +109,11 @@ class Params:
         allowed = {"m", "M", "jxy", "jzz", "J", "l", "g"}
         unknown = sorted(set(data) - allowed)
         if unknown:
-            raise ValueError(f"unknown parameter key(s) {unknown}; allowed: {sorted(allowed)}")
+            raise ParameterError(f"unknown parameter key(s) {unknown}; allowed: {sorted(allowed)}")
         if base is None:
             missing = sorted(allowed - {"g"} - set(data))
             if missing:
-                raise ValueError(f"missing parameter key(s) {missing}")
+                raise ParameterError(f"missing parameter key(s) {missing}")
             return cls(**dict(data))
         return dataclasses.replace(base, **dict(data))
 
@@ -121,7 +123,9 @@ def paper(system: str) -> Params:
     ``"slung"`` (l = 0.9 m)."""
     lengths = {"manipulator": 0.5, "slung": 0.9}
     if system not in lengths:
-        raise ValueError(f"paper(system): system must be one of {sorted(lengths)}, got {system!r}")
+        raise ParameterError(
+            f"paper(system): system must be one of {sorted(lengths)}, got {system!r}"
+        )
     return Params(
         m=0.3, M=1.4, jxy=0.007, jzz=0.001, J=(0.01, 0.01, 0.2), l=lengths[system], g=9.81
     )

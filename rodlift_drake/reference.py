@@ -22,6 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from rodlift_drake.errors import TrajectoryError
 from rodlift_drake.model.functions import check_system, feasibility_function
 from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
@@ -46,7 +47,7 @@ class Reference:
         if not prob.has_axis_reference:
             return p_jet.reshape(-1)
         if r_jet is None:
-            raise ValueError(
+            raise TrajectoryError(
                 "problem 'manipulator' needs an axis reference r*(t); this one has none"
             )
         return np.concatenate([p_jet.reshape(-1), r_jet.reshape(-1)])
@@ -65,7 +66,7 @@ class FamilyReference(Reference):
     def __init__(self, vector: Sequence[float], description: dict[str, Any]):
         vec = np.asarray(vector, dtype=float).reshape(-1)
         if vec.size != REFERENCE_SIZE or not np.all(np.isfinite(vec)):
-            raise ValueError(f"reference parameters must be {REFERENCE_SIZE} finite numbers")
+            raise TrajectoryError(f"reference parameters must be {REFERENCE_SIZE} finite numbers")
         self._vector = vec
         self._description = description
         self._jet_functions: dict[int, NumericFunction] = {}
@@ -85,7 +86,9 @@ class FamilyReference(Reference):
 
 def _frequency(period: float, name: str) -> float:
     if not (period > 0):
-        raise ValueError(f"reference.{name} must be > 0 (use .inf for no motion), got {period!r}")
+        raise TrajectoryError(
+            f"reference.{name} must be > 0 (use .inf for no motion), got {period!r}"
+        )
     return 0.0 if math.isinf(period) else 2.0 * math.pi / period
 
 
@@ -118,9 +121,9 @@ class PaperReference(FamilyReference):
         }
         for name in ("radius", "height", "z_amplitude", "tilt_deg", "phase_deg"):
             if not math.isfinite(float(desc[name])):
-                raise ValueError(f"reference.{name} must be finite, got {desc[name]!r}")
+                raise TrajectoryError(f"reference.{name} must be finite, got {desc[name]!r}")
         if radius < 0 or z_amplitude < 0:
-            raise ValueError("reference.radius and reference.z_amplitude must be >= 0")
+            raise TrajectoryError("reference.radius and reference.z_amplitude must be >= 0")
         vec = [
             center_xy[0],
             center_xy[1],
@@ -144,9 +147,11 @@ class HoverReference(FamilyReference):
         pos = np.asarray(position, dtype=float).reshape(-1)
         ax = np.asarray(axis, dtype=float).reshape(-1)
         if pos.size != 3 or ax.size != 3 or not np.all(np.isfinite(np.r_[pos, ax])):
-            raise ValueError("hover reference: position and axis must be 3 finite numbers each")
+            raise TrajectoryError(
+                "hover reference: position and axis must be 3 finite numbers each"
+            )
         if np.linalg.norm(ax) < 1e-9:
-            raise ValueError("hover reference: axis must be a non-zero vector")
+            raise TrajectoryError("hover reference: axis must be a non-zero vector")
         ax = ax / np.linalg.norm(ax)
         tilt = math.acos(max(-1.0, min(1.0, ax[2])))
         phase = math.atan2(-ax[0], ax[1]) if np.hypot(ax[0], ax[1]) > 0 else 0.0
@@ -185,7 +190,9 @@ class TrajectoryReference(Reference):
                 ]
             )
         if jet.shape != (order + 1, 3):
-            raise ValueError(f"trajectory jet must have shape ({order + 1}, 3), got {jet.shape}")
+            raise TrajectoryError(
+                f"trajectory jet must have shape ({order + 1}, 3), got {jet.shape}"
+            )
         return jet
 
     def jets(self, t: float, order: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -194,7 +201,7 @@ class TrajectoryReference(Reference):
             return p_jet, None
         d_jet = self._jet_of(self.axis, t, order)
         if np.linalg.norm(d_jet[0]) < 1e-9:
-            raise ValueError(f"axis reference r*(t) vanishes at t = {t:.6g} s")
+            raise TrajectoryError(f"axis reference r*(t) vanishes at t = {t:.6g} s")
         if order not in self._normalise:
             sym = ca.SX.sym("d", 3 * (order + 1))
             self._normalise[order] = ca.Function("unit_jet", [sym], [unit_jet(sym, order)])
@@ -238,9 +245,9 @@ def check_reference(
     ``min_relative`` times their hover values (g, and g (m+M)/(gamma l M))."""
     prob = check_system(problem)
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be finite and > 0, got {duration!r}")
+        raise TrajectoryError(f"duration must be finite and > 0, got {duration!r}")
     if reference.start_time > 0 or reference.end_time < duration:
-        raise ValueError(
+        raise TrajectoryError(
             f"reference is defined on [{reference.start_time:g}, {reference.end_time:g}] s, "
             f"which does not cover the run [0, {duration:g}] s"
         )
@@ -253,7 +260,7 @@ def check_reference(
             right = reference.jet_vector(problem, tb + eps)
             jump = np.abs(left - right).max() / max(1.0, np.abs(left).max())
             if not jump < 1e-5:
-                raise ValueError(
+                raise TrajectoryError(
                     f"reference is not smooth enough for problem {problem!r}: its derivatives "
                     f"up to order {prob.jet_order} jump at t = {tb:.6g} s (relative jump "
                     f"{jump:.3g}); (32a)/(62a) need C^{prob.jet_order}"
@@ -262,7 +269,7 @@ def check_reference(
     jets = np.array([reference.jet_vector(problem, t) for t in times])
     if not np.all(np.isfinite(jets)):
         bad = times[np.flatnonzero(~np.all(np.isfinite(jets), axis=1))[0]]
-        raise ValueError(f"reference jet is not finite at t = {bad:.6g} s")
+        raise TrajectoryError(f"reference jet is not finite at t = {bad:.6g} s")
     margins_fn = feasibility_function(problem).map(len(times))
     margins = np.asarray(margins_fn(jets.T, np.tile(params_vector, (len(times), 1)).T))
     m, M, jxy, _, _, _, _, l, g = params_vector  # noqa: E741
@@ -277,7 +284,7 @@ def check_reference(
         low = np.flatnonzero(margins[row] < min_relative * scale)
         if low.size:
             i = low[0]
-            raise ValueError(
+            raise TrajectoryError(
                 f"infeasible reference: {name} = {margins[row, i]:.4g} at t = {times[i]:.6g} s, "
                 f"below {min_relative:g} x its hover value {scale:.4g}"
             )

@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rodlift_drake.model.embedding import state_to_internal
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.embedding import hover_state, state_to_internal
 from rodlift_drake.model.functions import (
     check_laws,
     check_system,
@@ -47,7 +48,6 @@ from rodlift_drake.model.plant import STATE_SIZE
 from rodlift_drake.params import Params, paper
 from rodlift_drake.reference import HoverReference, PaperReference, Reference
 from rodlift_drake.systems.diagram import ClosedLoopConfig
-from rodlift_drake.systems.plant import hover_state
 
 SECTIONS = {
     "problem",
@@ -73,10 +73,6 @@ INTEGRATORS = (
     "implicit_euler",
     "bogacki_shampine3",
 )
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot run; the message names the key and the problem."""
 
 
 def _keys(section: str, data: Any, allowed: set[str], required: set[str] = frozenset()) -> dict:

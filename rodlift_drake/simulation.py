@@ -10,8 +10,8 @@ still writes what was logged up to the stop, then raises ``SimulationAborted``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -22,21 +22,15 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
+from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.metrics import tracking_errors
 from rodlift_drake.model.functions import check_system, transform_functions
+from rodlift_drake.outputs import output_directory
 from rodlift_drake.reference import check_reference
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_drake.systems.diagram import build_closed_loop
 
 TAIL_SECONDS = 2.0
-
-
-class SimulationAborted(RuntimeError):
-    """A guard stopped the run; ``result`` holds the logs up to the stop."""
-
-    def __init__(self, message: str, result: SimulationResult):
-        super().__init__(message)
-        self.result = result
 
 
 @dataclass
@@ -45,6 +39,7 @@ class SimulationResult:
     times: np.ndarray
     logs: dict[str, np.ndarray]  # each (rows, len(times))
     summary: dict[str, Any]
+    files: list[str] = dataclasses.field(default_factory=list)  # written, relative to out_dir
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """CSV header and data (rows = samples)."""
@@ -184,40 +179,35 @@ def _summary(
     return out
 
 
-def _write_atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def write_outputs(result: SimulationResult, out_dir: Path, animation_html: str | None) -> None:
-    """log.csv, summary.json, figure.png (and animation.html) in ``out_dir``."""
+    """log.csv, summary.json, figure.png (and animation.html) in ``out_dir``, as one
+    set (``rodlift_drake.outputs.output_directory``)."""
     from rodlift_drake.plotting import plot_result  # matplotlib only when writing
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     names, data = result.columns()
-    _write_atomic(
-        out_dir / "log.csv",
-        lambda p: np.savetxt(
-            p, data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"
-        ),
-    )
-    _write_atomic(
-        out_dir / "summary.json",
-        lambda p: p.write_text(json.dumps(result.summary, indent=2) + "\n"),
-    )
-    _write_atomic(out_dir / "figure.png", lambda p: plot_result(result, p))
-    if animation_html is not None:
-        _write_atomic(out_dir / "animation.html", lambda p: p.write_text(animation_html))
+    with output_directory(out_dir) as stage:
+        np.savetxt(
+            stage / "log.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"
+        )
+        (stage / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
+        plot_result(result, stage / "figure.png")
+        files = ["log.csv", "summary.json", "figure.png"]
+        if animation_html is not None:
+            (stage / "animation.html").write_text(animation_html)
+            files.append("animation.html")
+    result.files = files
 
 
 def simulate(
     scenario: str | Path | dict[str, Any] | Scenario,
     out_dir: str | Path | None = None,
     progress: bool = False,
+    engine: str | None = None,
 ) -> SimulationResult:
     """Run ``scenario`` (path, mapping or ``Scenario``); write files to ``out_dir`` if given."""
     sc = load_scenario(scenario)
+    if engine not in (None, "diagram"):
+        raise ScenarioError(f"engine {engine!r} is not available; use 'diagram'")
     check_system(sc.problem)
     check_reference(
         sc.problem,

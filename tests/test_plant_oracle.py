@@ -1,6 +1,6 @@
 """The model's vector field X (9b)-(11) and tension T (6a) against an independent
 Drake MultibodyPlant of the two bodies and the ball joint
-(``rodlift_drake.systems.multibody_oracle``); kinematics (10), tangency (7),
+(``rodlift_drake.verify.multibody``); kinematics (10), tangency (7),
 Proposition 1, and the numeric facade's argument checks.
 """
 
@@ -16,8 +16,8 @@ from helpers import E3, constrained_state, random_input, skew
 from helpers import rel as rel_err
 from rodlift_drake.model import tension, vector_field
 from rodlift_drake.params import paper
-from rodlift_drake.systems.multibody_oracle import build_oracle
 from rodlift_drake.systems.plant import hover_state
+from rodlift_drake.verify.multibody import build_oracle
 
 N_STATES = 120
 TOL = 1e-9

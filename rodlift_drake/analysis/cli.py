@@ -31,40 +31,51 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parsers(subparsers) -> None:
+STABILITY_EXAMPLES = """\
+examples:
+  rodlift stability diagrams/hover_manipulator.yaml --out stab
+  rodlift stability diagrams/paper_slung.yaml --out stab --cross-checks none
+"""
+
+
+def add_parsers(subparsers, parents) -> None:
+    from rodlift_drake.cli import Formatter, positive_float, positive_int
+
     p = subparsers.add_parser(
         "stability",
+        parents=parents,
+        epilog=STABILITY_EXAMPLES,
         help="linearize the closed loop at the four equilibria (and Floquet for periodic "
         "references), python-control verdicts",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=Formatter,
     )
     p.add_argument("scenario", help="scenario YAML (e.g. diagrams/paper_manipulator.yaml)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument(
         "--equilibrium-check-tolerance",
-        type=float,
+        type=positive_float,
         default=DEFAULT_EQUILIBRIUM_TOLERANCE,
-        help="Drake Linearize's equilibrium check on |z'| (default %(default)g)",
+        help="Drake Linearize's equilibrium check on |z'| ",
     )
     p.add_argument(
         "--hover-time",
         type=float,
         default=0.0,
         help="for a time-varying reference: the time at which it is frozen for the "
-        "hover equilibria (default 0, its initial point)",
+        "hover equilibria (0: its initial point)",
     )
     p.add_argument(
         "--period",
-        type=float,
+        type=positive_float,
         default=None,
-        help="period of the reference (default: detected from the paper family)",
+        help="period of the reference (detected from the paper family if not given)",
     )
     p.add_argument(
         "--segments",
-        type=int,
+        type=positive_int,
         default=None,
-        help="multiple-shooting segments per period (default: one per second, at least 4)",
+        help="multiple-shooting segments per period (one per second, at least 4, if not given)",
     )
     p.add_argument(
         "--cross-checks",

@@ -54,6 +54,7 @@ from rodlift_drake.analysis.linearization import (
 )
 from rodlift_drake.analysis.loops import ClosedLoopData
 from rodlift_drake.analysis.quotient import NEUTRAL_LABELS, quotient_frame, reduce
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.reference import HoverReference, Reference
 from rodlift_drake.scenario import Scenario, load_scenario
 
@@ -307,9 +308,9 @@ def stability(
     """Analyse a scenario (see the module docstring); write the files to ``out_dir``."""
     opts = options or StabilityOptions()
     if opts.cross_checks not in CROSS_CHECKS:
-        raise ValueError(f"cross_checks must be one of {CROSS_CHECKS}, got {opts.cross_checks!r}")
+        raise InvalidInput(f"cross_checks must be one of {CROSS_CHECKS}, got {opts.cross_checks!r}")
     if not (opts.equilibrium_check_tolerance > 0):
-        raise ValueError("equilibrium_check_tolerance must be > 0")
+        raise InvalidInput("equilibrium_check_tolerance must be > 0")
     sc = load_scenario(scenario)
     started = time.perf_counter()
 
@@ -344,7 +345,7 @@ def stability(
     periodic = None
     if opts.floquet and period is not None and not is_constant(sc.reference, problem):
         if not (period > 0 and math.isfinite(period)):
-            raise ValueError(f"period must be finite and > 0, got {period!r}")
+            raise InvalidInput(f"period must be finite and > 0, got {period!r}")
         data = ClosedLoopData.of(base)
         loop = AutoDiffLoop(closed_loop_diagram(base)) if opts.cross_checks != "none" else None
         for entry in entries:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.functions import plant_functions
 from rodlift_drake.params import Params
 
@@ -20,19 +21,19 @@ def as_finite_vector(value: object, name: str, sizes: tuple[int, ...]) -> np.nda
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be numeric: {exc}") from exc
+        raise InvalidInput(f"{name} must be numeric: {exc}") from exc
     if arr.size not in sizes:
         allowed = " or ".join(str(s) for s in sizes)
-        raise ValueError(f"{name} must have {allowed} entries, got {arr.size}")
+        raise InvalidInput(f"{name} must have {allowed} entries, got {arr.size}")
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValueError(f"{name} has non-finite entries at indices {bad.tolist()}")
+        raise InvalidInput(f"{name} has non-finite entries at indices {bad.tolist()}")
     return arr
 
 
 def _check_params(params: Params) -> Params:
     if not isinstance(params, Params):
-        raise ValueError(
+        raise InvalidInput(
             f"params must be a rodlift_drake.params.Params, got {type(params).__name__}"
         )
     return params

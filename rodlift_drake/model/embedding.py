@@ -10,11 +10,17 @@ z' is derived from X (9b): q' = q (x) (0, omega) / 2, the accelerations of (11).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
 
+from rodlift_drake.errors import StateError
 from rodlift_drake.model.geometry import E3, flat3, quat_rate, quat_to_rotation, skew
 from rodlift_drake.model.plant import STATE_SLICES, PhysicalConstants, accelerations
+
+if TYPE_CHECKING:
+    from rodlift_drake.params import Params
 
 INTERNAL_SIZE = 20
 INTERNAL_SLICES = {
@@ -65,16 +71,25 @@ def internal_derivative(z: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
 # --- numeric: accepting a user's 36-number state ------------------------------
 
 
+def hover_state(params: Params) -> np.ndarray:
+    """The paper's x(0) = (0, I, l e3, I, 0, 0, 0, 0) (Sec. 7)."""
+    x = np.zeros(36)
+    x[3:12] = np.eye(3).ravel()
+    x[12:15] = [0.0, 0.0, params.l]
+    x[15:24] = np.eye(3).ravel()
+    return x
+
+
 def nearest_rotation(mat: np.ndarray, name: str) -> np.ndarray:
     """Project a nearly orthonormal matrix onto SO(3); reject anything worse."""
     deviation = np.max(np.abs(mat.T @ mat - np.eye(3)))
     if not np.isfinite(deviation) or deviation > ORTHONORMALITY_TOLERANCE:
-        raise ValueError(
+        raise StateError(
             f"state rotation {name} is not orthonormal: max|{name}^T {name} - I| = "
             f"{deviation:.3g} > {ORTHONORMALITY_TOLERANCE:g}"
         )
     if np.linalg.det(mat) <= 0:
-        raise ValueError(f"state rotation {name} has det <= 0 (a reflection, not a rotation)")
+        raise StateError(f"state rotation {name} has det <= 0 (a reflection, not a rotation)")
     u_, _, vt = np.linalg.svd(mat)
     return u_ @ vt
 
@@ -127,23 +142,23 @@ def state_to_internal(x: np.ndarray, l: float) -> np.ndarray:  # noqa: E741
     checked (to 1e-6, relative to max(1, |P|)); ``ValueError`` names the part."""
     x = np.asarray(x, dtype=float).reshape(-1)
     if x.size != 36:
-        raise ValueError(f"state x must have 36 entries, got {x.size}")
+        raise StateError(f"state x must have 36 entries, got {x.size}")
     bad = np.flatnonzero(~np.isfinite(x))
     if bad.size:
-        raise ValueError(f"state x has non-finite entries at indices {bad.tolist()}")
+        raise StateError(f"state x has non-finite entries at indices {bad.tolist()}")
     blk = {k: x[a:b] for k, (a, b) in STATE_SLICES.items()}
     r = nearest_rotation(blk["r"].reshape(3, 3), "r")
     R = nearest_rotation(blk["R"].reshape(3, 3), "R")
     joint = blk["p"] + l * r[:, 2] - blk["P"]
     if np.linalg.norm(joint) > CONSTRAINT_TOLERANCE * max(1.0, np.linalg.norm(blk["P"])):
-        raise ValueError(
+        raise StateError(
             f"state violates the joint constraint P = p + l r e3 (3): |p + l r e3 - P| = "
             f"{np.linalg.norm(joint):.3g}"
         )
     omega = blk["omega"]
     joint_rate = blk["v"] + l * r @ np.cross(omega, [0.0, 0.0, 1.0]) - blk["V"]
     if np.linalg.norm(joint_rate) > CONSTRAINT_TOLERANCE * max(1.0, np.linalg.norm(blk["V"])):
-        raise ValueError(
+        raise StateError(
             "state violates the joint velocity constraint V = v + l r S(omega) e3 (7): "
             f"|v + l r S(omega) e3 - V| = {np.linalg.norm(joint_rate):.3g}"
         )

@@ -22,6 +22,7 @@ from types import ModuleType
 
 import casadi as ca
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model import embedding, manipulator, plant, references, slung
 from rodlift_drake.model.calculus import Jet
 from rodlift_drake.model.gains import GAIN_FIELDS, GAIN_SIZE, LAWS, paper_laws
@@ -60,7 +61,7 @@ PROBLEMS = {
 
 def check_system(system: str) -> Problem:
     if system not in PROBLEMS:
-        raise ValueError(f"problem/system must be one of {sorted(PROBLEMS)}, got {system!r}")
+        raise InvalidInput(f"problem/system must be one of {sorted(PROBLEMS)}, got {system!r}")
     return PROBLEMS[system]
 
 
@@ -73,10 +74,10 @@ def check_laws(problem: str, laws: dict[str, str] | None) -> tuple[tuple[str, st
     chosen = {**paper_laws(problem), **(laws or {})}
     unknown = sorted(set(chosen) - {"uav_attitude", "rod_axis"})
     if unknown:
-        raise ValueError(f"laws: unknown loop(s) {unknown}; loops are uav_attitude, rod_axis")
+        raise InvalidInput(f"laws: unknown loop(s) {unknown}; loops are uav_attitude, rod_axis")
     for loop, law in chosen.items():
         if law not in LAWS:
-            raise ValueError(f"laws.{loop} must be one of {list(LAWS)}, got {law!r}")
+            raise InvalidInput(f"laws.{loop} must be one of {list(LAWS)}, got {law!r}")
     return tuple(sorted(chosen.items()))
 
 
@@ -163,7 +164,7 @@ def flatness_function(
     """(jet, pv) -> (y*_{s1,s2}, v*); ``order`` the jet order (default: the problem's)."""
     prob = check_system(problem)
     if s1 not in (1, -1) or s2 not in (1, -1):
-        raise ValueError(f"sign pair must be +-1, got ({s1}, {s2})")
+        raise InvalidInput(f"sign pair must be +-1, got ({s1}, {s2})")
     jets = prob.jets(order)
     pv = ca.SX.sym("params", PARAM_SIZE)
     ys, vs = prob.module.flatness(*jets, pv, s1, s2)

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
+from rodlift_drake.errors import ParameterError
 from rodlift_drake.model.laws import DoubleIntegratorGains, SphereGains
 
 LOOP_FIELDS: dict[str, tuple[str, ...]] = {
@@ -37,7 +38,7 @@ def paper_laws(problem: str) -> dict[str, str]:
         return {"uav_attitude": "backstepping", "rod_axis": "backstepping"}
     if problem == "slung":
         return {"uav_attitude": "pd", "rod_axis": "pd"}
-    raise ValueError(f"problem must be 'manipulator' or 'slung', got {problem!r}")
+    raise ParameterError(f"problem must be 'manipulator' or 'slung', got {problem!r}")
 
 
 def paper_gains(problem: str, laws: Mapping[str, str] | None = None) -> dict[str, dict[str, float]]:
@@ -77,13 +78,13 @@ def gains_vector(gains: Mapping[str, Mapping[str, float]]) -> np.ndarray:
     out = []
     for loop, names in LOOP_FIELDS.items():
         if loop not in gains:
-            raise ValueError(f"gains: missing loop {loop!r}")
+            raise ParameterError(f"gains: missing loop {loop!r}")
         for name in names:
             if name not in gains[loop]:
-                raise ValueError(f"gains: missing {loop}.{name}")
+                raise ParameterError(f"gains: missing {loop}.{name}")
             value = float(gains[loop][name])
             if not math.isfinite(value):
-                raise ValueError(f"gains: {loop}.{name} is not finite ({value})")
+                raise ParameterError(f"gains: {loop}.{name} is not finite ({value})")
             out.append(value)
     return np.array(out)
 

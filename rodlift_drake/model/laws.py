@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.calculus import Flow
 from rodlift_drake.model.geometry import E3, proj, skew
 
@@ -161,7 +162,7 @@ def thrust_propelled(
         att = sphere_pd(flow, n, w, u, attitude)
         W = None
     else:
-        raise ValueError(f"attitude law must be 'backstepping' or 'pd', got {law!r}")
+        raise InvalidInput(f"attitude law must be 'backstepping' or 'pd', got {law!r}")
     return ThrustPropelledOutput(
         thrust=U, torque=att.torque, V=V_di + att.V, W=W, goal=att.goal, flow=flow
     )

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 
 import casadi as ca
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
@@ -192,7 +193,7 @@ def controller(
     elif laws["rod_axis"] == "pd":
         rod = sphere_pd(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis)
     else:
-        raise ValueError(f"rod_axis law must be 'backstepping' or 'pd', got {laws['rod_axis']!r}")
+        raise InvalidInput(f"rod_axis law must be 'backstepping' or 'pd', got {laws['rod_axis']!r}")
     v = ca.vertcat(tp.thrust, tp.torque, rod.torque)
     closed = flow.with_rates(**transformed_rates(y, pv, U=v[0], tau=v[1:4], tau_m=v[4:7]))
     V = tp.V + rod.V

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 
 import casadi as ca
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
@@ -224,7 +225,7 @@ def controller(
     elif laws["uav_attitude"] == "pd":
         uav = sphere_pd(tp.flow, b["n"], b["varpi"], U3d, k.uav_attitude)
     else:
-        raise ValueError(
+        raise InvalidInput(
             f"uav_attitude law must be 'backstepping' or 'pd', got {laws['uav_attitude']!r}"
         )
     v = ca.vertcat(U_tp, uav.torque)

@@ -23,6 +23,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.functions import (
     check_laws,
     check_system,
@@ -55,7 +56,7 @@ def FlatnessReference_(T):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if reference is None or params is None:
-                raise ValueError("FlatnessReference needs a reference and params")
+                raise InvalidInput("FlatnessReference needs a reference and params")
             self.problem, self.reference, self.params = problem, reference, params
             self._pv = params.vector()
             self._flat = flatness_function(problem, 1, 1)
@@ -114,7 +115,7 @@ def Controller_(T):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if params is None or gains is None:
-                raise ValueError("Controller needs params and gains")
+                raise InvalidInput("Controller needs params and gains")
             self.problem, self.params = problem, params
             self.gains = np.asarray(gains, dtype=float)
             self.laws = dict(check_laws(problem, laws))

@@ -27,10 +27,11 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
+from rodlift_drake.model.embedding import hover_state
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference
-from rodlift_drake.systems.plant import Plant, hover_state
+from rodlift_drake.systems.plant import Plant
 from rodlift_drake.systems.tracking_error import TrackingError
 from rodlift_drake.systems.transforms import InputTransform, StateTransform
 

@@ -24,20 +24,12 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, Context, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from rodlift_drake.model.embedding import state_to_internal
+from rodlift_drake.errors import InvalidInput
+from rodlift_drake.model.embedding import hover_state, state_to_internal
 from rodlift_drake.model.functions import check_system, plant_functions
 from rodlift_drake.model.plant import INPUT_SIZES, STATE_SIZE
 from rodlift_drake.params import Params
 from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
-
-
-def hover_state(params: Params) -> np.ndarray:
-    """The paper's x(0) = (0, I, l e3, I, 0, 0, 0, 0) (Sec. 7)."""
-    x = np.zeros(STATE_SIZE)
-    x[3:12] = np.eye(3).ravel()
-    x[12:15] = [0.0, 0.0, params.l]
-    x[15:24] = np.eye(3).ravel()
-    return x
 
 
 @TemplateSystem.define("Plant_", T_list=[float, AutoDiffXd])
@@ -57,7 +49,7 @@ def Plant_(T):
             LeafSystem_[T].__init__(self, converter)
             check_system(system)
             if params is None:
-                raise ValueError("Plant needs params (rodlift_drake.params.Params)")
+                raise InvalidInput("Plant needs params (rodlift_drake.params.Params)")
             self.system = system
             self.params = params
             self.x0 = hover_state(params) if x0 is None else np.asarray(x0, dtype=float)

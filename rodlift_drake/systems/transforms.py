@@ -20,6 +20,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.functions import check_system, transform_functions
 from rodlift_drake.params import Params
 from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
@@ -36,7 +37,7 @@ def StateTransform_(T):
             LeafSystem_[T].__init__(self, converter)
             check_system(problem)
             if params is None:
-                raise ValueError("StateTransform needs params")
+                raise InvalidInput("StateTransform needs params")
             self.problem, self.params = problem, params
             self._pv = params.vector()
             self._f = CasadiEvaluator(transform_functions(problem)["f"], varying=(0,))
@@ -71,7 +72,7 @@ def InputTransform_(T):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if params is None or gains is None:
-                raise ValueError("InputTransform needs params and gains")
+                raise InvalidInput("InputTransform needs params and gains")
             self.problem, self.params = problem, params
             self.gains = np.asarray(gains, dtype=float)
             self._pv = params.vector()

@@ -67,6 +67,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Context
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.params import Params
 
 #: Tolerance (relative to max(1, |.|)) on the joint constraint P = p + l r e3 and
@@ -117,7 +118,7 @@ class MultibodyOracle:
 def build_oracle(params: Params) -> MultibodyOracle:
     """The finalised MultibodyPlant of rod + UAV + ball joint for ``params``."""
     if not isinstance(params, Params):
-        raise ValueError(f"params must be a rodlift_drake.params.Params, got {type(params)}")
+        raise InvalidInput(f"params must be a rodlift_drake.params.Params, got {type(params)}")
     plant = MultibodyPlant(time_step=0.0)
     rod_inertia = (params.jxy, params.jxy, params.jzz)
     uav_valid = RotationalInertia(*params.J).CouldBePhysicallyValid()
@@ -155,7 +156,7 @@ def build_oracle(params: Params) -> MultibodyOracle:
 def _vector(value: object, name: str, sizes: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.size not in sizes or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {sizes} finite numbers, got {arr.size} entries")
+        raise InvalidInput(f"{name} must be {sizes} finite numbers, got {arr.size} entries")
     return arr
 
 
@@ -163,7 +164,9 @@ def _rotation(flat: np.ndarray, name: str) -> np.ndarray:
     mat = flat.reshape(3, 3)
     dev = np.max(np.abs(mat.T @ mat - np.eye(3)))
     if dev > ORTHONORMALITY_TOLERANCE or np.linalg.det(mat) <= 0:
-        raise ValueError(f"oracle: {name} is not a rotation (max|{name}^T {name} - I| = {dev:.3g})")
+        raise InvalidInput(
+            f"oracle: {name} is not a rotation (max|{name}^T {name} - I| = {dev:.3g})"
+        )
     u_, _, vt = np.linalg.svd(mat)
     return u_ @ vt
 
@@ -202,7 +205,7 @@ def set_state(oracle: MultibodyOracle, x: np.ndarray) -> None:
     for name, (mbp, given) in checks.items():
         err = np.max(np.abs(mbp - given))
         if err > CONSTRAINT_TOLERANCE * max(1.0, np.max(np.abs(given))):
-            raise ValueError(f"oracle: state violates {name} (error {err:.3g})")
+            raise InvalidInput(f"oracle: state violates {name} (error {err:.3g})")
 
 
 def set_input(oracle: MultibodyOracle, u: np.ndarray) -> None:
