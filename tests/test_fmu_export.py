@@ -247,10 +247,11 @@ def test_cli_errors(tmp_path, capsys):
     bad.write_text("problem: manipulator\nduration: 5\nplant: {m: -1}\n")
     assert main(["export-ssp", str(bad), "--out", str(tmp_path / "x.ssp")]) == 2
     assert "m" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["export-fmu", str(NOMINAL), "--out", str(tmp_path / "x.fmu"), "--component", "rod"])
-    with pytest.raises(SystemExit):
-        main(["export-ssp", str(NOMINAL), "--out", str(tmp_path / "x.ssp"), "--step", "0"])
+    args = ["export-fmu", str(NOMINAL), "--out", str(tmp_path / "x.fmu"), "--component", "rod"]
+    assert main(args) == 2
+    assert "invalid choice: 'rod'" in capsys.readouterr().err
+    assert main(["export-ssp", str(NOMINAL), "--out", str(tmp_path / "x.ssp"), "--step", "0"]) == 2
+    assert "--step: must be finite and > 0" in capsys.readouterr().err
     assert not (tmp_path / "x.fmu").exists() and not (tmp_path / "x.ssp").exists()
 
 
