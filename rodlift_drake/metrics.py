@@ -19,6 +19,9 @@ from rodlift_drake.model.plant import STATE_SLICES
 from rodlift_drake.params import Params
 
 AXIS_BLOCKS = {"manipulator": {"r": 12, "n": 6}, "slung": {"r": 6, "n": 12}}
+#: The tail over which the summary's ``*_tail_*`` metrics are taken (the paper's
+#: figures judge the last seconds of a run).
+TAIL_SECONDS = 2.0
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -81,3 +84,37 @@ def tracking_errors(
         "distance_y": np.linalg.norm(y - y_star, axis=0),
         "distance_x": np.array([quotient_distance(x_log[:, i], x_star[:, i]) for i in range(n)]),
     }
+
+
+def tail_mask(times: np.ndarray, tail_seconds: float = TAIL_SECONDS) -> np.ndarray:
+    """Samples within ``tail_seconds`` of the last one."""
+    return times >= times[-1] - tail_seconds
+
+
+def summary_metrics(
+    problem: str, params: Params, times: np.ndarray, x_log: np.ndarray, jet_log: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """The error series of ``tracking_errors`` (plus ``alignment`` r^T n for problem
+    2) and the scalar metrics every run summary carries: final and tail values of
+    the tracked point's error and the attitude errors, final d_X and d_Y;
+    problem 2 adds ``min_rTn`` and ``rod_spin_max``."""
+    series = tracking_errors(problem, params, x_log, jet_log)
+    tail = tail_mask(times)
+    err = series["position_error_norm"]
+    metrics = {
+        "position_error_final_m": float(err[-1]),
+        "position_error_tail_max_m": float(np.max(err[tail])),
+        "position_error_tail_mean_m": float(np.mean(err[tail])),
+        "rod_attitude_error_tail_max_deg": float(np.max(series["rod_attitude_error_deg"][tail])),
+        "uav_attitude_error_tail_max_deg": float(np.max(series["uav_attitude_error_deg"][tail])),
+        "distance_x_final": float(series["distance_x"][-1]),
+        "distance_y_final": float(series["distance_y"][-1]),
+    }
+    if problem == "slung":
+        n = x_log.shape[1]
+        series["alignment"] = np.asarray(
+            transform_functions("slung")["alignment"].map(n)(x_log)
+        ).reshape(-1)
+        metrics["min_rTn"] = float(np.min(series["alignment"]))
+        metrics["rod_spin_max"] = float(np.max(np.abs(x_log[29])))
+    return series, metrics

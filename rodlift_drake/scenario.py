@@ -46,7 +46,7 @@ from rodlift_drake.model.functions import (
 from rodlift_drake.model.gains import LOOP_FIELDS, gains_vector, paper_gains
 from rodlift_drake.model.plant import STATE_SIZE
 from rodlift_drake.params import Params, paper
-from rodlift_drake.reference import HoverReference, PaperReference, Reference
+from rodlift_drake.reference import HoverReference, PaperReference, Reference, check_reference
 from rodlift_drake.systems.diagram import ClosedLoopConfig
 
 SECTIONS = {
@@ -231,6 +231,20 @@ class Scenario:
     min_alignment: float
     feasibility: dict[str, float]
     source: dict[str, Any] = field(default_factory=dict)
+
+    def check_feasibility(self) -> None:
+        """Refuse the reference before any work, exactly as every command does: not
+        smooth enough, or infeasible for the controller's constants ((32), (62)) on
+        the grid ``feasibility.dt`` over [0, duration]; ``TrajectoryError`` names the
+        condition and the first violating time."""
+        check_reference(
+            self.problem,
+            self.reference,
+            self.controller_params.vector(),
+            self.duration,
+            dt=self.feasibility["dt"],
+            min_relative=self.feasibility["min_relative"],
+        )
 
     def closed_loop_config(self) -> ClosedLoopConfig:
         return ClosedLoopConfig(

@@ -23,14 +23,11 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
 from rodlift_drake.errors import ScenarioError, SimulationAborted
-from rodlift_drake.metrics import tracking_errors
-from rodlift_drake.model.functions import check_system, transform_functions
+from rodlift_drake.metrics import summary_metrics
+from rodlift_drake.model.functions import transform_functions
 from rodlift_drake.outputs import output_directory
-from rodlift_drake.reference import check_reference
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_drake.systems.diagram import build_closed_loop
-
-TAIL_SECONDS = 2.0
 
 
 @dataclass
@@ -137,33 +134,21 @@ class _Monitor:
         return EventStatus.Succeeded()
 
 
-def _tail_max(times: np.ndarray, values: np.ndarray) -> float:
-    mask = times >= times[-1] - TAIL_SECONDS
-    return float(np.max(values[mask]))
-
-
 def _summary(
     scenario: Scenario,
     times: np.ndarray,
-    logs: dict[str, np.ndarray],
+    metrics: dict[str, float],
+    lyapunov: np.ndarray,
     wall: float,
     stats: dict[str, Any],
 ) -> dict[str, Any]:
-    out = {
+    return {
         "problem": scenario.problem,
         "scenario": scenario.name,
         "duration_s": float(times[-1]),
         "requested_duration_s": scenario.duration,
-        "position_error_final_m": float(logs["position_error_norm"][-1]),
-        "position_error_tail_max_m": _tail_max(times, logs["position_error_norm"]),
-        "rod_attitude_error_tail_max_deg": _tail_max(times, logs["rod_attitude_error_deg"]),
-        "uav_attitude_error_tail_max_deg": _tail_max(times, logs["uav_attitude_error_deg"]),
-        "position_error_tail_mean_m": float(
-            np.mean(logs["position_error_norm"][times >= times[-1] - TAIL_SECONDS])
-        ),
-        "distance_x_final": float(logs["distance_x"][-1]),
-        "distance_y_final": float(logs["distance_y"][-1]),
-        "lyapunov_final": float(logs["lyapunov"][0, -1]),
+        **metrics,
+        "lyapunov_final": float(lyapunov[0, -1]),
         "wall_time_s": wall,
         "tracked_point": (
             "centre of mass (m p + M P)/(m + M)"
@@ -173,10 +158,6 @@ def _summary(
         "metrics_constants": "plant (true) constants",
         **stats,
     }
-    if scenario.problem == "slung":
-        out["min_rTn"] = float(np.min(logs["alignment"]))
-        out["rod_spin_max"] = float(np.max(np.abs(logs["x"][29])))
-    return out
 
 
 def write_outputs(result: SimulationResult, out_dir: Path, animation_html: str | None) -> None:
@@ -208,15 +189,7 @@ def simulate(
     sc = load_scenario(scenario)
     if engine not in (None, "diagram"):
         raise ScenarioError(f"engine {engine!r} is not available; use 'diagram'")
-    check_system(sc.problem)
-    check_reference(
-        sc.problem,
-        sc.reference,
-        sc.controller_params.vector(),
-        sc.duration,
-        dt=sc.feasibility["dt"],
-        min_relative=sc.feasibility["min_relative"],
-    )
+    sc.check_feasibility()
     loop = build_closed_loop(sc.closed_loop_config())
     simulator = Simulator(loop.diagram)
     integrator = ResetIntegratorFromFlags(
@@ -238,12 +211,8 @@ def simulate(
         times = log.sample_times()
         logs[name] = log.data()
     jets = np.array([sc.reference.jet_vector(sc.problem, t) for t in times]).T
-    errors = tracking_errors(sc.problem, sc.plant_params, logs["x"], jets)
-    logs.update({k: v for k, v in errors.items() if k not in ("y", "y_star")})
-    if sc.problem == "slung":
-        logs["alignment"] = np.asarray(
-            transform_functions("slung")["alignment"].map(len(times))(logs["x"])
-        ).reshape(-1)
+    series, metrics = summary_metrics(sc.problem, sc.plant_params, times, logs["x"], jets)
+    logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})
     stats = {
         "integrator": sc.integrator["scheme"],
         "integrator_accuracy": sc.integrator["accuracy"],
@@ -251,7 +220,8 @@ def simulate(
         "derivative_evaluations": int(integrator.get_num_derivative_evaluations()),
         "aborted": monitor.reason,
     }
-    result = SimulationResult(sc, times, logs, _summary(sc, times, logs, wall, stats))
+    summary = _summary(sc, times, metrics, logs["lyapunov"], wall, stats)
+    result = SimulationResult(sc, times, logs, summary)
     if out_dir is not None:
         html = None
         if sc.animation:
