@@ -164,17 +164,16 @@ def build_parser() -> argparse.ArgumentParser:
     from rodlift_drake.analysis import cli as analysis_cli
     from rodlift_drake.verify import cli as verify_cli
 
-    common = ArgumentParser(add_help=False)
-    common.add_argument(
-        "--debug", action="store_true", help="show the traceback of an internal error"
-    )
+    debug_help = "show the traceback of an internal error"
+    common = ArgumentParser(add_help=False)  # SUPPRESS: a subcommand must not reset it
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=debug_help)
     parents = [common]
     parser = ArgumentParser(
         prog="rodlift",
         description="Aerial transport of a rod-like object (Pereira & Dimarogonas): "
         "simulate, analyse and export the paper's closed loops.",
-        parents=parents,
     )
+    parser.add_argument("--debug", action="store_true", help=debug_help)
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser)
 

@@ -130,6 +130,8 @@ def check_output_file(
 ) -> Path:
     """Refuse an output file path that is a folder, unwritable or of the wrong kind."""
     out = Path(out)
+    if out.is_dir():
+        raise OutputPathError(f"{what} {out} is an existing folder; give a file name")
     if suffixes is not None:
         allowed = tuple(suffixes)
         if out.suffix.lower() not in allowed:
@@ -137,8 +139,6 @@ def check_output_file(
                 f"{what} {out}: unsupported file type {out.suffix or '(none)'!r}; "
                 f"use one of {', '.join(allowed)}"
             )
-    if out.is_dir():
-        raise OutputPathError(f"{what} {out} is an existing folder; give a file name")
     if out.exists() and not out.is_file():
         raise OutputPathError(f"{what} {out} exists and is not a regular file")
     _check_parent(out, what)

@@ -26,6 +26,7 @@ from rodlift_drake.errors import TrajectoryError
 from rodlift_drake.model.functions import check_system, feasibility_function
 from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
+from rodlift_drake.params import Params
 
 #: The printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is this tilt from vertical.
 PAPER_TILT_DEG = math.degrees(math.acos(math.sqrt(3.0 / 7.0)))
@@ -56,6 +57,11 @@ class Reference:
         """Parameters of the analytic family (FMU, code generation), if it is one."""
         return None
 
+    def time_scale(self) -> float:
+        """The shortest time over which the reference changes shape (a period, a
+        segment), which a sampling of it must resolve; ``inf`` if unknown or constant."""
+        return math.inf
+
     def describe(self) -> dict[str, Any]:
         return {"type": type(self).__name__}
 
@@ -79,6 +85,10 @@ class FamilyReference(Reference):
 
     def family_vector(self) -> np.ndarray:
         return self._vector.copy()
+
+    def time_scale(self) -> float:
+        omegas = [w for w in np.abs(self._vector[5:7]) if w > 0]
+        return 2.0 * math.pi / max(omegas) if omegas else math.inf
 
     def describe(self) -> dict[str, Any]:
         return dict(self._description)
@@ -220,6 +230,11 @@ class TrajectoryReference(Reference):
                 times.update(float(s) for s in traj.basis().knots())
         return sorted(s for s in times if self.start_time < s < self.end_time)
 
+    def time_scale(self) -> float:
+        knots = [self.start_time, *self.break_times(), self.end_time]
+        gaps = [b - a for a, b in zip(knots, knots[1:], strict=False) if math.isfinite(b - a)]
+        return min(gaps) if gaps else math.inf
+
     def describe(self) -> dict[str, Any]:
         return {
             "type": "trajectory",
@@ -272,9 +287,10 @@ def check_reference(
         raise TrajectoryError(f"reference jet is not finite at t = {bad:.6g} s")
     margins_fn = feasibility_function(problem).map(len(times))
     margins = np.asarray(margins_fn(jets.T, np.tile(params_vector, (len(times), 1)).T))
-    m, M, jxy, _, _, _, _, l, g = params_vector  # noqa: E741
-    gamma = 1 + jxy / (m * l**2) * (m + M) / M
-    hover = [g] if prob.name == "manipulator" else [g, g * (m + M) / (gamma * l * M)]
+    c = Params.from_vector(params_vector)
+    hover = (
+        [c.g] if prob.name == "manipulator" else [c.g, c.g * (c.m + c.M) / (c.gamma * c.l * c.M)]
+    )
     names = (
         ["(32b) |p_cm*'' + g e3|"]
         if prob.name == "manipulator"

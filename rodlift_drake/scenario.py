@@ -1,27 +1,13 @@
 """Scenario files: everything a closed-loop run needs, validated before anything runs.
 
-Schema (YAML or a dict; unknown keys are errors, every section but ``problem``
-and ``duration`` optional)::
-
-    problem: manipulator            # or slung
-    duration: 20.0                  # s
-    plant: {preset: paper, m: ..., M: ..., jxy: ..., jzz: ..., J: [..], l: ..., g: ...}
-    controller_model: {m: 0.27, jxy: 0.0056, jzz: 0.0008}   # what the controller believes
-    laws: {uav_attitude: backstepping, rod_axis: backstepping, cascade: true}
-    gains: {position: {kp: ...}, uav_attitude: {...}, rod_axis: {...}, yaw: {k_psi: 1},
-            spin: {k_spin: 0}}      # overrides of the authors' values
-    reference: {type: paper, radius: 2, height: 0.2, z_amplitude: 0.2, period: 8,
-                z_period: 4, tilt_deg: 49.1066, phase_deg: 0, center_xy: [0, 0]}
-             | {type: hover, position: [0, 0, 0], axis: [0, 0, 1]}
-             | a rodlift_drake.reference.Reference object (Python API only)
-    feasibility: {dt: 0.001, min_relative: 0.1}
-    initial_state: {type: paper}
-             | {type: rest, rod_position: [..], rod_axis: [..], uav_axis: [..], rod_spin: 0}
-             | {type: equilibrium, rod_spin: 0}   # on [x]*_{+,+}(0), plant constants
-             | {type: full, x: [36 numbers]}
-    integrator: {scheme: runge_kutta5, accuracy: 1.0e-10, max_step: 0.01}
-    output: {log_period: 0.01, animation: false}
-    guards: {min_alignment: 0.05}   # problem 2: stop when r^T n falls below this
+A scenario is pure data (YAML or a mapping) checked against ``SCHEMA``, the one
+table of every key with its type, default, unit and meaning (the reference
+documentation is generated from it). ``load_scenario`` returns a ``Scenario``:
+the validated values, the constants as ``Params``, the reference as a
+``Reference``, the initial state x0, and ``resolved``, the complete mapping with
+every default filled in (``load_scenario(s.resolved)`` gives the same scenario).
+Only ``problem`` and ``duration`` are required; everything else defaults to the
+paper (Sec. 7). Nothing here imports Drake.
 """
 
 from __future__ import annotations
@@ -33,187 +19,425 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from rodlift_drake.errors import ScenarioError
+from rodlift_drake.errors import RodliftError, ScenarioError
 from rodlift_drake.model.embedding import hover_state, state_to_internal
-from rodlift_drake.model.functions import (
-    check_laws,
-    check_system,
-    flatness_function,
-    transform_functions,
+from rodlift_drake.model.functions import flatness_function, transform_functions
+from rodlift_drake.model.gains import LAWS, LOOP_FIELDS, gains_vector, paper_gains, paper_laws
+from rodlift_drake.params import UNITS, Params, paper
+from rodlift_drake.reference import (
+    PAPER_TILT_DEG,
+    HoverReference,
+    PaperReference,
+    Reference,
+    check_reference,
 )
-from rodlift_drake.model.gains import LOOP_FIELDS, gains_vector, paper_gains
-from rodlift_drake.model.plant import STATE_SIZE
-from rodlift_drake.params import Params, paper
-from rodlift_drake.reference import HoverReference, PaperReference, Reference, check_reference
-from rodlift_drake.systems.diagram import ClosedLoopConfig
+from rodlift_drake.schema import Field, Section, Variant, load_yaml, resolve_section
 
-SECTIONS = {
-    "problem",
-    "duration",
-    "plant",
-    "controller_model",
-    "laws",
-    "gains",
-    "reference",
-    "feasibility",
-    "initial_state",
-    "integrator",
-    "output",
-    "guards",
-    "name",
-    "description",
-}
+PROBLEMS = ("manipulator", "slung")
+ENGINES = ("diagram", "fused")
+#: Drake integrators by their ``ResetIntegratorFromFlags`` names; those in
+#: ``FIXED_STEP_SCHEMES`` have no error control (fixed step = ``max_step``).
+FIXED_STEP_SCHEMES = ("runge_kutta2",)
 INTEGRATORS = (
     "runge_kutta2",
     "runge_kutta3",
     "runge_kutta5",
+    "bogacki_shampine3",
     "radau3",
     "implicit_euler",
-    "bogacki_shampine3",
+)
+#: ``feasibility.dt`` must resolve the reference: at most its shortest time scale
+#: (a period, a segment) divided by this.
+FEASIBILITY_SAMPLES_PER_SCALE = 20
+
+
+# --- defaults that depend on other keys -----------------------------------------
+
+
+def _plant_default(name: str):
+    def default(ctx: dict, _siblings: dict) -> Any:
+        value = paper(ctx["problem"]).as_dict()
+        if name == "J":
+            return [value["Jxx"], value["Jyy"], value["Jzz"]]
+        return value[name]
+
+    return default
+
+
+def _controller_default(name: str):
+    def default(ctx: dict, _siblings: dict) -> Any:
+        return copy.deepcopy(ctx["plant"][name])
+
+    return default
+
+
+def _law_default(loop: str):
+    return lambda ctx, _s: paper_laws(ctx["problem"])[loop]
+
+
+def _gain_default(loop: str, name: str):
+    def default(ctx: dict, _siblings: dict) -> float:
+        laws = {k: ctx["laws"][k] for k in ("uav_attitude", "rod_axis")}
+        return paper_gains(ctx["problem"], laws)[loop][name]
+
+    return default
+
+
+def _accuracy_default(_ctx: dict, siblings: dict) -> float | None:
+    return None if siblings["scheme"] in FIXED_STEP_SCHEMES else 1e-10
+
+
+# --- the schema -------------------------------------------------------------------
+
+_PARAM_DOC = {
+    "m": "rod mass",
+    "M": "UAV mass",
+    "jxy": "rod inertia about its transverse axes, j = diag(jxy, jxy, jzz) (1)",
+    "jzz": "rod inertia about its own axis",
+    "J": "UAV inertia diag(Jxx, Jyy, Jzz)",
+    "l": "distance between the centres of mass (joint at the UAV's centre of mass)",
+    "g": "gravity",
+}
+
+
+def _params_section(default_of, doc: str, preset: bool) -> Section:
+    keys: dict[str, Any] = {}
+    if preset:
+        keys["preset"] = Field(
+            "choice", "paper", "constants every omitted key takes", choices=("paper",)
+        )
+    for name in ("m", "M", "jxy", "jzz", "J", "l", "g"):
+        if name == "J":
+            keys[name] = Field(
+                "vector",
+                default_of(name),
+                _PARAM_DOC[name],
+                "kg.m2",
+                size=3,
+                default_doc="the paper's (0.01, 0.01, 0.2)" if preset else "the plant's",
+            )
+        else:
+            keys[name] = Field(
+                "number",
+                default_of(name),
+                _PARAM_DOC[name],
+                UNITS[name],
+                above=0.0,
+                default_doc="the paper's (Sec. 7; l = 0.5 m for manipulator, 0.9 m for slung)"
+                if preset
+                else "the plant's",
+            )
+    return Section(keys, doc)
+
+
+_GAIN_DOC = {
+    "position": "bounded double integrator of the tracked point: u = -kp sigma(e; sp) "
+    "- kv sigma(e'; sv); beta weighs the cross term of its Lyapunov function",
+    "uav_attitude": "the UAV thrust axis n on S^2 (backstepping: kp, kd, kVp, kVd; PD: kp, kd, "
+    "beta)",
+    "rod_axis": "the rod axis r on S^2 (same keys as uav_attitude)",
+    "yaw": "tau_psi = -k_psi e3^T Omega (Remark 13)",
+    "spin": "problem 1: the axial joint torque -k_spin jzz e3^T omega damps the rod's spin "
+    "(Proposition 1); 0 in the paper",
+}
+
+SCHEMA = Section(
+    {
+        "name": Field(
+            "string",
+            lambda ctx, _s: ctx.get("_name", "scenario"),
+            "name of the run (summary.json, figure titles)",
+            default_doc="the file's stem",
+        ),
+        "description": Field("string", "", "free text"),
+        "problem": Field(
+            "choice",
+            None,
+            "manipulator: problem 1 (joint torque, Sec. 5); slung: problem 2 "
+            "(no joint torque, Sec. 6)",
+            choices=PROBLEMS,
+            required=True,
+        ),
+        "duration": Field("number", None, "simulated time", "s", above=0.0, required=True),
+        "engine": Field(
+            "choice",
+            "diagram",
+            "diagram: the modular Drake Diagram of Fig. 4; fused: the whole "
+            "closed loop as one compiled function (much faster, same results)",
+            choices=ENGINES,
+        ),
+        "plant": _params_section(_plant_default, "the true constants of the plant", True),
+        "controller_model": _params_section(
+            _controller_default,
+            "the constants the controller believes (a mismatch study changes some of them)",
+            False,
+        ),
+        "laws": Section(
+            {
+                "uav_attitude": Field(
+                    "choice",
+                    _law_default("uav_attitude"),
+                    "law of the UAV thrust axis",
+                    choices=LAWS,
+                    default_doc="manipulator: backstepping; slung: pd",
+                ),
+                "rod_axis": Field(
+                    "choice",
+                    _law_default("rod_axis"),
+                    "law of the rod axis",
+                    choices=LAWS,
+                    default_doc="manipulator: backstepping; slung: pd",
+                ),
+                "cascade": Field(
+                    "boolean",
+                    True,
+                    "backstepping: couple the attitude loop back "
+                    "to the position loop's Lyapunov function",
+                ),
+            },
+            "control laws of the two unit-vector loops",
+        ),
+        "gains": Section(
+            {
+                loop: Section(
+                    {
+                        name: Field(
+                            "number",
+                            _gain_default(loop, name),
+                            "",
+                            default_doc="the authors' value",
+                        )
+                        for name in names
+                    },
+                    _GAIN_DOC[loop],
+                )
+                for loop, names in LOOP_FIELDS.items()
+            },
+            "overrides of the authors' gains",
+        ),
+        "reference": Variant(
+            {
+                "paper": Section(
+                    {
+                        "radius": Field("number", 2.0, "radius of the circle", "m", minimum=0.0),
+                        "height": Field("number", 0.2, "mean height z0", "m"),
+                        "z_amplitude": Field("number", 0.2, "vertical amplitude", "m", minimum=0.0),
+                        "period": Field(
+                            "number", 8.0, "period of the circle", "s", above=0.0, allow_inf=True
+                        ),
+                        "z_period": Field(
+                            "number",
+                            4.0,
+                            "period of the vertical oscillation",
+                            "s",
+                            above=0.0,
+                            allow_inf=True,
+                        ),
+                        "tilt_deg": Field(
+                            "number",
+                            PAPER_TILT_DEG,
+                            "tilt of r* from vertical (the printed formula's is arccos(sqrt(3/7)))",
+                            "deg",
+                        ),
+                        "phase_deg": Field("number", 0.0, "phase of the circle at t = 0", "deg"),
+                        "center_xy": Field(
+                            "vector", [0.0, 0.0], "centre of the circle", "m", size=2
+                        ),
+                    },
+                    "p*(t) = (cx + R cos th, cy + R sin th, z0 + A cos(2 pi t/Tz)), "
+                    "th = 2 pi t/T + phi; r*(t) = (-sin a sin th, sin a cos th, cos a)",
+                ),
+                "hover": Section(
+                    {
+                        "position": Field("vector", [0.0, 0.0, 0.0], "p*", "m", size=3),
+                        "axis": Field(
+                            "vector", [0.0, 0.0, 1.0], "r* (normalised; non-zero)", size=3
+                        ),
+                    },
+                    "constant p*, r*",
+                ),
+            },
+            "paper",
+            "the reference trajectory p*(t), r*(t)",
+        ),
+        "feasibility": Section(
+            {
+                "dt": Field(
+                    "number",
+                    1e-3,
+                    "grid of the check, at most the run's duration and "
+                    f"1/{FEASIBILITY_SAMPLES_PER_SCALE} of the reference's shortest time "
+                    "scale",
+                    "s",
+                    above=0.0,
+                ),
+                "min_relative": Field(
+                    "number",
+                    0.1,
+                    "margins (32b), (62b), (62c) must stay "
+                    "above this fraction of their hover values",
+                    above=0.0,
+                    below=1.0,
+                ),
+            },
+            "the reference check before a run",
+        ),
+        "initial_state": Variant(
+            {
+                "paper": Section(
+                    {
+                        "rod_tilt_deg": Field(
+                            "number",
+                            0.0,
+                            "tilt of the rod axis from vertical",
+                            "deg",
+                            minimum=-180.0,
+                            below=180.0,
+                        ),
+                        "uav_tilt_deg": Field(
+                            "number",
+                            0.0,
+                            "tilt of the UAV thrust axis from vertical",
+                            "deg",
+                            minimum=-180.0,
+                            below=180.0,
+                        ),
+                        "tilt_azimuth_deg": Field(
+                            "number", 0.0, "direction of both tilts, from the x axis", "deg"
+                        ),
+                    },
+                    "x(0) = (0, I, l e3, I, 0, 0, 0, 0) (Sec. 7): rod centre of mass at the "
+                    "origin, UAV above it at the joint, at rest; optionally tilted",
+                ),
+                "rest": Section(
+                    {
+                        "rod_position": Field(
+                            "vector", [0.0, 0.0, 0.0], "rod centre of mass", "m", size=3
+                        ),
+                        "rod_axis": Field("vector", [0.0, 0.0, 1.0], "rod axis (non-zero)", size=3),
+                        "uav_axis": Field(
+                            "vector", [0.0, 0.0, 1.0], "UAV thrust axis (non-zero)", size=3
+                        ),
+                        "rod_spin": Field("number", 0.0, "e3^T omega", "rad/s"),
+                    },
+                    "both bodies at rest with the given axes",
+                ),
+                "equilibrium": Section(
+                    {"rod_spin": Field("number", 0.0, "e3^T omega", "rad/s")},
+                    "on the stable equilibrium [x]*_{+,+}(0) of the reference (plant constants)",
+                ),
+                "full": Section(
+                    {
+                        "x": Field(
+                            "vector",
+                            None,
+                            "the 36-number state (4), rotations row-major",
+                            size=36,
+                            required=True,
+                        )
+                    },
+                    "any state (rotations within 1e-6 of orthonormal, joint constraint to 1e-6)",
+                ),
+            },
+            "paper",
+            "the plant's initial state",
+        ),
+        "integrator": Section(
+            {
+                "scheme": Field(
+                    "choice",
+                    "runge_kutta5",
+                    "Drake integrator (runge_kutta2: fixed step max_step, no error control)",
+                    choices=INTEGRATORS,
+                ),
+                "accuracy": Field(
+                    "number",
+                    _accuracy_default,
+                    "target accuracy of the error-controlled schemes (refused for runge_kutta2)",
+                    above=0.0,
+                    below=1.0,
+                    default_doc="1e-10 (none for runge_kutta2)",
+                ),
+                "max_step": Field(
+                    "number", 0.01, "largest step (the step of runge_kutta2)", "s", above=0.0
+                ),
+            },
+            "how the diagram engine integrates",
+        ),
+        "output": Section(
+            {
+                "log_period": Field(
+                    "number", 0.01, "sampling of log.csv, at most the duration", "s", above=0.0
+                ),
+                "animation": Field("boolean", False, "also write animation.html (Meshcat)"),
+            },
+            "what a run writes",
+        ),
+        "guards": Section(
+            {
+                "min_alignment": Field(
+                    "number",
+                    0.05,
+                    "problem 2: stop when r^T n falls below this (U^cl (56) is undefined at 0)",
+                    above=0.0,
+                    below=1.0,
+                ),
+                "max_position_error_m": Field(
+                    "number",
+                    50.0,
+                    "stop when the tracked point is farther than this from its reference",
+                    "m",
+                    above=0.0,
+                    allow_inf=True,
+                ),
+                "max_speed_m_s": Field(
+                    "number",
+                    50.0,
+                    "stop when the rod or the UAV moves faster than this",
+                    "m/s",
+                    above=0.0,
+                    allow_inf=True,
+                ),
+                "max_body_rate_rad_s": Field(
+                    "number",
+                    100.0,
+                    "stop when a body angular velocity exceeds this (the rod's spin about its "
+                    "own axis excluded)",
+                    "rad/s",
+                    above=0.0,
+                    allow_inf=True,
+                ),
+                "min_step_s": Field(
+                    "number",
+                    1e-9,
+                    "stop when the error-controlled integrator needs steps shorter than this "
+                    "(a collapsing step)",
+                    "s",
+                    minimum=0.0,
+                ),
+                "max_wall_s": Field(
+                    "number",
+                    600.0,
+                    "stop when the run has taken this much wall-clock time",
+                    "s",
+                    above=0.0,
+                    allow_inf=True,
+                ),
+            },
+            "conditions that stop a run (the partial logs are kept, summary.json says "
+            "aborted with the reason, exit code 3)",
+        ),
+    }
 )
 
 
-def _keys(section: str, data: Any, allowed: set[str], required: set[str] = frozenset()) -> dict:
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{section}: expected a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ScenarioError(f"{section}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    missing = sorted(required - set(data))
-    if missing:
-        raise ScenarioError(f"{section}: missing key(s) {missing}")
-    return data
-
-
-def _number(
-    section: str, key: str, value: Any, positive: bool = False, allow_inf: bool = False
-) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{section}.{key}: expected a number, got {value!r}") from exc
-    if math.isnan(out) or (math.isinf(out) and not allow_inf):
-        raise ScenarioError(f"{section}.{key}: must be finite, got {value!r}")
-    if positive and not out > 0:
-        raise ScenarioError(f"{section}.{key}: must be > 0, got {value!r}")
-    return out
-
-
-def _vector(section: str, key: str, value: Any, size: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{section}.{key}: expected {size} numbers, got {value!r}") from exc
-    if arr.size != size or not np.all(np.isfinite(arr)):
-        raise ScenarioError(f"{section}.{key}: expected {size} finite numbers, got {value!r}")
-    return arr
-
-
-def _params(section: str, data: Any, base: Params) -> Params:
-    data = dict(_keys(section, data or {}, {"preset", "m", "M", "jxy", "jzz", "J", "l", "g"}))
-    preset = data.pop("preset", None)
-    if preset not in (None, "paper"):
-        raise ScenarioError(f"{section}.preset: only 'paper' is known, got {preset!r}")
-    try:
-        return Params.from_mapping(data, base=base)
-    except ValueError as exc:
-        raise ScenarioError(f"{section}: {exc}") from exc
-
-
-REFERENCE_KEYS = {
-    "paper": {
-        "radius",
-        "height",
-        "z_amplitude",
-        "period",
-        "z_period",
-        "tilt_deg",
-        "phase_deg",
-        "center_xy",
-    },
-    "hover": {"position", "axis"},
-}
-INITIAL_STATE_KEYS = {
-    "paper": set(),
-    "equilibrium": {"rod_spin"},
-    "rest": {"rod_position", "rod_axis", "uav_axis", "rod_spin"},
-    "full": {"x"},
-}
-
-
-def _variant(
-    section: str, data: Any, variants: dict[str, set[str]], default: str
-) -> tuple[str, dict]:
-    """A section with a ``type`` key choosing among ``variants`` (each its allowed keys)."""
-    data = _keys(section, data or {"type": default}, {"type"}.union(*variants.values()))
-    kind = data.get("type", default)
-    if kind not in variants:
-        raise ScenarioError(f"{section}.type must be one of {sorted(variants)}, got {kind!r}")
-    args = {k: v for k, v in data.items() if k != "type"}
-    return kind, _keys(f"{section} ({kind})", args, variants[kind])
-
-
-def _reference(data: Any) -> Reference:
-    if isinstance(data, Reference):  # Python API: any Reference object
-        return data
-    kind, args = _variant("reference", data, REFERENCE_KEYS, "paper")
-    try:
-        if kind == "hover":
-            return HoverReference(**args)
-        for k in ("period", "z_period"):
-            if k in args:
-                args[k] = _number("reference", k, args[k], positive=True, allow_inf=True)
-        return PaperReference(**args)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"reference: {exc}") from exc
-
-
-def _gains(problem: str, laws: dict[str, str], data: Any) -> np.ndarray:
-    gains = paper_gains(problem, laws)
-    for loop, values in _keys("gains", data or {}, set(LOOP_FIELDS)).items():
-        for name, value in _keys(f"gains.{loop}", values, set(LOOP_FIELDS[loop])).items():
-            gains[loop][name] = _number(f"gains.{loop}", name, value)
-    return gains_vector(gains)
-
-
-def _unit(section: str, key: str, value: Any) -> np.ndarray:
-    vec = _vector(section, key, value, 3)
-    if np.linalg.norm(vec) < 1e-9:
-        raise ScenarioError(f"{section}.{key}: must be a non-zero vector")
-    return vec / np.linalg.norm(vec)
-
-
-def _initial_state(data: Any, params: Params, problem: str, reference: Reference) -> np.ndarray:
-    kind, args = _variant("initial_state", data, INITIAL_STATE_KEYS, "paper")
-    if kind == "paper":
-        return hover_state(params)
-    if kind == "full":
-        if "x" not in args:
-            raise ScenarioError("initial_state (full): missing key(s) ['x']")
-        return _vector("initial_state", "x", args["x"], STATE_SIZE)
-    via = problem  # the problem whose h maps y to x
-    if kind == "equilibrium":
-        jet = reference.jet_vector(problem, 0.0)
-        y = np.asarray(flatness_function(problem, 1, 1)(jet, params.vector())[0]).reshape(-1)
-    else:  # rest: rod and UAV at rest with the given axes
-        p = _vector("initial_state", "rod_position", args.get("rod_position", [0, 0, 0]), 3)
-        r = _unit("initial_state", "rod_axis", args.get("rod_axis", [0, 0, 1]))
-        n = _unit("initial_state", "uav_axis", args.get("uav_axis", [0, 0, 1]))
-        zero = np.zeros(3)
-        # the rest state of problem 1's y, mapped by its h: (24b) with p = p_cm - l M/(m+M) r
-        p_cm = p + params.l * params.M / (params.m + params.M) * r
-        y = np.concatenate([p_cm, zero, n, zero, r, zero])
-        via = "manipulator"
-    x = np.asarray(transform_functions(via)["h"](y, params.vector())).reshape(-1)
-    x[29] = _number("initial_state", "rod_spin", args.get("rod_spin", 0.0))  # e3^T omega
-    return x
+# --- the validated scenario -------------------------------------------------------
 
 
 @dataclass
 class Scenario:
-    """A validated scenario."""
+    """A validated scenario (see ``SCHEMA``)."""
 
     name: str
     problem: str
@@ -228,9 +452,14 @@ class Scenario:
     integrator: dict[str, Any]
     log_period: float
     animation: bool
-    min_alignment: float
     feasibility: dict[str, float]
-    source: dict[str, Any] = field(default_factory=dict)
+    guards: dict[str, float]
+    engine: str = "diagram"
+    resolved: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def min_alignment(self) -> float:
+        return self.guards["min_alignment"]
 
     def check_feasibility(self) -> None:
         """Refuse the reference before any work, exactly as every command does: not
@@ -246,7 +475,10 @@ class Scenario:
             min_relative=self.feasibility["min_relative"],
         )
 
-    def closed_loop_config(self) -> ClosedLoopConfig:
+    def closed_loop_config(self):
+        """The ``rodlift_drake.systems.diagram.ClosedLoopConfig`` of this scenario."""
+        from rodlift_drake.systems.diagram import ClosedLoopConfig  # Drake only when asked
+
         return ClosedLoopConfig(
             problem=self.problem,
             plant_params=self.plant_params,
@@ -260,80 +492,178 @@ class Scenario:
         )
 
 
-def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
-    """Parse and validate a scenario (path to YAML, or a mapping)."""
-    if isinstance(scenario, Scenario):
-        return scenario
-    name = "scenario"
+def _params(section: str, values: dict[str, Any]) -> Params:
+    data = {k: v for k, v in values.items() if k != "preset"}
+    try:
+        return Params.from_mapping(data)
+    except ValueError as exc:
+        raise ScenarioError(f"{section}: {exc}") from exc
+
+
+def _reference(data: dict[str, Any]) -> Reference:
+    args = {k: v for k, v in data.items() if k != "type"}
+    try:
+        if data["type"] == "hover":
+            return HoverReference(**args)
+        return PaperReference(**args)
+    except RodliftError as exc:
+        raise ScenarioError(f"reference: {exc}") from exc
+
+
+def _unit(path: str, vec: list[float]) -> np.ndarray:
+    arr = np.asarray(vec, dtype=float)
+    norm = float(np.linalg.norm(arr))
+    if not norm > 1e-9:
+        raise ScenarioError(f"{path}: must be a non-zero vector, got {vec!r}")
+    return arr / norm
+
+
+def _tilted(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
+    t, a = math.radians(tilt_deg), math.radians(azimuth_deg)
+    return np.array([math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)])
+
+
+def _rest_state(params: Params, p: np.ndarray, r: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Both bodies at rest, rod centre of mass at p, axes r and n: the rest point of
+    problem 1's y mapped by its h (24b)."""
+    p_cm = p + params.l * params.M / (params.m + params.M) * r
+    zero = np.zeros(3)
+    y = np.concatenate([p_cm, zero, n, zero, r, zero])
+    return np.asarray(transform_functions("manipulator")["h"](y, params.vector())).reshape(-1)
+
+
+def _initial_state(
+    data: dict[str, Any], params: Params, problem: str, reference: Reference
+) -> np.ndarray:
+    kind = data["type"]
+    if kind == "full":
+        x = np.asarray(data["x"], dtype=float)
+    elif kind == "paper":
+        if data["rod_tilt_deg"] == 0 and data["uav_tilt_deg"] == 0:
+            x = hover_state(params)
+        else:
+            az = data["tilt_azimuth_deg"]
+            r, n = _tilted(data["rod_tilt_deg"], az), _tilted(data["uav_tilt_deg"], az)
+            x = _rest_state(params, np.zeros(3), r, n)
+    elif kind == "equilibrium":
+        try:
+            jet = reference.jet_vector(problem, 0.0)
+        except RodliftError as exc:
+            raise ScenarioError(f"initial_state (equilibrium): {exc}") from exc
+        y = np.asarray(flatness_function(problem, 1, 1)(jet, params.vector())[0]).reshape(-1)
+        x = np.asarray(transform_functions(problem)["h"](y, params.vector())).reshape(-1)
+    else:  # rest
+        x = _rest_state(
+            params,
+            np.asarray(data["rod_position"]),
+            _unit("initial_state.rod_axis", data["rod_axis"]),
+            _unit("initial_state.uav_axis", data["uav_axis"]),
+        )
+    if kind != "full":
+        x[29] = data.get("rod_spin", 0.0)  # e3^T omega
+    try:
+        state_to_internal(x, params.l)
+    except RodliftError as exc:
+        raise ScenarioError(f"initial_state: {exc}") from exc
+    return x
+
+
+def _check_consistency(raw: dict[str, Any], res: dict[str, Any], reference: Reference) -> None:
+    """Checks that involve several keys."""
+    duration = res["duration"]
+    if res["output"]["log_period"] > duration:
+        raise ScenarioError(
+            f"output.log_period = {res['output']['log_period']:g} s is longer than the run "
+            f"(duration {duration:g} s)"
+        )
+    dt = res["feasibility"]["dt"]
+    if dt > duration:
+        raise ScenarioError(
+            f"feasibility.dt = {dt:g} s is longer than the run (duration {duration:g} s)"
+        )
+    scale = reference.time_scale()
+    if dt > scale / FEASIBILITY_SAMPLES_PER_SCALE:
+        raise ScenarioError(
+            f"feasibility.dt = {dt:g} s is too coarse for the reference, whose shortest time "
+            f"scale is {scale:.4g} s: use at most {scale / FEASIBILITY_SAMPLES_PER_SCALE:.4g} s"
+        )
+    scheme = res["integrator"]["scheme"]
+    given = raw.get("integrator") or {}
+    if scheme in FIXED_STEP_SCHEMES and isinstance(given, dict) and "accuracy" in given:
+        raise ScenarioError(
+            f"integrator.accuracy: {scheme} is a fixed-step scheme without error control "
+            "(its step is integrator.max_step); remove accuracy, or choose an "
+            "error-controlled scheme such as runge_kutta3 or runge_kutta5"
+        )
+
+
+def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
     if isinstance(scenario, (str, Path)):
         path = Path(scenario)
         if not path.is_file():
             raise ScenarioError(f"scenario file not found: {path}")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ScenarioError(f"{path}: not valid YAML: {exc}") from exc
-        name = path.stem
-    else:
-        data = copy.deepcopy(scenario)
-    data = _keys("scenario", data, SECTIONS, {"problem", "duration"})
-    try:
-        problem = check_system(data["problem"]).name
-    except ValueError as exc:
-        raise ScenarioError(f"problem: {exc}") from exc
-    duration = _number("scenario", "duration", data["duration"], positive=True)
-    plant_params = _params("plant", data.get("plant"), paper(problem))
-    controller_params = _params("controller_model", data.get("controller_model"), plant_params)
-    laws_data = dict(_keys("laws", data.get("laws") or {}, {"uav_attitude", "rod_axis", "cascade"}))
-    cascade = bool(laws_data.pop("cascade", True))
-    try:
-        laws = dict(check_laws(problem, laws_data))
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from exc
-    integ = dict(
-        _keys("integrator", data.get("integrator") or {}, {"scheme", "accuracy", "max_step"})
-    )
-    integ.setdefault("scheme", "runge_kutta5")
-    if integ["scheme"] not in INTEGRATORS:
+        data = load_yaml(path)
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{path}: expected a mapping of keys, got {type(data).__name__}")
+        return data, path.stem
+    if not isinstance(scenario, dict):
         raise ScenarioError(
-            f"integrator.scheme must be one of {list(INTEGRATORS)}, got {integ['scheme']!r}"
+            f"a scenario is a YAML path, a mapping or a Scenario, got {type(scenario).__name__}"
         )
-    integ["accuracy"] = _number("integrator", "accuracy", integ.get("accuracy", 1e-10), True)
-    integ["max_step"] = _number("integrator", "max_step", integ.get("max_step", 0.01), True)
-    out = _keys("output", data.get("output") or {}, {"log_period", "animation"})
-    log_period = _number("output", "log_period", out.get("log_period", 0.01), positive=True)
-    guards = _keys("guards", data.get("guards") or {}, {"min_alignment"})
-    min_alignment = _number("guards", "min_alignment", guards.get("min_alignment", 0.05))
-    if not 0 < min_alignment < 1:
-        raise ScenarioError(f"guards.min_alignment must be in (0, 1), got {min_alignment}")
-    feas = _keys("feasibility", data.get("feasibility") or {}, {"dt", "min_relative"})
-    feasibility = {
-        "dt": _number("feasibility", "dt", feas.get("dt", 1e-3), positive=True),
-        "min_relative": _number(
-            "feasibility", "min_relative", feas.get("min_relative", 0.1), positive=True
-        ),
-    }
-    reference = _reference(data.get("reference"))
-    x0 = _initial_state(data.get("initial_state"), plant_params, problem, reference)
+    reference = scenario.get("reference")
+    data = copy.deepcopy({k: v for k, v in scenario.items() if k != "reference"})
+    if "reference" in scenario:
+        data["reference"] = (
+            reference if isinstance(reference, Reference) else copy.deepcopy(reference)
+        )
+    return data, "scenario"
+
+
+def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
+    """Parse and validate a scenario (a YAML path, a mapping, or a ``Scenario``).
+
+    Raises ``ScenarioError`` naming the key and the problem."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    raw, name = _read(scenario)
+    reference_object = raw.get("reference") if isinstance(raw.get("reference"), Reference) else None
+    schema_input = {k: v for k, v in raw.items() if k != "reference" or reference_object is None}
+    res = resolve_section("", schema_input, SCHEMA, {"_name": name})
+    if reference_object is not None:
+        res["reference"] = reference_object
+        reference = reference_object
+    else:
+        reference = _reference(res["reference"])
+    _check_consistency(raw, res, reference)
+    problem = res["problem"]
+    plant_params = _params("plant", res["plant"])
+    controller_params = _params("controller_model", res["controller_model"])
+    laws = {k: res["laws"][k] for k in ("uav_attitude", "rod_axis")}
     try:
-        state_to_internal(x0, plant_params.l)
+        gains = gains_vector(res["gains"])
     except ValueError as exc:
-        raise ScenarioError(f"initial_state: {exc}") from exc
+        raise ScenarioError(f"gains: {exc}") from exc
+    x0 = _initial_state(res["initial_state"], plant_params, problem, reference)
+    integrator = dict(res["integrator"])
     return Scenario(
-        name=str(data.get("name", name)),
+        name=res["name"],
         problem=problem,
-        duration=duration,
+        duration=float(res["duration"]),
         plant_params=plant_params,
         controller_params=controller_params,
         laws=laws,
-        cascade=cascade,
-        gains=_gains(problem, laws, data.get("gains")),
+        cascade=res["laws"]["cascade"],
+        gains=gains,
         reference=reference,
         x0=x0,
-        integrator=integ,
-        log_period=log_period,
-        animation=bool(out.get("animation", False)),
-        min_alignment=min_alignment,
-        feasibility=feasibility,
-        source=data,
+        integrator=integrator,
+        log_period=float(res["output"]["log_period"]),
+        animation=res["output"]["animation"],
+        feasibility=dict(res["feasibility"]),
+        guards=dict(res["guards"]),
+        engine=res["engine"],
+        resolved=res,
     )
+
+
+__all__ = ["SCHEMA", "Scenario", "ScenarioError", "load_scenario"]

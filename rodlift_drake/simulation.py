@@ -1,33 +1,35 @@
-"""Run a scenario: the closed-loop Diagram in Drake's Simulator, then the paper's
-error measures, a summary, and the files ``log.csv``, ``summary.json``,
-``figure.png`` (and ``animation.html`` when asked for) in an output folder.
+"""Run a scenario: validate it, check its reference, integrate its closed loop with
+its engine, derive the paper's error measures, and write the output set.
 
-Files are written only after the scenario validated and the reference passed
-its checks, each through a temporary file renamed into place. A run stopped by
-a guard (problem 2: r^T n below ``guards.min_alignment``; a non-finite state)
-still writes what was logged up to the stop, then raises ``SimulationAborted``.
+The data flows one way: scenario (pure data) -> engine (the plant state x on the
+log grid, ``rodlift_drake.engines``) -> logs derived from x by the model's
+functions (u, y, y*, the error, V, W, T: the same code for every engine) ->
+metrics (``rodlift_drake.metrics``) -> files (``log.csv``, ``summary.json``,
+``figure.png``, and ``animation.html`` when asked for), written as one set
+(``rodlift_drake.outputs``).
+
+A run stopped by a guard (``rodlift_drake.guards``) keeps its logs up to the
+stop: the output set is written with ``aborted`` (the reason) in summary.json,
+then ``SimulationAborted`` is raised with the result.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import EventStatus
 
+from rodlift_drake import engines
 from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
-from rodlift_drake.model.functions import transform_functions
-from rodlift_drake.outputs import output_directory
-from rodlift_drake.scenario import Scenario, load_scenario
-from rodlift_drake.systems.diagram import build_closed_loop
+from rodlift_drake.model.functions import check_laws, run_outputs_function
+from rodlift_drake.model.native import NumericFunction
+from rodlift_drake.outputs import check_output_directory, output_directory
+from rodlift_drake.scenario import ENGINES, Scenario, load_scenario
 
 
 @dataclass
@@ -92,89 +94,64 @@ def log_labels(problem: str) -> dict[str, list[str]]:
     }
 
 
-class _Monitor:
-    """Progress on the terminal, and the run's guards."""
-
-    def __init__(self, scenario: Scenario, plant, diagram, progress: bool):
-        self.scenario, self.plant, self.diagram = scenario, plant, diagram
-        self.progress = progress
-        self.next_report = 0.0
-        self.reason: str | None = None
-        self._alignment = (
-            transform_functions("slung")["alignment"] if scenario.problem == "slung" else None
-        )
-        self._tty = sys.stderr.isatty()
-
-    def __call__(self, root_context) -> EventStatus:
-        t = root_context.get_time()
-        if self.progress and t >= self.next_report:
-            frac = t / self.scenario.duration
-            end = "\r" if self._tty else "\n"
-            print(
-                f"  simulating {self.scenario.name}: t = {t:7.3f} / "
-                f"{self.scenario.duration:g} s ({100 * frac:5.1f} %)",
-                end=end,
-                file=sys.stderr,
-                flush=True,
-            )
-            self.next_report += self.scenario.duration / 20
-        x = self.plant.GetOutputPort("x").Eval(self.plant.GetMyContextFromRoot(root_context))
-        if not np.all(np.isfinite(x)):
-            self.reason = f"the state became non-finite at t = {t:.6g} s"
-            return EventStatus.ReachedTermination(self.diagram, self.reason)
-        if self._alignment is not None:
-            rtn = float(self._alignment(x))
-            if rtn < self.scenario.min_alignment:
-                self.reason = (
-                    f"r^T n = {rtn:.4g} fell below guards.min_alignment = "
-                    f"{self.scenario.min_alignment:g} at t = {t:.6g} s: the rod axis is nearly "
-                    "orthogonal to the UAV thrust axis, where U^cl (56) is undefined"
-                )
-                return EventStatus.ReachedTermination(self.diagram, self.reason)
-        return EventStatus.Succeeded()
+def derived_logs(sc: Scenario, times: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
+    """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x, from the
+    model's functions (what the Diagram's blocks compute at the same state)."""
+    outputs = NumericFunction(
+        run_outputs_function(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade)
+    )
+    pc, pp = sc.controller_params.vector(), sc.plant_params.vector()
+    names = ("u", "y", "y_star", "lyapunov", "tension")
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in names}
+    for i, t in enumerate(times):
+        jet = sc.reference.jet_vector(sc.problem, float(t))
+        for key, value in zip(names, outputs(x[:, i], jet, sc.gains, pc, pp), strict=True):
+            rows[key].append(value)
+    logs = {k: np.array(v).T.reshape(-1, len(times)) for k, v in rows.items()}
+    logs["error"] = logs["y"] - logs["y_star"]
+    return logs
 
 
 def _summary(
-    scenario: Scenario,
-    times: np.ndarray,
-    metrics: dict[str, float],
-    lyapunov: np.ndarray,
-    wall: float,
-    stats: dict[str, Any],
+    sc: Scenario, raw: engines.RawRun, metrics: dict[str, float], lyapunov: np.ndarray
 ) -> dict[str, Any]:
     return {
-        "problem": scenario.problem,
-        "scenario": scenario.name,
-        "duration_s": float(times[-1]),
-        "requested_duration_s": scenario.duration,
+        "problem": sc.problem,
+        "scenario": sc.name,
+        "engine": sc.engine,
+        "duration_s": float(raw.times[-1]),
+        "requested_duration_s": sc.duration,
         **metrics,
         "lyapunov_final": float(lyapunov[0, -1]),
-        "wall_time_s": wall,
+        "wall_time_s": raw.wall_s,
         "tracked_point": (
             "centre of mass (m p + M P)/(m + M)"
-            if scenario.problem == "manipulator"
+            if sc.problem == "manipulator"
             else "p - jxy/(l m) r e3"
         ),
         "metrics_constants": "plant (true) constants",
-        **stats,
+        **raw.stats,
+        "aborted": raw.aborted,
     }
 
 
-def write_outputs(result: SimulationResult, out_dir: Path, animation_html: str | None) -> None:
+def write_outputs(result: SimulationResult, out_dir: str | Path) -> None:
     """log.csv, summary.json, figure.png (and animation.html) in ``out_dir``, as one
-    set (``rodlift_drake.outputs.output_directory``)."""
+    set (``rodlift_drake.outputs.output_directory``); sets ``result.files``."""
     from rodlift_drake.plotting import plot_result  # matplotlib only when writing
 
     names, data = result.columns()
+    files = ["log.csv", "summary.json", "figure.png"]
     with output_directory(out_dir) as stage:
         np.savetxt(
             stage / "log.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"
         )
         (stage / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n")
         plot_result(result, stage / "figure.png")
-        files = ["log.csv", "summary.json", "figure.png"]
-        if animation_html is not None:
-            (stage / "animation.html").write_text(animation_html)
+        if result.scenario.animation:
+            from rodlift_drake.animation import animation_html
+
+            (stage / "animation.html").write_text(animation_html(result))
             files.append("animation.html")
     result.files = files
 
@@ -185,50 +162,26 @@ def simulate(
     progress: bool = False,
     engine: str | None = None,
 ) -> SimulationResult:
-    """Run ``scenario`` (path, mapping or ``Scenario``); write files to ``out_dir`` if given."""
+    """Run ``scenario`` (a YAML path, a mapping or a ``Scenario``) with its engine,
+    or with ``engine`` ("diagram" or "fused") if given; write the output set to
+    ``out_dir`` if given. Raises ``SimulationAborted`` (with the result) when a
+    guard stopped the run."""
     sc = load_scenario(scenario)
-    if engine not in (None, "diagram"):
-        raise ScenarioError(f"engine {engine!r} is not available; use 'diagram'")
-    sc.check_feasibility()
-    loop = build_closed_loop(sc.closed_loop_config())
-    simulator = Simulator(loop.diagram)
-    integrator = ResetIntegratorFromFlags(
-        simulator, sc.integrator["scheme"], sc.integrator["max_step"]
-    )
-    integrator.set_target_accuracy(sc.integrator["accuracy"])  # ignored by fixed-step schemes
-    monitor = _Monitor(sc, loop.plant, loop.diagram, progress)
-    simulator.set_monitor(monitor)
-    start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(sc.duration)
-    wall = time.perf_counter() - start
-    if progress:
-        print(file=sys.stderr)
-    context = simulator.get_context()
-    logs, times = {}, None
-    for name, sink in loop.loggers.items():
-        log = sink.FindLog(context)
-        times = log.sample_times()
-        logs[name] = log.data()
-    jets = np.array([sc.reference.jet_vector(sc.problem, t) for t in times]).T
-    series, metrics = summary_metrics(sc.problem, sc.plant_params, times, logs["x"], jets)
-    logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})
-    stats = {
-        "integrator": sc.integrator["scheme"],
-        "integrator_accuracy": sc.integrator["accuracy"],
-        "steps": int(integrator.get_num_steps_taken()),
-        "derivative_evaluations": int(integrator.get_num_derivative_evaluations()),
-        "aborted": monitor.reason,
-    }
-    summary = _summary(sc, times, metrics, logs["lyapunov"], wall, stats)
-    result = SimulationResult(sc, times, logs, summary)
+    if engine is not None:
+        if engine not in ENGINES:
+            raise ScenarioError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
+        sc = dataclasses.replace(sc, engine=engine)
     if out_dir is not None:
-        html = None
-        if sc.animation:
-            from rodlift_drake.animation import animation_html
-
-            html = animation_html(result)
-        write_outputs(result, Path(out_dir), html)
-    if monitor.reason is not None:
-        raise SimulationAborted(f"simulation of {sc.name!r} stopped: {monitor.reason}", result)
+        check_output_directory(out_dir)
+    sc.check_feasibility()
+    raw = engines.run(sc, progress)
+    logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x)}
+    jets = np.array([sc.reference.jet_vector(sc.problem, float(t)) for t in raw.times]).T
+    series, metrics = summary_metrics(sc.problem, sc.plant_params, raw.times, raw.x, jets)
+    logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})
+    result = SimulationResult(sc, raw.times, logs, _summary(sc, raw, metrics, logs["lyapunov"]))
+    if out_dir is not None:
+        write_outputs(result, out_dir)
+    if raw.aborted is not None:
+        raise SimulationAborted(f"simulation of {sc.name!r} stopped: {raw.aborted}", result)
     return result

@@ -8,7 +8,6 @@ Exit code 0 when the analysis ran (whatever the verdicts), 2 on invalid input.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from rodlift_drake.analysis.linearization import DEFAULT_EQUILIBRIUM_TOLERANCE
@@ -25,9 +24,13 @@ def _run(args: argparse.Namespace) -> int:
         cross_checks=args.cross_checks,
         floquet=not args.no_floquet,
     )
+    from rodlift_drake.cli import written_files
+    from rodlift_drake.outputs import check_output_directory
+
+    check_output_directory(args.out)
     result = stability(args.scenario, out_dir=args.out, options=opts, progress=not args.quiet)
     print(result.table())
-    print(f"wrote {args.out}/stability.json, poles.png, models/*.npz", file=sys.stderr)
+    print(written_files(args.out, result.files))
     return 0
 
 

@@ -17,13 +17,14 @@ Complex numbers are written to JSON as [re, im] pairs.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import control
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+
+from rodlift_drake.outputs import output_directory
 
 #: A pole counts as stable when its real part is below -STABILITY_MARGIN, a
 #: multiplier when |mu| < 1 - STABILITY_MARGIN (round-off of exact zeros / ones).
@@ -196,36 +197,24 @@ def plot_poles(summary: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def write_outputs(
     summary: dict[str, Any],
     models: dict[str, dict[str, np.ndarray]],
     floquet: dict[str, dict[str, np.ndarray]],
     out_dir: Path,
-) -> list[Path]:
-    out_dir = Path(out_dir)
-    (out_dir / "models").mkdir(parents=True, exist_ok=True)
+) -> list[str]:
+    """The files of ``rodlift stability`` in ``out_dir``, written as one set; returns
+    their names relative to ``out_dir``."""
     written = []
-    for branch, arrays in models.items():
-        path = out_dir / "models" / f"equilibrium_{BRANCH_FILE[branch]}.npz"
-        _atomic(path, lambda p, a=arrays: np.savez(p, **a))
-        written.append(path)
-    for branch, arrays in floquet.items():
-        path = out_dir / "models" / f"floquet_{BRANCH_FILE[branch]}.npz"
-        _atomic(path, lambda p, a=arrays: np.savez(p, **a))
-        written.append(path)
-    path = out_dir / "stability.json"
-    _atomic(
-        path,
-        lambda p: p.write_text(json.dumps(json_safe(summary), indent=2, allow_nan=False) + "\n"),
-    )
-    written.append(path)
-    path = out_dir / "poles.png"
-    _atomic(path, lambda p: plot_poles(summary, p))
-    written.append(path)
+    with output_directory(out_dir) as stage:
+        (stage / "models").mkdir()
+        for kind, arrays_of in (("equilibrium", models), ("floquet", floquet)):
+            for branch, arrays in arrays_of.items():
+                name = f"models/{kind}_{BRANCH_FILE[branch]}.npz"
+                np.savez(stage / name, **arrays)
+                written.append(name)
+        text = json.dumps(json_safe(summary), indent=2, allow_nan=False)
+        (stage / "stability.json").write_text(text + "\n")
+        plot_poles(summary, stage / "poles.png")
+        written += ["stability.json", "poles.png"]
     return written

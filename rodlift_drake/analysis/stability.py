@@ -55,6 +55,7 @@ from rodlift_drake.analysis.linearization import (
 from rodlift_drake.analysis.loops import ClosedLoopData
 from rodlift_drake.analysis.quotient import NEUTRAL_LABELS, quotient_frame, reduce
 from rodlift_drake.errors import InvalidInput
+from rodlift_drake.outputs import check_output_directory
 from rodlift_drake.reference import HoverReference, Reference
 from rodlift_drake.scenario import Scenario, load_scenario
 
@@ -87,11 +88,13 @@ class StabilityReport:
     models: dict[str, dict[str, np.ndarray]]  # per branch: the .npz arrays
     floquet: dict[str, dict[str, np.ndarray]]
     systems: dict[str, Any]  # per branch: the reduced control.StateSpace
+    files: list[str] = dataclasses.field(default_factory=list)  # written, relative to out_dir
 
     def table(self) -> str:
         return report.table(self.summary)
 
-    def write(self, out_dir: str | Path) -> list[Path]:
+    def write(self, out_dir: str | Path) -> list[str]:
+        """Write the output set into ``out_dir``; returns the file names."""
         return report.write_outputs(self.summary, self.models, self.floquet, Path(out_dir))
 
 
@@ -312,6 +315,9 @@ def stability(
     if not (opts.equilibrium_check_tolerance > 0):
         raise InvalidInput("equilibrium_check_tolerance must be > 0")
     sc = load_scenario(scenario)
+    if out_dir is not None:
+        check_output_directory(out_dir)
+    sc.check_feasibility()
     started = time.perf_counter()
 
     def say(msg: str) -> None:
@@ -397,5 +403,5 @@ def stability(
     }
     out = StabilityReport(summary=summary, models=models, floquet=floquet_arrays, systems=systems)
     if out_dir is not None:
-        out.write(out_dir)
+        out.files = out.write(out_dir)
     return out

@@ -283,3 +283,59 @@ def feedback_function(
         ["u", "V", "W", "position_error", "rTn"],
         OPTIONS,
     )
+
+
+@functools.cache
+def run_outputs_function(
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
+) -> ca.Function:
+    """What a run logs at each sample, from the plant state and the reference jet:
+    (x, jet, gains, controller_params, plant_params) -> u (20)/(37)/(66), y = f(x)
+    and y* = y*_{+,+} (the controller's view, its constants), (V, W, W_stated), and
+    the internal force T (6a) with the plant's constants."""
+    prob = check_system(problem)
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    jet = ca.SX.sym("jet", prob.jet_size)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    pc = ca.SX.sym("controller_params", PARAM_SIZE)
+    pp = ca.SX.sym("plant_params", PARAM_SIZE)
+    fns = transform_functions(problem)
+    y = fns["f"](x, pc)
+    v, V, W, W_stated = controller_function(
+        problem, laws, cascade, outputs=("v", "V", "W", "W_stated")
+    )(y, jet, gv, pc)
+    u = fns["ubar"](x, v, pc, gv)
+    y_star = flatness_function(problem, 1, 1)(jet, pc)[0]
+    T = plant_functions(problem)["T"](x, u, pp)
+    return ca.Function(
+        f"run_outputs_{problem}",
+        [x, jet, gv, pc, pp],
+        [u, y, y_star, ca.vertcat(V, W, W_stated), T],
+        ["x", "jet", "gains", "controller_params", "plant_params"],
+        ["u", "y", "y_star", "lyapunov", "tension"],
+        OPTIONS,
+    )
+
+
+@functools.cache
+def envelope_function(problem: str) -> ca.Function:
+    """The quantities the run's guards bound, with the plant's constants:
+    (x, jet, params) -> (|tracked point - its reference|, max(|v|, |V|),
+    max(|omega without the rod's spin|, |Omega|), r^T n)."""
+    prob = check_system(problem)
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    jet = ca.SX.sym("jet", prob.jet_size)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    s = plant.StateParts.of(x)
+    y = transform_functions(problem)["f"](x, pv)
+    y_star = flatness_function(problem, 1, 1)(jet, pv)[0]
+    speed = ca.fmax(ca.norm_2(s.v), ca.norm_2(s.V))
+    rate = ca.fmax(ca.norm_2(s.omega[0:2]), ca.norm_2(s.Omega))
+    return ca.Function(
+        f"envelope_{problem}",
+        [x, jet, pv],
+        [ca.vertcat(ca.norm_2(y[0:3] - y_star[0:3]), speed, rate, slung.alignment(x))],
+        ["x", "jet", "params"],
+        ["envelope"],
+        OPTIONS,
+    )

@@ -21,13 +21,18 @@ internal force T at ``log_period``.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
+from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import hover_state
+from rodlift_drake.outputs import output_file
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference
@@ -59,8 +64,14 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink]
 
 
+LOGGED = ("x", "u", "y", "y_star", "error", "lyapunov", "tension")
+
+
 def build_closed_loop(
-    config: ClosedLoopConfig, with_loggers: bool = True, exported_ports: bool = False
+    config: ClosedLoopConfig,
+    with_loggers: bool = True,
+    exported_ports: bool = False,
+    logged: tuple[str, ...] = LOGGED,
 ) -> ClosedLoop:
     """The Diagram Plant -> StateTransform -> Controller <- FlatnessReference;
     Controller -> InputTransform <- Plant; InputTransform -> Plant; with loggers,
@@ -109,7 +120,11 @@ def build_closed_loop(
             "lyapunov": ctrl.GetOutputPort("lyapunov"),
             "tension": plant.GetOutputPort("tension"),
         }
-        for name, port in ports.items():
+        unknown = sorted(set(logged) - set(ports))
+        if unknown:
+            raise InvalidInput(f"logged: unknown signal(s) {unknown}; known: {list(ports)}")
+        for name in logged:
+            port = ports[name]
             sink = LogVectorOutput(port, builder, config.log_period)
             sink.set_name(f"log_{name}")
             loggers[name] = sink
@@ -118,26 +133,26 @@ def build_closed_loop(
     return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
 
 
-def render_block_diagram(diagram: Diagram, path: str, max_depth: int = 1) -> str:
-    """Write the Diagram's block diagram: Graphviz source (``.dot``) always, and an
-    ``.svg``/``.png`` rendering when ``path`` asks for one (needs Graphviz's ``dot``)."""
-    import shutil
-    import subprocess
-    from pathlib import Path
-
+def render_block_diagram(diagram: Diagram, path: str | Path, max_depth: int = 1) -> Path:
+    """Write the Diagram's block diagram to ``path``: Graphviz source for ``.dot``,
+    else rendered by Graphviz's ``dot`` (``.svg``, ``.png``, ``.pdf``), atomically."""
     target = Path(path)
     source = diagram.GetGraphvizString(max_depth=max_depth)
-    if target.suffix == ".dot":
-        target.write_text(source)
-        return str(target)
-    dot = shutil.which("dot")
-    if dot is None:
-        raise RuntimeError(
-            "rendering needs Graphviz's 'dot' (Debian package graphviz); write a .dot file instead"
+    with output_file(target, (".svg", ".png", ".pdf", ".dot")) as tmp:
+        if target.suffix.lower() == ".dot":
+            tmp.write_text(source)
+            return target
+        dot = shutil.which("dot")
+        if dot is None:
+            raise ToolError(
+                "rendering needs Graphviz's 'dot' (Debian package graphviz); or write a .dot file"
+            )
+        proc = subprocess.run(
+            [dot, f"-T{target.suffix.lstrip('.').lower()}", "-o", str(tmp)],
+            input=source.encode(),
+            capture_output=True,
+            check=False,
         )
-    subprocess.run(
-        [dot, f"-T{target.suffix.lstrip('.')}", "-o", str(target)],
-        input=source.encode(),
-        check=True,
-    )
-    return str(target)
+        if proc.returncode != 0:
+            raise ToolError(f"Graphviz dot failed: {proc.stderr.decode(errors='replace').strip()}")
+    return target
