@@ -1,9 +1,10 @@
 """The guards that stop a run which leaves the physical envelope or its time budget.
 
-Every engine calls ``Guards.check(t, x)`` along the run (the Diagram engine after
-every integrator step, the fused engine at every logged sample) and stops at the
-first reason it returns; the reason names the quantity, its value, the limit
-(the scenario key) and the time. The limits are the scenario's ``guards``.
+Every engine checks the guards along the run (the Diagram engine after every
+integrator step with ``check``, the fused engine on every logged sample of a chunk
+with ``first_violation``) and stops at the first reason, which names the quantity,
+its value, the limit (the scenario key) and the time. The limits are the
+scenario's ``guards``.
 """
 
 from __future__ import annotations
@@ -12,8 +13,7 @@ import time
 
 import numpy as np
 
-from rodlift_drake.model.functions import envelope_function
-from rodlift_drake.model.native import NumericFunction
+from rodlift_drake.model.functions import envelope_function, mapped_numeric
 from rodlift_drake.scenario import Scenario
 
 
@@ -24,7 +24,7 @@ class Guards:
         self.scenario = scenario
         self.limits = scenario.guards
         self._pv = scenario.plant_params.vector()
-        self._envelope = NumericFunction(envelope_function(scenario.problem))
+        self._envelope = envelope_function(scenario.problem)
         self._started = time.perf_counter()
 
     def start(self) -> None:
@@ -44,33 +44,63 @@ class Guards:
 
     def check(self, t: float, x: np.ndarray) -> str | None:
         """The reason to stop at (t, x), or None."""
-        if not np.all(np.isfinite(x)):
-            return f"the state became non-finite at t = {t:.6g} s"
+        return self.first_violation(np.array([t]), np.asarray(x).reshape(36, 1))[1]
+
+    def first_violation(self, times: np.ndarray, x: np.ndarray) -> tuple[int, str | None]:
+        """The first sample of x (36, N) at ``times`` where a guard trips, and why;
+        (N, None) if none does."""
         sc, lim = self.scenario, self.limits
-        jet = sc.reference.jet_vector(sc.problem, t)
-        error, speed, rate, rtn = self._envelope(x, jet, self._pv)[0]
-        if not error <= lim["max_position_error_m"]:
-            return (
-                f"the tracked point is {error:.4g} m from its reference at t = {t:.6g} s, "
-                f"beyond guards.max_position_error_m = {lim['max_position_error_m']:g}"
+        n = len(times)
+        finite = np.all(np.isfinite(x), axis=0)
+        jets = sc.reference.jet_matrix(sc.problem, times)
+        env = mapped_numeric(self._envelope, n)(np.where(finite, x, 0.0), jets, self._pv)[0]
+        error, speed, rate, rtn = env.reshape(4, n)
+        tests = [
+            (~finite, lambda i: f"the state became non-finite at t = {times[i]:.6g} s"),
+            (
+                ~(error <= lim["max_position_error_m"]),
+                lambda i: (
+                    f"the tracked point is {error[i]:.4g} m from its reference at "
+                    f"t = {times[i]:.6g} s, beyond guards.max_position_error_m = "
+                    f"{lim['max_position_error_m']:g}"
+                ),
+            ),
+            (
+                ~(speed <= lim["max_speed_m_s"]),
+                lambda i: (
+                    f"a body moves at {speed[i]:.4g} m/s at t = {times[i]:.6g} s, beyond "
+                    f"guards.max_speed_m_s = {lim['max_speed_m_s']:g}"
+                ),
+            ),
+            (
+                ~(rate <= lim["max_body_rate_rad_s"]),
+                lambda i: (
+                    f"a body turns at {rate[i]:.4g} rad/s at t = {times[i]:.6g} s, beyond "
+                    f"guards.max_body_rate_rad_s = {lim['max_body_rate_rad_s']:g}"
+                ),
+            ),
+        ]
+        if sc.problem == "slung":
+            tests.append(
+                (
+                    ~(rtn >= lim["min_alignment"]),
+                    lambda i: (
+                        f"r^T n = {rtn[i]:.4g} fell below guards.min_alignment = "
+                        f"{lim['min_alignment']:g} at t = {times[i]:.6g} s: the rod axis is nearly "
+                        "orthogonal to the UAV thrust axis, where U^cl (56) is undefined"
+                    ),
+                )
             )
-        if not speed <= lim["max_speed_m_s"]:
-            return (
-                f"a body moves at {speed:.4g} m/s at t = {t:.6g} s, beyond "
-                f"guards.max_speed_m_s = {lim['max_speed_m_s']:g}"
-            )
-        if not rate <= lim["max_body_rate_rad_s"]:
-            return (
-                f"a body turns at {rate:.4g} rad/s at t = {t:.6g} s, beyond "
-                f"guards.max_body_rate_rad_s = {lim['max_body_rate_rad_s']:g}"
-            )
-        if sc.problem == "slung" and not rtn >= lim["min_alignment"]:
-            return (
-                f"r^T n = {rtn:.4g} fell below guards.min_alignment = {lim['min_alignment']:g} "
-                f"at t = {t:.6g} s: the rod axis is nearly orthogonal to the UAV thrust axis, "
-                "where U^cl (56) is undefined"
-            )
-        return self.check_wall(t)
+        first, why = n, None
+        for mask, message in tests:
+            hits = np.flatnonzero(mask)
+            if hits.size and hits[0] < first:
+                first, why = int(hits[0]), message(int(hits[0]))
+        if why is None and n:
+            wall = self.check_wall(float(times[-1]))
+            if wall is not None:
+                return n - 1, wall
+        return first, why
 
     def step_collapsed(self, t: float) -> str:
         return (

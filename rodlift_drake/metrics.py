@@ -14,7 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from rodlift_drake.model.functions import check_system, flatness_function, transform_functions
+from rodlift_drake.model.functions import (
+    check_system,
+    flatness_function,
+    mapped_numeric,
+    transform_functions,
+)
 from rodlift_drake.model.plant import STATE_SLICES
 from rodlift_drake.params import Params
 
@@ -31,30 +36,33 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def _align_about_third_axis(target: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """rot R3(theta) nearest (Frobenius) to target, theta in closed form."""
-    m = rot.T @ target  # maximise trace(R3(theta)^T m)
-    theta = np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])
-    c, s = np.cos(theta), np.sin(theta)
-    return rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def quotient_distance(x: np.ndarray, x_star: np.ndarray) -> np.ndarray:
+    """d_X([x], [x*]) of (14) for columns of 36-vectors (36, N) -> (N,).
 
-
-def quotient_distance(x: np.ndarray, x_star: np.ndarray) -> float:
-    """d_X([x], [x*]) of (14) for one pair of 36-vectors."""
-    rep = x_star.copy()
+    For each body, the representative of [x*] nearest to x rotates x*'s frame about
+    its third axis by the angle that maximises trace(R3(theta)^T base^T target)
+    (closed form) and takes x's third body angular-velocity component."""
+    x = np.asarray(x, dtype=float).reshape(36, -1)
+    rep = np.array(x_star, dtype=float).reshape(36, -1)
     for rot_name, rate_name in (("r", "omega"), ("R", "Omega")):
         a, b = STATE_SLICES[rot_name]
         c, d = STATE_SLICES[rate_name]
-        target = x[a:b].reshape(3, 3)
-        base = x_star[a:b].reshape(3, 3)
-        aligned = _align_about_third_axis(target, base)
-        # angular velocity of the aligned representative: R3^T (w + b e3), b matching x
-        w_inertial = base @ x_star[c:d]
-        w_body = aligned.T @ w_inertial
+        target = x[a:b].T.reshape(-1, 3, 3)
+        base = rep[a:b].T.reshape(-1, 3, 3)
+        m = np.einsum("nki,nkj->nij", base, target)  # base^T target
+        theta = np.arctan2(m[:, 1, 0] - m[:, 0, 1], m[:, 0, 0] + m[:, 1, 1])
+        cos, sin = np.cos(theta), np.sin(theta)
+        R3 = np.zeros_like(base)
+        R3[:, 0, 0], R3[:, 0, 1], R3[:, 1, 0], R3[:, 1, 1] = cos, -sin, sin, cos
+        R3[:, 2, 2] = 1.0
+        aligned = base @ R3
+        # angular velocity of the aligned representative, third component matching x
+        w_inertial = np.einsum("nij,jn->ni", base, rep[c:d])
+        w_body = np.einsum("nji,nj->in", aligned, w_inertial)
         w_body[2] = x[c + 2]
-        rep[a:b] = aligned.reshape(-1)
+        rep[a:b] = aligned.reshape(-1, 9).T
         rep[c:d] = w_body
-    return float(np.linalg.norm(x - rep))
+    return np.linalg.norm(x - rep, axis=0)
 
 
 def tracking_errors(
@@ -63,11 +71,11 @@ def tracking_errors(
     """Error time series from logged x (36 x N) and reference jets (n_jet x N)."""
     check_system(problem)
     n = x_log.shape[1]
-    pv = np.tile(params.vector(), (n, 1)).T
+    pv = params.vector()
     fns = transform_functions(problem)
-    y = np.asarray(fns["f"].map(n)(x_log, pv))
-    y_star = np.asarray(flatness_function(problem, 1, 1).map(n)(jet_log, pv)[0])
-    x_star = np.asarray(fns["h"].map(n)(y_star, pv))
+    y = mapped_numeric(fns["f"], n)(x_log, pv)[0].reshape(18, n)
+    y_star = mapped_numeric(flatness_function(problem, 1, 1), n)(jet_log, pv)[0].reshape(18, n)
+    x_star = mapped_numeric(fns["h"], n)(y_star, pv)[0].reshape(36, n)
     blocks = AXIS_BLOCKS[problem]
     point_err = y[0:3] - y_star[0:3]
     return {
@@ -82,7 +90,7 @@ def tracking_errors(
             y[blocks["n"] : blocks["n"] + 3], y_star[blocks["n"] : blocks["n"] + 3]
         ),
         "distance_y": np.linalg.norm(y - y_star, axis=0),
-        "distance_x": np.array([quotient_distance(x_log[:, i], x_star[:, i]) for i in range(n)]),
+        "distance_x": quotient_distance(x_log, x_star),
     }
 
 
@@ -112,9 +120,9 @@ def summary_metrics(
     }
     if problem == "slung":
         n = x_log.shape[1]
-        series["alignment"] = np.asarray(
-            transform_functions("slung")["alignment"].map(n)(x_log)
-        ).reshape(-1)
+        series["alignment"] = mapped_numeric(transform_functions("slung")["alignment"], n)(x_log)[
+            0
+        ].reshape(-1)
         metrics["min_rTn"] = float(np.min(series["alignment"]))
         metrics["rod_spin_max"] = float(np.max(np.abs(x_log[29])))
     return series, metrics

@@ -23,7 +23,13 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.errors import TrajectoryError
-from rodlift_drake.model.functions import check_system, feasibility_function
+from rodlift_drake.model.functions import (
+    check_system,
+    feasibility_function,
+    feasibility_of_time_function,
+    mapped_numeric,
+    reference_jet_function,
+)
 from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
 from rodlift_drake.params import Params
@@ -52,6 +58,12 @@ class Reference:
                 "problem 'manipulator' needs an axis reference r*(t); this one has none"
             )
         return np.concatenate([p_jet.reshape(-1), r_jet.reshape(-1)])
+
+    def jet_matrix(self, problem: str, times: np.ndarray) -> np.ndarray:
+        """The jets at many times, one column each (n_jet, len(times))."""
+        return np.array([self.jet_vector(problem, float(t)) for t in times]).T.reshape(
+            -1, len(times)
+        )
 
     def family_vector(self) -> np.ndarray | None:
         """Parameters of the analytic family (FMU, code generation), if it is one."""
@@ -82,6 +94,11 @@ class FamilyReference(Reference):
             self._jet_functions[order] = NumericFunction(family_jet_function(order))
         p, r = self._jet_functions[order](t, self._vector)
         return p.reshape(order + 1, 3), r.reshape(order + 1, 3)
+
+    def jet_matrix(self, problem: str, times: np.ndarray) -> np.ndarray:
+        times = np.asarray(times, dtype=float).reshape(1, -1)
+        jets = mapped_numeric(reference_jet_function(problem), times.shape[1])(times, self._vector)
+        return jets[0].reshape(-1, times.shape[1])
 
     def family_vector(self) -> np.ndarray:
         return self._vector.copy()
@@ -281,12 +298,17 @@ def check_reference(
                     f"{jump:.3g}); (32a)/(62a) need C^{prob.jet_order}"
                 )
     times = np.arange(0.0, duration + 0.5 * dt, dt)
-    jets = np.array([reference.jet_vector(problem, t) for t in times])
-    if not np.all(np.isfinite(jets)):
-        bad = times[np.flatnonzero(~np.all(np.isfinite(jets), axis=1))[0]]
-        raise TrajectoryError(f"reference jet is not finite at t = {bad:.6g} s")
-    margins_fn = feasibility_function(problem).map(len(times))
-    margins = np.asarray(margins_fn(jets.T, np.tile(params_vector, (len(times), 1)).T))
+    family = reference.family_vector()
+    if family is not None:  # the fine grid in one compiled call
+        fn = mapped_numeric(feasibility_of_time_function(problem), len(times))
+        margins = fn(times[None, :], family, params_vector)[0]
+    else:
+        jets = reference.jet_matrix(problem, times)
+        if not np.all(np.isfinite(jets)):
+            bad = times[np.flatnonzero(~np.all(np.isfinite(jets), axis=0))[0]]
+            raise TrajectoryError(f"reference jet is not finite at t = {bad:.6g} s")
+        margins = mapped_numeric(feasibility_function(problem), len(times))(jets, params_vector)[0]
+    margins = margins.reshape(-1, len(times))
     c = Params.from_vector(params_vector)
     hover = (
         [c.g] if prob.name == "manipulator" else [c.g, c.g * (c.m + c.M) / (c.gamma * c.l * c.M)]

@@ -26,8 +26,8 @@ import numpy as np
 from rodlift_drake import engines
 from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
-from rodlift_drake.model.functions import check_laws, run_outputs_function
-from rodlift_drake.model.native import NumericFunction
+from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
+from rodlift_drake.model.native import compiled
 from rodlift_drake.outputs import check_output_directory, output_directory
 from rodlift_drake.scenario import ENGINES, Scenario, load_scenario
 
@@ -97,17 +97,15 @@ def log_labels(problem: str) -> dict[str, list[str]]:
 def derived_logs(sc: Scenario, times: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
     """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x, from the
     model's functions (what the Diagram's blocks compute at the same state)."""
-    outputs = NumericFunction(
-        run_outputs_function(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade)
+    laws = check_laws(sc.problem, sc.laws)
+    outputs = compiled(run_outputs_function(sc.problem, laws, sc.cascade), force=True)
+    n = len(times)
+    jets = sc.reference.jet_matrix(sc.problem, times)
+    values = mapped_numeric(outputs, n)(
+        x, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()
     )
-    pc, pp = sc.controller_params.vector(), sc.plant_params.vector()
     names = ("u", "y", "y_star", "lyapunov", "tension")
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in names}
-    for i, t in enumerate(times):
-        jet = sc.reference.jet_vector(sc.problem, float(t))
-        for key, value in zip(names, outputs(x[:, i], jet, sc.gains, pc, pp), strict=True):
-            rows[key].append(value)
-    logs = {k: np.array(v).T.reshape(-1, len(times)) for k, v in rows.items()}
+    logs = {k: v.reshape(-1, n) for k, v in zip(names, values, strict=True)}
     logs["error"] = logs["y"] - logs["y_star"]
     return logs
 
@@ -176,7 +174,7 @@ def simulate(
     sc.check_feasibility()
     raw = engines.run(sc, progress)
     logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x)}
-    jets = np.array([sc.reference.jet_vector(sc.problem, float(t)) for t in raw.times]).T
+    jets = sc.reference.jet_matrix(sc.problem, raw.times)
     series, metrics = summary_metrics(sc.problem, sc.plant_params, raw.times, raw.x, jets)
     logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})
     result = SimulationResult(sc, raw.times, logs, _summary(sc, raw, metrics, logs["lyapunov"]))

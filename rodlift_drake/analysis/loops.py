@@ -29,6 +29,7 @@ from rodlift_drake.model.embedding import INTERNAL_SIZE
 from rodlift_drake.model.functions import (
     check_laws,
     check_system,
+    closed_loop_function,
     controller_function,
     plant_functions,
     transform_functions,
@@ -102,9 +103,7 @@ def internal_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Function
     composition Plant <- InputTransform <- Controller <- StateTransform of Fig. 4."""
     _, jet, gv, pp, pc = _symbols(problem)
     z = ca.SX.sym("z", INTERNAL_SIZE)
-    x = plant_functions(problem)["x_of_z"](z, pp)
-    u = _feedback_input(problem, laws, cascade, x, jet, gv, pc)
-    zdot = plant_functions(problem)["zdot"](z, u, pp)
+    zdot = closed_loop_function(problem, laws, cascade, jet_input=True)(z, jet, gv, pc, pp)
     return ca.Function(
         f"internal_loop_{problem}",
         [z, jet, gv, pp, pc],

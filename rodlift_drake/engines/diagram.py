@@ -64,7 +64,7 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     log = loop.loggers["x"].FindLog(context)
     times, x = log.sample_times(), log.data()
     t_end = context.get_time()
-    if reason and (times.size == 0 or t_end > times[-1] + 1e-12):
+    if times.size == 0 or t_end > times[-1] + 1e-12:  # the state at the end, always
         x_end = plant_x.Eval(loop.plant.GetMyContextFromRoot(context))
         times, x = np.append(times, t_end), np.column_stack([x, x_end])
     stats = {

@@ -26,9 +26,22 @@ from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model import embedding, manipulator, plant, references, slung
 from rodlift_drake.model.calculus import Jet
 from rodlift_drake.model.gains import GAIN_FIELDS, GAIN_SIZE, LAWS, paper_laws
+from rodlift_drake.model.native import NumericFunction, compiled
 from rodlift_drake.params import PARAM_SIZE
 
 OPTIONS = {"cse": True}
+
+
+@functools.lru_cache(maxsize=128)
+def mapped(fn: ca.Function, n: int) -> ca.Function:
+    """``fn`` evaluated on n columns at once (``Function.map``), built once per n."""
+    return fn.map(n)
+
+
+@functools.lru_cache(maxsize=128)
+def mapped_numeric(fn: ca.Function, n: int) -> NumericFunction:
+    """``mapped(fn, n)`` with buffered numeric evaluation (no DM conversions)."""
+    return NumericFunction(mapped(fn, n), native=False)
 
 
 @dataclass(frozen=True)
@@ -234,6 +247,25 @@ def feasibility_function(problem: str) -> ca.Function:
 
 
 @functools.cache
+def feasibility_of_time_function(problem: str) -> ca.Function:
+    """(t, reference, params) -> the margins of ``feasibility_function`` on the paper's
+    reference family at time t, compiled to native code (checked on fine grids)."""
+    t = ca.SX.sym("t")
+    rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    margins = feasibility_function(problem)(reference_jet_function(problem)(t, rp), pv)
+    fn = ca.Function(
+        f"feasibility_of_time_{problem}",
+        [t, rp, pv],
+        [margins],
+        ["t", "reference", "params"],
+        ["margins"],
+        OPTIONS,
+    )
+    return compiled(fn, force=True)
+
+
+@functools.cache
 def reference_jet_function(problem: str, order: int | None = None) -> ca.Function:
     """(t, rp) -> jet of the paper's reference family, in the problem's jet layout."""
     prob = check_system(problem)
@@ -337,5 +369,43 @@ def envelope_function(problem: str) -> ca.Function:
         [ca.vertcat(ca.norm_2(y[0:3] - y_star[0:3]), speed, rate, slung.alignment(x))],
         ["x", "jet", "params"],
         ["envelope"],
+        OPTIONS,
+    )
+
+
+@functools.cache
+def closed_loop_function(
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, jet_input: bool = False
+) -> ca.Function:
+    """The whole closed loop of Fig. 4 on the plant's internal state z (20) as one
+    function: z' = zdot(z, ubar_x(v_cl(t, f([x(z)])))) with the controller's
+    constants in f, v_cl, ubar and the plant's in x(z), zdot.
+
+    Inputs: (t, z, reference, gains, controller_params, plant_params) with the
+    paper's reference family; or, with ``jet_input``, (z, jet, gains,
+    controller_params, plant_params) for any reference. Output: ``zdot``."""
+    prob = check_system(problem)
+    z = ca.SX.sym("z", embedding.INTERNAL_SIZE)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    pc = ca.SX.sym("controller_params", PARAM_SIZE)
+    pp = ca.SX.sym("plant_params", PARAM_SIZE)
+    if jet_input:
+        jet = ca.SX.sym("jet", prob.jet_size)
+        head, names = [z, jet], ["z", "jet"]
+    else:
+        t = ca.SX.sym("t")
+        rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
+        jet = reference_jet_function(problem)(t, rp)
+        head, names = [t, z, rp], ["t", "z", "reference"]
+    x = plant_functions(problem)["x_of_z"](z, pp)
+    fns = transform_functions(problem)
+    v = controller_function(problem, laws, cascade, outputs=("v",))(fns["f"](x, pc), jet, gv, pc)
+    zdot = plant_functions(problem)["zdot"](z, fns["ubar"](x, v, pc, gv), pp)
+    return ca.Function(
+        f"closed_loop_{problem}",
+        [*head, gv, pc, pp],
+        [zdot],
+        [*names, "gains", "controller_params", "plant_params"],
+        ["zdot"],
         OPTIONS,
     )

@@ -4,13 +4,18 @@
 costs about 0.5 us of overhead instead of about 25 us for ``Function.call``.
 Large functions (the problem-2 controller has ~35k instructions) are also compiled
 to native code once per machine (CasADi-generated C, ``gcc -O0``: ~1.5 s, then
-~4x faster than CasADi's virtual machine), cached under ``$RODLIFT_CACHE`` (default
-``~/.cache/rodlift``) by a hash of the generated source. Set ``RODLIFT_NATIVE=0``
-to use the virtual machine only; any compiler failure falls back to it.
+~4x faster than CasADi's virtual machine; higher levels take minutes on code this
+size for a few tens of percent), cached under ``$RODLIFT_CACHE`` (default
+``~/.cache/rodlift``) by a hash of the generated source, the CasADi version and the
+compiler command, so a changed model or tool gets a new library. Two processes
+that need the same library at once compile it once: the second waits on a file
+lock and loads the first one's result. Set ``RODLIFT_NATIVE=0`` to use the
+virtual machine only; any compiler failure falls back to it with a warning.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
@@ -24,18 +29,24 @@ import numpy as np
 
 #: Functions with fewer instructions run fast enough in CasADi's virtual machine.
 NATIVE_MIN_INSTRUCTIONS = 3000
-COMPILE_FLAGS = ("-O0", "-shared", "-fPIC")
+COMPILE_FLAGS = ("-shared", "-fPIC")
+#: gcc -O1 makes generated code ~1.5x faster but takes 25 s on the 0.8 MB of the
+#: problem-2 controller (minutes on 3 MB): sources up to this size get -O1, larger -O0.
+OPTIMIZE_MAX_SOURCE_BYTES = 300_000
 
 
 def _cache_dir() -> Path:
     return Path(os.environ.get("RODLIFT_CACHE", Path.home() / ".cache" / "rodlift"))
 
 
-def compiled(fn: ca.Function) -> ca.Function:
-    """``fn`` as a native external function when worthwhile and possible, else ``fn``."""
-    if (
-        os.environ.get("RODLIFT_NATIVE", "1") == "0"
-        or fn.n_instructions() < NATIVE_MIN_INSTRUCTIONS
+def compiled(fn: ca.Function, forward: bool = False, force: bool = False) -> ca.Function:
+    """``fn`` as a native external function when worthwhile and possible, else ``fn``.
+
+    ``forward``: also compile its first-order forward derivative (CasADi's
+    ``fwd1_`` convention), which CasADi's integrators ask of their right-hand side.
+    ``force``: compile even a small function."""
+    if os.environ.get("RODLIFT_NATIVE", "1") == "0" or (
+        not force and fn.n_instructions() < NATIVE_MIN_INSTRUCTIONS
     ):
         return fn
     compiler = shutil.which(os.environ.get("CC", "gcc"))
@@ -43,22 +54,20 @@ def compiled(fn: ca.Function) -> ca.Function:
         return fn
     gen = ca.CodeGenerator(f"{fn.name()}.c")
     gen.add(fn)
+    if forward:
+        gen.add(fn.forward(1))
     source = gen.dump()
-    digest = hashlib.sha256((source + " ".join(COMPILE_FLAGS)).encode()).hexdigest()[:20]
+    flags = (*COMPILE_FLAGS, "-O1" if len(source) <= OPTIMIZE_MAX_SOURCE_BYTES else "-O0")
+    salt = f"{ca.__version__} {compiler} {' '.join(flags)}"
+    digest = hashlib.sha256((source + salt).encode()).hexdigest()[:20]
     library = _cache_dir() / f"{fn.name()}_{digest}.so"
     try:
         if not library.exists():
             library.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-                c_file = Path(tmp) / f"{fn.name()}.c"
-                c_file.write_text(source)
-                out = Path(tmp) / library.name
-                subprocess.run(
-                    [compiler, *COMPILE_FLAGS, "-o", str(out), str(c_file), "-lm"],
-                    check=True,
-                    capture_output=True,
-                )
-                os.replace(out, library)
+            with open(library.with_suffix(".lock"), "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                if not library.exists():  # another process may have built it meanwhile
+                    _build([compiler, *flags], source, library)
         return ca.external(fn.name(), str(library))
     except (OSError, subprocess.CalledProcessError, RuntimeError) as exc:
         warnings.warn(
@@ -67,8 +76,26 @@ def compiled(fn: ca.Function) -> ca.Function:
         return fn
 
 
+def _build(command: list[str], source: str, library: Path) -> None:
+    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+        c_file = Path(tmp) / f"{library.stem}.c"
+        c_file.write_text(source)
+        out = Path(tmp) / library.name
+        subprocess.run(
+            [*command, "-o", str(out), str(c_file), "-lm"],
+            check=True,
+            capture_output=True,
+        )
+        os.replace(out, library)
+
+
 class NumericFunction:
-    """Numeric (float) evaluation of a CasADi function through a bound buffer."""
+    """Numeric (float) evaluation of a CasADi function through a bound buffer.
+
+    Arguments are taken as arrays of the input's shape (column vectors may be flat);
+    an argument with the rows of one column of a wider input is repeated across
+    its columns (as for ``Function.map``). Outputs come back as flat arrays for
+    column vectors and as (rows, columns) arrays otherwise."""
 
     def __init__(self, fn: ca.Function, native: bool = True):
         self.function = fn
@@ -81,6 +108,7 @@ class NumericFunction:
         impl = compiled(fn) if native else fn
         self._args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
         self._res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self._shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self._impl = impl  # keeps the buffer's function alive
         self._buffer, self._eval = impl.buffer()
         for i, arr in enumerate(self._args):
@@ -90,6 +118,12 @@ class NumericFunction:
 
     def __call__(self, *args) -> list[np.ndarray]:
         for dst, src in zip(self._args, args, strict=True):
-            dst[:] = np.asarray(src, dtype=float).reshape(-1)
+            flat = np.asarray(src, dtype=float).reshape(-1, order="F")
+            if flat.size != dst.size and flat.size and dst.size % flat.size == 0:
+                flat = np.tile(flat, dst.size // flat.size)
+            dst[:] = flat
         self._eval()
-        return [r.copy() for r in self._res]
+        return [
+            r.copy() if shape[1] == 1 else r.reshape(shape, order="F").copy()
+            for r, shape in zip(self._res, self._shapes, strict=True)
+        ]

@@ -1,0 +1,196 @@
+"""The ``fused`` engine: the whole closed loop (reference jets, f, v_cl, ubar, plant)
+as one compiled function, integrated by CVODES with no Python call per step.
+
+``closed_loop_function`` of the model is compiled once per machine to native code
+with its forward derivative (``rodlift_drake.model.native``) and integrated by
+CasADi's CVODES (Adams method, functional iteration: the loop is not stiff, and no
+Jacobian is needed), with outputs on the log grid. The run goes in chunks of
+about a second of simulated time; after each chunk the guards check every logged
+sample (``rodlift_drake.guards``), and a chunk that CVODES cannot finish (a
+collapsing step) is redone sample by sample to keep the logs up to the failure.
+Tolerances: relative and absolute ``integrator.accuracy`` / 1000 (see
+``TOLERANCE_RATIO``; 1e-13 by default); CVODES chooses its own steps
+(``integrator.max_step`` and ``scheme`` are the diagram engine's), the smallest
+allowed being ``guards.min_step_s``.
+
+Only the paper's reference family (``reference.type`` paper or hover) is fused;
+other references run on the ``diagram`` engine.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import casadi as ca
+import numpy as np
+
+from rodlift_drake.engines import Progress, RawRun
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.guards import Guards
+from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
+from rodlift_drake.model.functions import (
+    check_laws,
+    closed_loop_function,
+    mapped_numeric,
+    plant_functions,
+)
+from rodlift_drake.model.gains import GAIN_SIZE
+from rodlift_drake.model.native import compiled
+from rodlift_drake.model.references import REFERENCE_SIZE
+from rodlift_drake.params import PARAM_SIZE
+from rodlift_drake.scenario import Scenario
+
+#: Simulated time per CVODES call; the guards run between calls.
+CHUNK_SECONDS = 2.0
+MAX_NUM_STEPS = 200_000
+DEFAULT_ACCURACY = 1e-10
+#: CVODES's local error test at tolerance a is looser than Drake's RK5 at accuracy a
+#: (measured on the nominal paper runs: at a = 1e-10 their tail errors differ in the
+#: third digit); the fused engine uses a * TOLERANCE_RATIO, where both engines agree
+#: to four digits.
+TOLERANCE_RATIO = 1e-3
+PARAMETER_SIZE = 1 + REFERENCE_SIZE + GAIN_SIZE + 2 * PARAM_SIZE  # time offset first
+
+Laws = tuple[tuple[str, str], ...]
+
+
+class FusedLoop:
+    """The compiled closed loop of one problem and law choice, and CVODES over it.
+
+    The right-hand side is z' = F(t0 + t, z, p) with p = (t0, reference, gains,
+    controller_params, plant_params), so one integrator serves every chunk."""
+
+    def __init__(self, problem: str, laws: Laws, cascade: bool):
+        self.problem = problem
+        loop = closed_loop_function(problem, laws, cascade)
+        t, z, p = ca.SX.sym("t"), ca.SX.sym("z", INTERNAL_SIZE), ca.SX.sym("p", PARAMETER_SIZE)
+        cuts = np.cumsum([1, REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE])
+        rp, gv, pc, pp = (p[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True))
+        tag = "_".join(law for _, law in laws) + ("_cascade" if cascade else "")
+        rhs = ca.Function(f"fused_{problem}_{tag}", [t, z, p], [loop(t + p[0], z, rp, gv, pc, pp)])
+        native = compiled(rhs, forward=True, force=True)
+        tm, zm, pm = ca.MX.sym("t"), ca.MX.sym("z", INTERNAL_SIZE), ca.MX.sym("p", PARAMETER_SIZE)
+        empty = ca.MX(0, 1)
+        self.dae = ca.Function(
+            "fused_dae",
+            [tm, zm, ca.MX.sym("z_alg", 0), pm, ca.MX.sym("u", 0)],
+            [native(tm, zm, pm), empty, empty, empty],
+            ca.dyn_in(),
+            ca.dyn_out(),
+        )
+        self.x_of_z = plant_functions(problem)["x_of_z"]
+
+    @functools.cache  # noqa: B019 (one FusedLoop per kind lives for the process)
+    def integrator(self, samples: int, step: float, tol: float, min_step: float) -> ca.Function:
+        """CVODES over ``samples`` log steps of length ``step`` from t = 0."""
+        opts = {
+            "abstol": tol,
+            "reltol": tol,
+            "linear_multistep_method": "adams",
+            "nonlinear_solver_iteration": "functional",
+            "max_num_steps": MAX_NUM_STEPS,
+            "min_step_size": min_step,
+        }
+        grid = step * np.arange(1, samples + 1)
+        return ca.integrator("fused", "cvodes", self.dae, 0.0, grid, opts)
+
+
+@functools.cache
+def fused_loop(problem: str, laws: Laws, cascade: bool) -> FusedLoop:
+    """The process's ``FusedLoop`` of a kind (built and compiled once)."""
+    return FusedLoop(problem, laws, cascade)
+
+
+def _parameters(sc: Scenario) -> np.ndarray:
+    reference = sc.reference.family_vector()
+    if reference is None:
+        raise ScenarioError(
+            "engine fused: the reference must be the paper's family (reference.type paper or "
+            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
+        )
+    return np.concatenate(
+        [[0.0], reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
+    )
+
+
+def _log_times(duration: float, period: float) -> np.ndarray:
+    """Multiples of the log period up to the duration, and the duration itself."""
+    times = period * np.arange(int(np.floor(duration / period * (1 + 1e-12))) + 1)
+    return times if duration - times[-1] <= 1e-9 * duration else np.append(times, duration)
+
+
+def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
+    """Integrate ``scenario``'s closed loop with the fused engine; stop at the first
+    guard that trips."""
+    sc = scenario
+    p = _parameters(sc)
+    loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade)
+    tol = max((sc.integrator["accuracy"] or DEFAULT_ACCURACY) * TOLERANCE_RATIO, 1e-15)
+    settings = (tol, sc.guards["min_step_s"])
+    times = _log_times(sc.duration, sc.log_period)
+    chunk = max(1, int(round(CHUNK_SECONDS / sc.log_period)))
+    guards = Guards(sc)
+    report = Progress(sc, progress, guards.elapsed)
+    z = state_to_internal(sc.x0, sc.plant_params.l)
+    pp = sc.plant_params.vector()
+    xs, done = [np.asarray(loop.x_of_z(z, pp)).reshape(36, 1)], 1
+    reason = guards.check(0.0, xs[0])
+    stats = {"steps": 0, "derivative_evaluations": 0, "cvodes_calls": 0}
+    guards.start()
+    start = time.perf_counter()
+
+    def advance(t0: float, z0: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """States at t0 + steps (equal steps) from z0 at t0."""
+        h = float(steps[0])
+        integ = loop.integrator(len(steps), h, *settings)
+        p[0] = t0
+        out = np.asarray(integ(x0=z0, p=p)["xf"]).reshape(INTERNAL_SIZE, -1)
+        st = integ.stats()
+        stats["steps"] += int(st.get("nsteps", 0))
+        stats["derivative_evaluations"] += int(st.get("nfevals", 0))
+        stats["cvodes_calls"] += 1
+        return out
+
+    while reason is None and done < len(times):
+        t0 = times[done - 1]
+        steps = np.diff(times[done - 1 : done + chunk])
+        if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
+            steps = steps[:-1]  # the short last step to the duration goes alone
+        try:
+            zs = advance(t0, z, steps)
+        except RuntimeError:
+            zs, failure, z_k = np.empty((INTERNAL_SIZE, 0)), None, z
+            for k, h in enumerate(steps):  # sample by sample, up to the failure
+                try:
+                    z_k = advance(times[done - 1 + k], z_k, np.array([h]))[:, 0]
+                except RuntimeError:
+                    failure = (times[done - 1 + k], times[done + k])
+                    break
+                zs = np.column_stack([zs, z_k])
+            if failure is not None and zs.shape[1] == 0:
+                reason = (
+                    f"the integrator's step collapsed: CVODES could not advance from "
+                    f"t = {failure[0]:.6g} to {failure[1]:.6g} s with steps of at least "
+                    f"guards.min_step_s = {sc.guards['min_step_s']:g} s within {MAX_NUM_STEPS} "
+                    "steps: the closed loop diverges or is too stiff"
+                )
+                break
+        if zs.shape[1]:
+            block = times[done : done + zs.shape[1]]
+            x_block = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
+            first, reason = guards.first_violation(block, x_block)
+            keep = min(first + 1, zs.shape[1])
+            xs.append(x_block[:, :keep])
+            done += keep
+            z = zs[:, keep - 1]
+        report(float(times[done - 1]))
+    wall = time.perf_counter() - start
+    report.done()
+    stats = {
+        "integrator": "cvodes (adams, functional iteration)",
+        "integrator_accuracy": sc.integrator["accuracy"],
+        "cvodes_tolerance": tol,
+        **stats,
+    }
+    return RawRun(times[:done].copy(), np.hstack(xs), wall, stats, reason)
