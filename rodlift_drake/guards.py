@@ -13,7 +13,12 @@ import time
 
 import numpy as np
 
-from rodlift_drake.model.functions import envelope_function, mapped_numeric
+from rodlift_drake.model.functions import (
+    envelope_function,
+    mapped_numeric,
+    reference_jet_function,
+)
+from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.scenario import Scenario
 
 
@@ -25,6 +30,13 @@ class Guards:
         self.limits = scenario.guards
         self._pv = scenario.plant_params.vector()
         self._envelope = envelope_function(scenario.problem)
+        self._one = NumericFunction(self._envelope, constants={2: self._pv})
+        family = scenario.reference.family_vector()
+        self._jet_of_time = (
+            NumericFunction(reference_jet_function(scenario.problem), constants={1: family})
+            if family is not None
+            else None
+        )
         self._started = time.perf_counter()
 
     def start(self) -> None:
@@ -43,7 +55,23 @@ class Guards:
         return None
 
     def check(self, t: float, x: np.ndarray) -> str | None:
-        """The reason to stop at (t, x), or None."""
+        """The reason to stop at (t, x), or None (after every step: kept cheap)."""
+        sc, lim = self.scenario, self.limits
+        if np.all(np.isfinite(x)):
+            jet = (
+                self._jet_of_time(t)[0]
+                if self._jet_of_time is not None
+                else sc.reference.jet_vector(sc.problem, t)
+            )
+            error, speed, rate, rtn = self._one(x, jet)[0]
+            inside = (
+                error <= lim["max_position_error_m"]
+                and speed <= lim["max_speed_m_s"]
+                and rate <= lim["max_body_rate_rad_s"]
+                and (sc.problem != "slung" or rtn >= lim["min_alignment"])
+            )
+            if inside:
+                return self.check_wall(t)
         return self.first_violation(np.array([t]), np.asarray(x).reshape(36, 1))[1]
 
     def first_violation(self, times: np.ndarray, x: np.ndarray) -> tuple[int, str | None]:

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 #: Functions with fewer instructions run fast enough in CasADi's virtual machine.
-NATIVE_MIN_INSTRUCTIONS = 3000
+NATIVE_MIN_INSTRUCTIONS = 500
 COMPILE_FLAGS = ("-shared", "-fPIC")
 #: gcc -O1 makes generated code ~1.5x faster but takes 25 s on the 0.8 MB of the
 #: problem-2 controller (minutes on 3 MB): sources up to this size get -O1, larger -O0.
@@ -92,12 +92,22 @@ def _build(command: list[str], source: str, library: Path) -> None:
 class NumericFunction:
     """Numeric (float) evaluation of a CasADi function through a bound buffer.
 
-    Arguments are taken as arrays of the input's shape (column vectors may be flat);
-    an argument with the rows of one column of a wider input is repeated across
-    its columns (as for ``Function.map``). Outputs come back as flat arrays for
-    column vectors and as (rows, columns) arrays otherwise."""
+    ``constants`` ({input index: value}) are written into the buffer once; a call
+    then passes the other inputs only, in order. Arguments are arrays of the
+    input's shape (column vectors may be flat); an argument with the rows of one
+    column of a wider input is repeated across its columns (as for
+    ``Function.map``). Outputs come back as flat arrays for column vectors and as
+    (rows, columns) arrays otherwise; with ``views`` they are the buffer itself
+    (valid until the next call: for callers that copy at once, e.g. Drake's
+    ``SetFromVector``)."""
 
-    def __init__(self, fn: ca.Function, native: bool = True):
+    def __init__(
+        self,
+        fn: ca.Function,
+        native: bool = True,
+        constants: dict[int, object] | None = None,
+        views: bool = False,
+    ):
         self.function = fn
         if not all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out())):
             # buffers hold the nonzeros only: densify structurally sparse outputs
@@ -108,22 +118,34 @@ class NumericFunction:
         impl = compiled(fn) if native else fn
         self._args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
         self._res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        self._shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self._out = [
+            r if shape[1] == 1 else r.reshape(shape, order="F")
+            for r, shape in zip(self._res, shapes, strict=True)
+        ]
+        self._views = views
         self._impl = impl  # keeps the buffer's function alive
         self._buffer, self._eval = impl.buffer()
         for i, arr in enumerate(self._args):
             self._buffer.set_arg(i, memoryview(arr))
         for i, arr in enumerate(self._res):
             self._buffer.set_res(i, memoryview(arr))
+        for i, value in (constants or {}).items():
+            self._set(self._args[i], value)
+        self._free = [a for i, a in enumerate(self._args) if i not in (constants or {})]
+
+    @staticmethod
+    def _set(dst: np.ndarray, src: object) -> None:
+        flat = np.asarray(src, dtype=float).reshape(-1, order="F")
+        if flat.size != dst.size and flat.size and dst.size % flat.size == 0:
+            flat = np.tile(flat, dst.size // flat.size)
+        dst[:] = flat
 
     def __call__(self, *args) -> list[np.ndarray]:
-        for dst, src in zip(self._args, args, strict=True):
-            flat = np.asarray(src, dtype=float).reshape(-1, order="F")
-            if flat.size != dst.size and flat.size and dst.size % flat.size == 0:
-                flat = np.tile(flat, dst.size // flat.size)
-            dst[:] = flat
+        for dst, src in zip(self._free, args, strict=True):
+            if isinstance(src, np.ndarray) and src.size == dst.size and src.ndim == 1:
+                dst[:] = src  # the hot path: a vector of the right size
+            else:
+                self._set(dst, src)
         self._eval()
-        return [
-            r.copy() if shape[1] == 1 else r.reshape(shape, order="F").copy()
-            for r, shape in zip(self._res, self._shapes, strict=True)
-        ]
+        return self._out if self._views else [r.copy() for r in self._out]

@@ -29,7 +29,9 @@ from rodlift_drake.model.functions import (
     check_system,
     controller_function,
     flatness_function,
+    reference_jet_function,
 )
+from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
@@ -58,8 +60,17 @@ def FlatnessReference_(T):
             if reference is None or params is None:
                 raise InvalidInput("FlatnessReference needs a reference and params")
             self.problem, self.reference, self.params = problem, reference, params
-            self._pv = params.vector()
-            self._flat = flatness_function(problem, 1, 1)
+            family = reference.family_vector()
+            if family is not None:  # the paper's family: one bound compiled call
+                jet = NumericFunction(
+                    reference_jet_function(problem), constants={1: family}, views=True
+                )
+                self._jet_of_time = lambda t: jet(t)[0]
+            else:
+                self._jet_of_time = lambda t: reference.jet_vector(problem, t)
+            self._flat = NumericFunction(
+                flatness_function(problem, 1, 1), constants={1: params.vector()}
+            )
             time_only = {self.time_ticket()}
             self.DeclareVectorOutputPort(
                 "jet", prob.jet_size, self._calc_jet, prerequisites_of_calc=time_only
@@ -79,18 +90,16 @@ def FlatnessReference_(T):
             return t if T is float else t.value()
 
         def _jet(self, context) -> np.ndarray:
-            return self.reference.jet_vector(self.problem, self._time(context))
+            return self._jet_of_time(self._time(context))
 
         def _calc_jet(self, context, output):
             output.SetFromVector(_constant(T, self._jet(context)))
 
         def _calc_y_star(self, context, output):
-            y_star = np.asarray(self._flat(self._jet(context), self._pv)[0]).reshape(-1)
-            output.SetFromVector(_constant(T, y_star))
+            output.SetFromVector(_constant(T, self._flat(self._jet(context))[0]))
 
         def _calc_v_star(self, context, output):
-            v_star = np.asarray(self._flat(self._jet(context), self._pv)[1]).reshape(-1)
-            output.SetFromVector(_constant(T, v_star))
+            output.SetFromVector(_constant(T, self._flat(self._jet(context))[1]))
 
     return Impl
 
@@ -120,20 +129,22 @@ def Controller_(T):
             self.gains = np.asarray(gains, dtype=float)
             self.laws = dict(check_laws(problem, laws))
             self.cascade = cascade
-            self._pv = params.vector()
             key = check_laws(problem, self.laws)
+            fixed = {2: self.gains, 3: params.vector()}
             # v alone on the hot path; V, W and the goals only when asked for
             self._law = CasadiEvaluator(
-                controller_function(problem, key, cascade, outputs=("v",)), varying=(0, 1)
-            )
+                controller_function(problem, key, cascade, outputs=("v",)), (0, 1), fixed, T
+            ).call
             self._diagnostics = CasadiEvaluator(
                 controller_function(
                     problem, key, cascade, outputs=("V", "W", "W_stated", "n_d", "r_d")
                 ),
-                varying=(0, 1),
-            )
-            y = self.DeclareVectorInputPort("y", 18)
-            jet = self.DeclareVectorInputPort("jet", prob.jet_size)
+                (0, 1),
+                fixed,
+                T,
+            ).call
+            y = self._y_port = self.DeclareVectorInputPort("y", 18)
+            jet = self._jet_port = self.DeclareVectorInputPort("jet", prob.jet_size)
             deps = {y.ticket(), jet.ticket()}
             self.DeclareVectorOutputPort(
                 "v", prob.input_size, self._calc_v, prerequisites_of_calc=deps
@@ -155,16 +166,14 @@ def Controller_(T):
             )
 
         def _inputs(self, context):
-            y = self.get_input_port(0).Eval(context)
-            jet = self.get_input_port(1).Eval(context)
-            return y, jet, self.gains, self._pv
+            return self._y_port.Eval(context), self._jet_port.Eval(context)
 
         def _calc_v(self, context, output):
             output.SetFromVector(self._law(*self._inputs(context))[0])
 
         def _calc_lyapunov(self, context, output):
             out = self._diagnostics(*self._inputs(context))
-            output.SetFromVector(np.concatenate(out[:3]))
+            output.SetFromVector(np.concatenate(out[:3]))  # copies the views
 
         def _calc_goals(self, context, output):
             out = self._diagnostics(*self._inputs(context))

@@ -71,15 +71,22 @@ def FusedClosedLoop_(T):
             self.cascade = cascade
             self.x0 = hover_state(plant_params) if x0 is None else np.asarray(x0, dtype=float)
             key = check_laws(problem, self.laws)
-            self._fixed = (
-                family,
-                self.gains,
-                self.controller_params.vector(),
-                plant_params.vector(),
-            )
-            self._zdot = CasadiEvaluator(closed_loop_function(problem, key, cascade), varying=(1,))
-            self._x_of_z = CasadiEvaluator(plant_functions(problem)["x_of_z"], varying=(0,))
-            self._u = CasadiEvaluator(feedback_function(problem, key, cascade), varying=(1,))
+            pc, pp = self.controller_params.vector(), plant_params.vector()
+            self._zdot = CasadiEvaluator(
+                closed_loop_function(problem, key, cascade),
+                (0, 1),
+                {2: family, 3: self.gains, 4: pc, 5: pp},
+                T,
+            ).call
+            self._x_of_z = CasadiEvaluator(
+                plant_functions(problem)["x_of_z"], (0,), {1: pp}, T
+            ).call
+            self._u = CasadiEvaluator(
+                feedback_function(problem, key, cascade),
+                (0, 1),
+                {2: family, 3: self.gains, 4: pc},
+                T,
+            ).call
             z0 = state_to_internal(self.x0, plant_params.l)
             self.DeclareContinuousState(BasicVector_[T](z0))
             state = {self.xc_ticket()}
@@ -105,24 +112,26 @@ def FusedClosedLoop_(T):
                 converter=converter,
             )
 
-        def _time(self, context) -> float:
+        def _time(self, context):
             t = context.get_time()
-            return t if T is float else t.value()
+            return t if T is float else AutoDiffXd(t.value())  # time carries no gradient
 
         def _z(self, context):
             return context.get_continuous_state_vector().CopyToVector()
 
+        def _t(self, context) -> np.ndarray:
+            return np.array([self._time(context)])
+
         def DoCalcTimeDerivatives(self, context, derivatives):
-            zdot = self._zdot(self._time(context), self._z(context), *self._fixed)[0]
+            zdot = self._zdot(self._t(context), self._z(context))[0]
             derivatives.get_mutable_vector().SetFromVector(zdot)
 
         def _calc_x(self, context, output):
-            output.SetFromVector(self._x_of_z(self._z(context), self._fixed[3])[0])
+            output.SetFromVector(self._x_of_z(self._z(context))[0])
 
         def _calc_u(self, context, output):
-            x = self._x_of_z(self._z(context), self._fixed[3])[0]
-            t, (family, gains, pc, _) = self._time(context), self._fixed
-            output.SetFromVector(self._u(t, x, family, gains, pc)[0])
+            x = np.array(self._x_of_z(self._z(context))[0])
+            output.SetFromVector(self._u(self._t(context), x)[0])
 
     return Impl
 

@@ -53,16 +53,16 @@ def Plant_(T):
             self.system = system
             self.params = params
             self.x0 = hover_state(params) if x0 is None else np.asarray(x0, dtype=float)
-            self._pv = params.vector()
+            pv = {2: params.vector()}
             fns = plant_functions(system)
-            self._zdot = CasadiEvaluator(fns["zdot"], varying=(0, 1))
-            self._x_of_z = CasadiEvaluator(fns["x_of_z"], varying=(0,))
-            self._tension = CasadiEvaluator(fns["T"], varying=(0, 1))
+            self._zdot = CasadiEvaluator(fns["zdot"], (0, 1), pv, T).call
+            self._x_of_z = CasadiEvaluator(fns["x_of_z"], (0,), {1: params.vector()}, T).call
+            self._tension = CasadiEvaluator(fns["T"], (0, 1), pv, T).call
             z0 = state_to_internal(self.x0, params.l)
             # All 20 as "misc" continuous state: quaternion rates are not velocities.
             self.DeclareContinuousState(BasicVector_[T](z0))
-            self.DeclareVectorInputPort("u", INPUT_SIZES[system])
-            self.DeclareVectorOutputPort(
+            self._u_port = self.DeclareVectorInputPort("u", INPUT_SIZES[system])
+            self._x_port = self.DeclareVectorOutputPort(
                 "x", STATE_SIZE, self._calc_x, prerequisites_of_calc={self.xc_ticket()}
             )
             self.DeclareVectorOutputPort(
@@ -81,20 +81,17 @@ def Plant_(T):
         def _z(self, context):
             return context.get_continuous_state_vector().CopyToVector()
 
-        def _state(self, context):
-            return self._x_of_z(self._z(context), self._pv)[0]
-
         def DoCalcTimeDerivatives(self, context, derivatives):
-            u = self.get_input_port(0).Eval(context)
-            zdot = self._zdot(self._z(context), u, self._pv)[0]
+            u = self._u_port.Eval(context)
+            zdot = self._zdot(self._z(context), u)[0]
             derivatives.get_mutable_vector().SetFromVector(zdot)
 
         def _calc_x(self, context, output):
-            output.SetFromVector(self._state(context))
+            output.SetFromVector(self._x_of_z(self._z(context))[0])
 
         def _calc_tension(self, context, output):
-            u = self.get_input_port(0).Eval(context)
-            output.SetFromVector(self._tension(self._state(context), u, self._pv)[0])
+            x = self._x_port.Eval(context)
+            output.SetFromVector(self._tension(x, self._u_port.Eval(context))[0])
 
         def SetStateFromX(self, context: Context, x: np.ndarray) -> None:
             """Set the continuous state from a 36-number x (validated: rotations

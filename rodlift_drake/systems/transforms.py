@@ -39,17 +39,16 @@ def StateTransform_(T):
             if params is None:
                 raise InvalidInput("StateTransform needs params")
             self.problem, self.params = problem, params
-            self._pv = params.vector()
-            self._f = CasadiEvaluator(transform_functions(problem)["f"], varying=(0,))
-            x = self.DeclareVectorInputPort("x", 36)
+            f = transform_functions(problem)["f"]
+            self._f = CasadiEvaluator(f, (0,), {1: params.vector()}, T).call
+            x = self._x_port = self.DeclareVectorInputPort("x", 36)
             self.DeclareVectorOutputPort("y", 18, self._calc_y, prerequisites_of_calc={x.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.problem, other.params, converter=converter)
 
         def _calc_y(self, context, output):
-            x = self.get_input_port(0).Eval(context)
-            output.SetFromVector(self._f(x, self._pv)[0])
+            output.SetFromVector(self._f(self._x_port.Eval(context))[0])
 
     return Impl
 
@@ -75,10 +74,11 @@ def InputTransform_(T):
                 raise InvalidInput("InputTransform needs params and gains")
             self.problem, self.params = problem, params
             self.gains = np.asarray(gains, dtype=float)
-            self._pv = params.vector()
-            self._ubar = CasadiEvaluator(transform_functions(problem)["ubar"], varying=(0, 1))
-            x = self.DeclareVectorInputPort("x", 36)
-            v = self.DeclareVectorInputPort("v", prob.input_size)
+            ubar = transform_functions(problem)["ubar"]
+            fixed = {2: params.vector(), 3: self.gains}
+            self._ubar = CasadiEvaluator(ubar, (0, 1), fixed, T).call
+            x = self._x_port = self.DeclareVectorInputPort("x", 36)
+            v = self._v_port = self.DeclareVectorInputPort("v", prob.input_size)
             self.DeclareVectorOutputPort(
                 "u", prob.input_size, self._calc_u, prerequisites_of_calc={x.ticket(), v.ticket()}
             )
@@ -87,9 +87,8 @@ def InputTransform_(T):
             Impl._construct(self, other.problem, other.params, other.gains, converter=converter)
 
         def _calc_u(self, context, output):
-            x = self.get_input_port(0).Eval(context)
-            v = self.get_input_port(1).Eval(context)
-            output.SetFromVector(self._ubar(x, v, self._pv, self.gains)[0])
+            x, v = self._x_port.Eval(context), self._v_port.Eval(context)
+            output.SetFromVector(self._ubar(x, v)[0])
 
     return Impl
 
