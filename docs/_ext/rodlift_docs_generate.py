@@ -1,0 +1,291 @@
+"""Reference fragments generated from the code (see ``rodlift_docs``).
+
+Each function returns Markdown (MyST). Every list of names comes from the
+package; the prose describing each name is kept here, and a name the package
+has but this file does not describe stops the build, so a new column, key or
+variable cannot go undocumented.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+PROBLEMS = ("manipulator", "slung")
+TITLE = {"manipulator": "problem 1, UAV-manipulator", "slung": "problem 2, UAV-slung-manipulator"}
+
+
+class UndocumentedName(RuntimeError):
+    pass
+
+
+def _describe(table: dict[str, str], key: str, where: str) -> str:
+    if key not in table:
+        raise UndocumentedName(
+            f"{key!r} ({where}) has no description in docs/_ext/rodlift_docs_generate.py"
+        )
+    return table[key]
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    for row in rows:
+        out.append("| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _fmt(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if value == 0.0:
+            return "0"
+        if math.isfinite(value):
+            return f"{value:.6g}"
+    return str(value)
+
+
+# --- log.csv ----------------------------------------------------------------------
+
+LOG_BLOCKS = {
+    "x": (
+        "the plant state $x$ of (4), rotations row-major (`r_ij` is row $i$, column $j$), "
+        "angular velocities in body frames",
+        "m, -, m, -, m/s, rad/s, m/s, rad/s",
+    ),
+    "u": ("the plant input $u$ applied, (5) or its problem-2 form", "N, N m"),
+    "y": (
+        "the transformed state $y = f([x])$ as the controller computes it "
+        "(controller constants)",
+        "m, m/s, -, rad/s",
+    ),
+    "y_star": (
+        "the stable equilibrium $y^\\star_{+,+}(t)$ (flatness maps, controller constants)",
+        "as `y`",
+    ),
+    "error": ("$y - y^\\star_{+,+}(t)$, controller constants", "as `y`"),
+    "lyapunov": (
+        "$V$, $W = \\dot V$ along $Y(y, v^{cl})$ (exact), and the backstepping certificate "
+        "$W_\\text{stated}$ (NaN when a PD law is used)",
+        "-",
+    ),
+    "tension": ("the internal force $T$ of (6a), inertial frame", "N"),
+    "position_error": (
+        "the tracked point's error (problem 1: centre of mass minus $p^\\star_{cm}$; "
+        "problem 2: $p - \\frac{j_{xy}}{lm} r e_3 - p^\\star$), plant constants",
+        "m",
+    ),
+    "position_error_norm": ("its Euclidean norm", "m"),
+    "rod_attitude_error_deg": ("$\\arccos((r e_3)^T r^\\star)$ (problem 2: $r^\\star = "
+                               "a/\\lVert a\\rVert$)", "deg"),
+    "uav_attitude_error_deg": ("$\\arccos((R e_3)^T n^\\star)$", "deg"),
+    "distance_x": ("$d_{\\mathbb X\\setminus\\sim}([x], [x]^\\star_{+,+})$ of (14)", "-"),
+    "distance_y": ("$d_{\\mathbb Y}(y, y^\\star_{+,+}) = \\lVert y - y^\\star_{+,+}\\rVert$", "-"),
+    "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
+}
+
+
+def log_columns() -> str:
+    from rodlift_drake.simulation import log_labels
+
+    parts = []
+    for problem in PROBLEMS:
+        labels = log_labels(problem)
+        rows = [["`t`", "1", "time", "s"]]
+        col = 1
+        for key, names in labels.items():
+            desc, unit = _describe(LOG_BLOCKS, key, f"log_labels({problem!r})")
+            first, last = names[0], names[-1]
+            span = f"`{first}`" if len(names) == 1 else f"`{first}` ... `{last}`"
+            cols = f"{col + 1}" if len(names) == 1 else f"{col + 1}-{col + len(names)}"
+            rows.append([span, cols, desc, unit])
+            col += len(names)
+        parts.append(f"### {TITLE[problem].capitalize()}: {col} columns\n\n")
+        parts.append(_md_table(["columns", "position", "content", "unit"], rows))
+        every = ", ".join(f"`{n}`" for n in ["t"] + [n for v in labels.values() for n in v])
+        parts.append(
+            f"\n<details><summary>All {col} column names ({problem})</summary>\n\n"
+            f"{every}\n\n</details>\n\n"
+        )
+    return "".join(parts)
+
+
+# --- summary.json -----------------------------------------------------------------
+
+SUMMARY_KEYS = {
+    "problem": "`manipulator` or `slung`",
+    "scenario": "the scenario's name (its file name without `.yaml`, or `name`)",
+    "duration_s": "the simulated time reached, s (less than requested if a guard stopped the run)",
+    "requested_duration_s": "the scenario's `duration`, s",
+    "position_error_final_m": "tracked point's error at the last sample, m",
+    "position_error_tail_max_m": "its maximum over the last 2 s, m",
+    "position_error_tail_mean_m": "its mean over the last 2 s, m",
+    "rod_attitude_error_tail_max_deg": "maximum rod attitude error over the last 2 s, deg",
+    "uav_attitude_error_tail_max_deg": "maximum UAV attitude error over the last 2 s, deg",
+    "distance_x_final": "$d_{\\mathbb X\\setminus\\sim}$ (14) to $[x]^\\star_{+,+}$ at the last sample",
+    "distance_y_final": "$d_{\\mathbb Y}$ to $y^\\star_{+,+}$ at the last sample",
+    "min_rTn": "problem 2 only: the smallest $r^T n$ of the run",
+    "rod_spin_max": "problem 2 only: the largest $\\lvert e_3^T\\omega\\rvert$ of the run, rad/s",
+    "lyapunov_final": "$V$ at the last sample",
+    "wall_time_s": "wall-clock time of the simulation proper, s",
+    "tracked_point": "which point the position errors refer to (text)",
+    "metrics_constants": "which constants the error measures use: always the plant's (text)",
+    "integrator": "the integration scheme",
+    "integrator_accuracy": "its target accuracy",
+    "steps": "integration steps taken",
+    "derivative_evaluations": "evaluations of the closed-loop derivatives",
+    "aborted": "`null`, or the reason a guard stopped the run",
+}
+
+
+def summary_keys() -> str:
+    import rodlift_drake
+
+    keys: dict[str, set[str]] = {}
+    for problem in PROBLEMS:
+        result = rodlift_drake.simulate({"problem": problem, "duration": 0.02})
+        for k in result.summary:
+            keys.setdefault(k, set()).add(problem)
+    rows = []
+    for k, problems in keys.items():
+        both = len(problems) == len(PROBLEMS)
+        rows.append(
+            [f"`{k}`", "both" if both else ", ".join(sorted(problems)),
+             _describe(SUMMARY_KEYS, k, "summary.json")]
+        )
+    return _md_table(["key", "problems", "meaning"], rows)
+
+
+# --- FMU variables ----------------------------------------------------------------
+
+_NOTE = re.compile(r"\s*\(CONTROL\.md\)")
+
+
+def _clean(text: str) -> str:
+    return _NOTE.sub("", text)
+
+
+def _fmu_table(layout, show_start: set[str]) -> str:
+    rows = []
+    for v in layout.variables:
+        start = _fmt(v.start) if v.role in show_start and v.start is not None else ""
+        rows.append(
+            [
+                str(v.index),
+                f"{v.type} {v.vr}",
+                f"`{v.name}`",
+                v.causality,
+                v.variability,
+                v.unit or "",
+                start,
+                _clean(v.description),
+            ]
+        )
+    return _md_table(
+        ["#", "value ref.", "name", "causality", "variability", "unit", "start", "description"],
+        rows,
+    )
+
+
+def fmu_variables() -> dict[str, str]:
+    import numpy as np
+
+    from rodlift_drake.scenario import load_scenario
+    from rodlift_fmu.variables import controller_layout, plant_layout
+
+    out = {}
+    for problem in PROBLEMS:
+        sc = load_scenario({"problem": problem, "duration": 20.0})
+        jet0 = sc.reference.jet_vector(problem, 0.0)
+        lay = controller_layout(
+            problem,
+            sc.x0,
+            jet0,
+            sc.controller_params.vector(),
+            sc.gains,
+            sc.reference.family_vector(),
+            sc.min_alignment,
+        )
+        out[f"fmu_controller_{problem}.md"] = _fmu_table(lay, {"parameter"})
+        nu = 7 if problem == "manipulator" else 4
+        lay = plant_layout(problem, np.zeros(20), np.zeros(nu), sc.plant_params.vector(), 1e-3)
+        out[f"fmu_plant_{problem}.md"] = _fmu_table(lay, {"parameter"})
+    return out
+
+
+# --- gains ------------------------------------------------------------------------
+
+
+def gains() -> str:
+    from rodlift_drake.model.gains import LOOP_FIELDS, paper_gains, paper_laws
+
+    parts = []
+    for problem in PROBLEMS:
+        laws = paper_laws(problem)
+        variants = [("authors' choice", laws)]
+        other = {k: ("pd" if v == "backstepping" else "backstepping") for k, v in laws.items()}
+        variants.append(("alternative laws", other))
+        rows = []
+        for loop, fields in LOOP_FIELDS.items():
+            for name in fields:
+                cells = []
+                for _, chosen in variants:
+                    value = paper_gains(problem, chosen)[loop][name]
+                    cells.append(_fmt(float(value)))
+                rows.append([f"`{loop}.{name}`", *cells])
+        head = ["gain"] + [
+            f"{label} ({', '.join(f'{k} {v}' for k, v in sorted(ch.items()))})"
+            for label, ch in variants
+        ]
+        parts.append(f"**{TITLE[problem].capitalize()}**\n\n" + _md_table(head, rows) + "\n")
+    return "".join(parts)
+
+
+# --- scenario schema --------------------------------------------------------------
+
+
+def scenario_schema() -> str:
+    import rodlift_drake.scenario as scenario
+
+    schema = getattr(scenario, "SCHEMA", None)
+    if schema is None:
+        doc = scenario.__doc__ or ""
+        block = doc.split("::", 1)[1] if "::" in doc else doc
+        return (
+            ":::{note}\nThis page will be generated from the declarative schema "
+            "`rodlift_drake.scenario.SCHEMA`, which this version of the package does not "
+            "have yet. Until then it shows the schema summary of the module docstring.\n:::\n\n"
+            "```yaml\n" + _dedent(block).strip("\n") + "\n```\n"
+        )
+    import yaml
+
+    data = schema if isinstance(schema, dict) else getattr(schema, "to_dict", lambda: schema)()
+    return "```yaml\n" + yaml.safe_dump(data, sort_keys=False) + "```\n"
+
+
+def _dedent(text: str) -> str:
+    import textwrap
+
+    return textwrap.dedent(text)
+
+
+# ----------------------------------------------------------------------------------
+
+
+def generate_all(out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    pages = {
+        "log_columns.md": log_columns(),
+        "summary_keys.md": summary_keys(),
+        "gains.md": gains(),
+        "scenario_schema.md": scenario_schema(),
+        **fmu_variables(),
+    }
+    written = []
+    for name, text in pages.items():
+        path = out / name
+        if not path.exists() or path.read_text() != text:  # keep mtimes: no needless rebuilds
+            path.write_text(text)
+        written.append(path)
+    return written
