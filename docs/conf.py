@@ -40,7 +40,6 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.intersphinx",
     "sphinx.ext.mathjax",
-    "sphinx.ext.viewcode",
     "sphinxarg.ext",
     "sphinx_gallery.gen_gallery",
     "rodlift_docs",  # docs/_ext: generated reference tables, docstring preprocessing
@@ -77,8 +76,9 @@ myst_heading_anchors = 3
 
 # -- autodoc / napoleon ----------------------------------------------------------
 
+# "members" is given per directive: as a default option, Sphinx 9 lets it override
+# an explicit ":members: a, b" list.
 autodoc_default_options = {
-    "members": True,
     "show-inheritance": True,
     "member-order": "bysource",
 }
@@ -153,6 +153,7 @@ sphinx_gallery_conf = {
     "line_numbers": False,
     "plot_gallery": "True",
     "write_computation_times": True,
+    "run_stale_examples": True,  # every build runs every tutorial against the current code
 }
 
 # -- HTML ------------------------------------------------------------------------

@@ -48,6 +48,14 @@ NOTE_LINKS = [
     (re.compile(r"DESIGN\.md"), ":doc:`/theory/model`"),
 ]
 
+#: The same inside literal blocks (no markup there): a plain pointer.
+NOTE_TEXT = [
+    (re.compile(r"EQUATIONS\.md,? Sec\. 3"), "theory/flatness"),
+    (re.compile(r"EQUATIONS\.md"), "theory/deviations"),
+    (re.compile(r"CONTROL\.md"), "theory/control"),
+    (re.compile(r"DESIGN\.md"), "theory/model"),
+]
+
 _FIXUPS: list[str] = []
 
 
@@ -115,11 +123,16 @@ def process_docstring(app, what, name, obj, options, lines):
             for pattern, repl in NOTE_LINKS:
                 line = pattern.sub(repl, line)
             line = _escape_bars(line)
+        else:
+            for pattern, repl in NOTE_TEXT:
+                line = pattern.sub(repl, line)
         if stripped.endswith("::"):
             in_literal = True
             literal_indent = _indent(line)
         result.append(line)
-    if result != before:
+    documented_here = what == "module" or getattr(obj, "__module__", None) == name.rsplit(".", 1)[0] \
+        or name.startswith(str(getattr(obj, "__module__", "")) + ".")
+    if result != before and documented_here:
         kinds = []
         if literal:
             kinds.append("formula block as literal block")
@@ -129,6 +142,39 @@ def process_docstring(app, what, name, obj, options, lines):
             kinds.append("mention of an internal working note replaced by a link")
         _FIXUPS.append(f"{name}: {'; '.join(kinds) or 'changed'}")
     lines[:] = result
+
+
+# --- the CLI page -------------------------------------------------------------------
+
+
+def cli_parser():
+    """``rodlift_drake.cli.build_parser()`` with its help texts made safe for
+    reStructuredText (sphinx-argparse parses them as such): ``|`` escaped."""
+    import argparse
+
+    from rodlift_drake.cli import build_parser
+
+    parser = build_parser()
+
+    def safe(text: str, where: str) -> str:
+        new = re.sub(r"(?<=\S)\*", r"\\*", _escape_bars(text))
+        if new != text:
+            _FIXUPS.append(f"rodlift CLI text of {where}: '|' or '*' escaped")
+        return new
+
+    def walk(p):
+        for attr in ("description", "epilog"):
+            if getattr(p, attr):
+                setattr(p, attr, safe(getattr(p, attr), f"{p.prog} ({attr})"))
+        for action in p._actions:
+            if action.help:
+                action.help = safe(action.help, f"{p.prog} {action.option_strings or action.dest}")
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    walk(sub)
+
+    walk(parser)
+    return parser
 
 
 # --- 3. references ---------------------------------------------------------------

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 
 PROBLEMS = ("manipulator", "slung")
-TITLE = {"manipulator": "problem 1, UAV-manipulator", "slung": "problem 2, UAV-slung-manipulator"}
+TITLE = {"manipulator": "Problem 1 (UAV-manipulator)", "slung": "Problem 2 (UAV-slung-manipulator)"}
 
 
 class UndocumentedName(RuntimeError):
@@ -101,7 +101,7 @@ def log_columns() -> str:
             cols = f"{col + 1}" if len(names) == 1 else f"{col + 1}-{col + len(names)}"
             rows.append([span, cols, desc, unit])
             col += len(names)
-        parts.append(f"### {TITLE[problem].capitalize()}: {col} columns\n\n")
+        parts.append(f"### {TITLE[problem]}: {col} columns\n\n")
         parts.append(_md_table(["columns", "position", "content", "unit"], rows))
         every = ", ".join(f"`{n}`" for n in ["t"] + [n for v in labels.values() for n in v])
         parts.append(
@@ -238,7 +238,7 @@ def gains() -> str:
             f"{label} ({', '.join(f'{k} {v}' for k, v in sorted(ch.items()))})"
             for label, ch in variants
         ]
-        parts.append(f"**{TITLE[problem].capitalize()}**\n\n" + _md_table(head, rows) + "\n")
+        parts.append(f"**{TITLE[problem]}**\n\n" + _md_table(head, rows) + "\n")
     return "".join(parts)
 
 
@@ -256,7 +256,7 @@ def scenario_schema() -> str:
             ":::{note}\nThis page will be generated from the declarative schema "
             "`rodlift_drake.scenario.SCHEMA`, which this version of the package does not "
             "have yet. Until then it shows the schema summary of the module docstring.\n:::\n\n"
-            "```yaml\n" + _dedent(block).strip("\n") + "\n```\n"
+            "```text\n" + _dedent(block).strip("\n") + "\n```\n"
         )
     import yaml
 
