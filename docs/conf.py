@@ -50,6 +50,7 @@ root_doc = "index"
 exclude_patterns = [
     "_build",
     "reference/generated",  # fragments, included by the reference pages
+    "_inventories",  # intersphinx fallbacks and their README, not pages
     "Thumbs.db",
     ".DS_Store",
     "examples/GALLERY_HEADER.rst",
@@ -61,6 +62,7 @@ exclude_patterns = [
 ]
 templates_path: list[str] = []
 nitpicky = True
+smartquotes = False  # keep "--out" and quotes as typed (CLI help, code names)
 highlight_language = "text"  # literal blocks in docstrings are formulas and diagrams
 
 # -- MyST (Markdown) -----------------------------------------------------------
@@ -160,7 +162,6 @@ sphinx_gallery_conf = {
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"rodlift {release}"
-html_static_path = ["_static"]
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
