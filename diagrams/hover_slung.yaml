@@ -9,7 +9,7 @@ duration: 30.0
 plant: {preset: paper}            # m 0.3, M 1.4, j diag(0.007, 0.007, 0.001), J diag(0.01, 0.01, 0.2), l 0.9
 controller_model: {m: 0.27, jxy: 0.0056, jzz: 0.0008}   # 0.9 m, 0.8 j
 laws: {uav_attitude: pd, rod_axis: pd}   # the authors' choice; backstepping is the alternative
-# gains: the authors' values (CONTROL.md); override any of them here
+# gains: the authors' values (docs: theory/control); override any of them here
 reference:
   type: hover
   position: [2.0, 0.0, 0.4]

@@ -5,7 +5,7 @@ problem: slung
 duration: 30.0
 plant: {preset: paper}            # m 0.3, M 1.4, j diag(0.007, 0.007, 0.001), J diag(0.01, 0.01, 0.2), l 0.9
 laws: {uav_attitude: pd, rod_axis: pd}   # the authors' choice; backstepping is the alternative
-# gains: the authors' values (CONTROL.md); override any of them here, e.g.
+# gains: the authors' values (docs: theory/control); override any of them here, e.g.
 # gains: {position: {kp: 1.5}}
 reference:
   type: paper                     # printed formula: 8 s circle, 4 s vertical oscillation

@@ -1,6 +1,6 @@
 """The ``rodlift`` command.
 
-Subcommands: ``simulate`` and ``diagram`` (here), ``stability``
+Subcommands: ``simulate``, ``check`` and ``diagram`` (here), ``stability``
 (``rodlift_drake.analysis``), ``verify`` (``rodlift_drake.verify``), and those that
 other installed packages register under the entry-point group
 ``rodlift.commands`` (``rodlift_fmu``: ``export-fmu``, ``export-ssp``). A
@@ -103,6 +103,32 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- check ---------------------------------------------------------------------
+
+CHECK_EXAMPLES = """\
+examples:
+  rodlift check diagrams/paper_slung.yaml
+  rodlift check my_scenario.yaml --resolved > every_key.yaml
+"""
+
+
+def _check(args: argparse.Namespace) -> int:
+    import yaml
+
+    from rodlift_drake.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    scenario.check_feasibility()
+    if args.resolved:
+        print(yaml.safe_dump(scenario.resolved, sort_keys=False), end="")
+    else:
+        print(
+            f"{args.scenario}: a valid {scenario.problem} scenario of {scenario.duration:g} s; "
+            "its reference is smooth and feasible"
+        )
+    return 0
+
+
 # --- diagram -------------------------------------------------------------------
 
 DIAGRAM_SUFFIXES = (".svg", ".png", ".pdf", ".dot")
@@ -199,6 +225,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet", action="store_true", help="no progress and no summary; errors still print"
     )
     p.set_defaults(run=_simulate)
+
+    p = sub.add_parser(
+        "check",
+        parents=parents,
+        help="validate a scenario and its reference without running it",
+        description="Load a scenario, check every key and the reference's smoothness and "
+        "feasibility, and say so (exit code 0) or name the problem (exit code 2).",
+        epilog=CHECK_EXAMPLES,
+        formatter_class=Formatter,
+    )
+    p.add_argument("scenario", help="scenario YAML")
+    p.add_argument(
+        "--resolved", action="store_true", help="print the scenario with every default filled in"
+    )
+    p.set_defaults(run=_check)
 
     p = sub.add_parser(
         "diagram",

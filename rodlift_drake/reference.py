@@ -34,6 +34,8 @@ from rodlift_drake.model.native import NumericFunction
 from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, unit_jet
 from rodlift_drake.params import Params
 
+#: The largest grid ``check_reference`` evaluates (memory: ~100 numbers a sample).
+MAX_CHECK_SAMPLES = 10_000_000
 #: The printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is this tilt from vertical.
 PAPER_TILT_DEG = math.degrees(math.acos(math.sqrt(3.0 / 7.0)))
 
@@ -297,6 +299,11 @@ def check_reference(
                     f"up to order {prob.jet_order} jump at t = {tb:.6g} s (relative jump "
                     f"{jump:.3g}); (32a)/(62a) need C^{prob.jet_order}"
                 )
+    if duration / dt > MAX_CHECK_SAMPLES:
+        raise TrajectoryError(
+            f"the feasibility grid would have {duration / dt:.3g} samples (duration "
+            f"{duration:g} s, dt {dt:g} s), more than {MAX_CHECK_SAMPLES:.0e}; raise feasibility.dt"
+        )
     times = np.arange(0.0, duration + 0.5 * dt, dt)
     family = reference.family_vector()
     if family is not None:  # the fine grid in one compiled call
@@ -319,7 +326,7 @@ def check_reference(
         else ["(62b) |p*'' + g e3|", "(62c) |U_3d^cl(y*_+, v*_+)|/(gamma l M)"]
     )
     for row, (name, scale) in enumerate(zip(names, hover, strict=True)):
-        low = np.flatnonzero(margins[row] < min_relative * scale)
+        low = np.flatnonzero(~(margins[row] >= min_relative * scale))  # NaN counts as low
         if low.size:
             i = low[0]
             raise TrajectoryError(

@@ -50,6 +50,8 @@ INTEGRATORS = (
 #: ``feasibility.dt`` must resolve the reference: at most its shortest time scale
 #: (a period, a segment) divided by this.
 FEASIBILITY_SAMPLES_PER_SCALE = 20
+#: The largest log a run may keep in memory.
+MAX_LOG_SAMPLES = 2_000_000
 
 
 # --- defaults that depend on other keys -----------------------------------------
@@ -131,6 +133,18 @@ def _params_section(default_of, doc: str, preset: bool) -> Section:
     return Section(keys, doc)
 
 
+_GAIN_KEY_DOC = {
+    "kp": "proportional gain",
+    "kv": "velocity gain",
+    "sp": "saturation level of the position term",
+    "sv": "saturation level of the velocity term",
+    "beta": "weight of the Lyapunov cross term (PD and double integrator)",
+    "kd": "rate gain",
+    "kVp": "backstepping: weight of the alignment term of V",
+    "kVd": "backstepping: weight of the rate term of V",
+    "k_psi": "yaw-rate damping",
+    "k_spin": "rod spin damping (problem 1)",
+}
 _GAIN_DOC = {
     "position": "bounded double integrator of the tracked point: u = -kp sigma(e; sp) "
     "- kv sigma(e'; sv); beta weighs the cross term of its Lyapunov function",
@@ -205,7 +219,7 @@ SCHEMA = Section(
                         name: Field(
                             "number",
                             _gain_default(loop, name),
-                            "",
+                            _GAIN_KEY_DOC[name],
                             default_doc="the authors' value",
                         )
                         for name in names
@@ -571,6 +585,12 @@ def _initial_state(
 def _check_consistency(raw: dict[str, Any], res: dict[str, Any], reference: Reference) -> None:
     """Checks that involve several keys."""
     duration = res["duration"]
+    if duration / res["output"]["log_period"] > MAX_LOG_SAMPLES:
+        raise ScenarioError(
+            f"output.log_period = {res['output']['log_period']:g} s gives "
+            f"{duration / res['output']['log_period']:.3g} samples over {duration:g} s, more than "
+            f"{MAX_LOG_SAMPLES:.0e}: raise it (each sample is ~150 numbers in memory)"
+        )
     if res["output"]["log_period"] > duration:
         raise ScenarioError(
             f"output.log_period = {res['output']['log_period']:g} s is longer than the run "

@@ -80,7 +80,7 @@ class Field:
         if self.kind == "vector":
             return f"list of {self.size} numbers"
         if self.kind == "choice":
-            return "one of " + ", ".join(f"``{c}``" for c in self.choices)
+            return "one of " + ", ".join(f"`{c}`" for c in self.choices)
         return self.kind
 
     def range_doc(self) -> str:
@@ -282,3 +282,32 @@ class Dotted:
                 raise ScenarioError(f"{path}: {part} is not a section")
             node = nxt
         node[parts[-1]] = value
+
+
+def reference_rows(spec: Section) -> list[dict[str, str]]:
+    """One row per key of ``spec`` for the reference documentation: the dotted key,
+    the variant it belongs to, its type, default, allowed range, unit and meaning."""
+    rows = []
+    for path, f, note in walk(spec):
+        if f.required:
+            default = "required"
+        elif callable(f.default):
+            default = f.default_doc  # prose: it depends on other keys
+        elif f.default is None:
+            default = "none"
+        elif f.default == "":
+            default = '`""`'
+        else:
+            default = f"`{f.default if isinstance(f.default, str) else repr(f.default)}`"
+        rows.append(
+            {
+                "key": path,
+                "variant": note,
+                "type": f.type_doc(),
+                "default": default,
+                "range": f.range_doc(),
+                "unit": f.unit,
+                "meaning": f.doc,
+            }
+        )
+    return rows

@@ -110,7 +110,10 @@ def test_cli_writes_log_summary_and_figure(tmp_path):
             {"problem": "slung", "duration": 1.0, "gains": {"position": {"kq": 1}}},
             r"gains.position: unknown key.*kq",
         ),
-        ({"problem": "slung", "duration": 1.0, "plant": {"m": -0.3}}, r"plant.m: must be > 0, got -0.3"),
+        (
+            {"problem": "slung", "duration": 1.0, "plant": {"m": -0.3}},
+            r"plant.m: must be > 0, got -0.3",
+        ),
         (
             {"problem": "slung", "duration": 1.0, "initial_state": {"type": "full", "x": [0] * 36}},
             r"initial_state: state rotation r is not orthonormal",

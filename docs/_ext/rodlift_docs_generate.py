@@ -131,8 +131,11 @@ SUMMARY_KEYS = {
     "wall_time_s": "wall-clock time of the simulation proper, s",
     "tracked_point": "which point the position errors refer to (text)",
     "metrics_constants": "which constants the error measures use: always the plant's (text)",
+    "engine": "`diagram` (the modular Drake Diagram) or `fused` (one compiled closed loop)",
     "integrator": "the integration scheme",
-    "integrator_accuracy": "its target accuracy",
+    "integrator_accuracy": "the scenario's `integrator.accuracy`",
+    "cvodes_tolerance": "fused engine: the relative and absolute tolerance given to CVODES",
+    "cvodes_calls": "fused engine: CVODES calls (the run goes in chunks, guards between)",
     "steps": "integration steps taken",
     "derivative_evaluations": "evaluations of the closed-loop derivatives",
     "aborted": "`null`, or the reason a guard stopped the run",
@@ -144,9 +147,10 @@ def summary_keys() -> str:
 
     keys: dict[str, set[str]] = {}
     for problem in PROBLEMS:
-        result = rodlift_drake.simulate({"problem": problem, "duration": 0.02})
-        for k in result.summary:
-            keys.setdefault(k, set()).add(problem)
+        for engine in ("diagram", "fused"):
+            result = rodlift_drake.simulate({"problem": problem, "duration": 0.02}, engine=engine)
+            for k in result.summary:
+                keys.setdefault(k, set()).add(problem)
     rows = []
     for k, problems in keys.items():
         both = len(problems) == len(PROBLEMS)
@@ -246,22 +250,33 @@ def gains() -> str:
 
 
 def scenario_schema() -> str:
-    import rodlift_drake.scenario as scenario
+    """One table per top-level section of ``rodlift_drake.scenario.SCHEMA``, the
+    table the loader validates against; a key without a meaning stops the build."""
+    from rodlift_drake.scenario import SCHEMA
+    from rodlift_drake.schema import reference_rows
 
-    schema = getattr(scenario, "SCHEMA", None)
-    if schema is None:
-        doc = scenario.__doc__ or ""
-        block = doc.split("::", 1)[1] if "::" in doc else doc
-        return (
-            ":::{note}\nThis page will be generated from the declarative schema "
-            "`rodlift_drake.scenario.SCHEMA`, which this version of the package does not "
-            "have yet. Until then it shows the schema summary of the module docstring.\n:::\n\n"
-            "```text\n" + _dedent(block).strip("\n") + "\n```\n"
+    sections: dict[str, list[dict[str, str]]] = {}
+    for row in reference_rows(SCHEMA):
+        top = row["key"].split(".")[0]
+        if "." not in row["key"]:
+            top = "top level"  # the scalar keys of the file itself
+        sections.setdefault(top, []).append(row)
+        if not row["meaning"]:
+            raise UndocumentedName(f"scenario key {row['key']!r} has no meaning in SCHEMA")
+    parts = []
+    for top, rows in sections.items():
+        doc = SCHEMA.keys[top].doc if top in SCHEMA.keys else ""
+        title = top if top == "top level" else f"`{top}`"
+        parts.append(f"### {title}\n\n" + (f"{doc[0].upper()}{doc[1:]}.\n\n" if doc else ""))
+        table = [
+            [f"`{r['key']}`", r["variant"], r["type"], r["default"], r["range"], r["unit"],
+             r["meaning"]]
+            for r in rows
+        ]  # fmt: skip
+        parts.append(
+            _md_table(["key", "when", "type", "default", "range", "unit", "meaning"], table) + "\n"
         )
-    import yaml
-
-    data = schema if isinstance(schema, dict) else getattr(schema, "to_dict", lambda: schema)()
-    return "```yaml\n" + yaml.safe_dump(data, sort_keys=False) + "```\n"
+    return "".join(parts)
 
 
 def _dedent(text: str) -> str:

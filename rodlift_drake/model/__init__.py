@@ -1,7 +1,7 @@
 """The mathematics of the paper, written once (CasADi symbolic), and its numeric facade.
 
 ``vector_field`` and ``tension`` take and return numpy arrays in the public
-layouts of DESIGN.md: x (36, rotations row-major), u = (U, tau, tau_m) (7,
+layouts of the documentation: x (36, rotations row-major), u = (U, tau, tau_m) (7,
 UAV-manipulator) or (U, tau) (4, UAV-slung-manipulator).
 """
 

@@ -1,7 +1,7 @@
 """Exact time derivatives along a (partially) closed-loop flow.
 
 The backstepping laws need u', u'' of virtual controls along the closed loop
-(CONTROL.md). With the state y, its rate expressions, and reference jets whose
+(docs: theory/control). With the state y, its rate expressions, and reference jets whose
 time derivative is the shift p^(k) -> p^(k+1), ``Flow.d`` is the Lie derivative
 d/dt expr = d expr/dy y' + sum_k d expr/dp^(k) p^(k+1), computed symbolically
 (forward mode), never by finite differences.

@@ -1,5 +1,5 @@
 """Controller gains: one flat layout for both problems, and the authors' values
-(CONTROL.md, read from the paper's companion files [39]).
+(read from the paper's companion files [39]; the table is in docs: theory/control).
 
 Loops: ``position`` (bounded double integrator: kp, kv, sp, sv, beta),
 ``uav_attitude`` and ``rod_axis`` (sphere laws: kp, kd, kVp, kVd, beta; the

@@ -1,5 +1,6 @@
 """Control laws from the literature the paper recruits (Assumptions 12 and 20), as
-read in the authors' companion files (CONTROL.md), with exact derivatives.
+read in the authors' companion files [39] (docs: theory/control), with exact
+derivatives.
 
 - ``double_integrator``: bounded double integrator with its Lyapunov function.
 - ``sphere_backstepping``: two-step backstepping on S^2 (``TorqueBacksteppingController``).

@@ -5,7 +5,7 @@
   (Remark 13), optional spin damping of the rod by the axial joint torque;
 - the transformed field Y = (Y1, Y2) (29)-(30);
 - the flatness maps (31), (33), (34): y*_{s1,s2}(t), v*(t) from the jets of p*, r*;
-- the closed-loop law v_cl (Assumption 12, CONTROL.md): VTOL tracking of p_cm*
+- the closed-loop law v_cl (Assumption 12; docs: theory/control): VTOL tracking of p_cm*
   with the UAV attitude on S^2, sphere tracking of r* by the joint torque.
 """
 

@@ -5,7 +5,8 @@ The paper's family, every number a parameter:
   r*(t) = (-sin(a) sin th, sin(a) cos th, cos(a)),
 with w = 2 pi / period, w_z = 2 pi / z_period (0 for an infinite period). The
 printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is a = arccos(sqrt(3/7)) =
-49.1066 deg (CONTROL.md). A hover reference is the same family with R = A = w = 0.
+49.1066 deg (docs: theory/deviations, dev-tilt). A hover reference is the same
+family with R = A = w = 0.
 Jets (p*, p*', ..., p*^(K)) come from exact symbolic differentiation in t.
 """
 

@@ -4,10 +4,11 @@ y = (p_c, v_c, r, w, n, varpi), k = jxy / (l m).
 - f (46), h (47) on the quotient (Assumption 18: no rod spin);
 - T^cl (50, corrected), U_3d^cl (53), U^cl (56), input transform (59, corrected);
 - the transformed field Y (60); (61) is an identity of it (tested, not used);
-- the flatness maps (EQUATIONS.md, since the paper's (63) is missing):
+- the flatness maps, derived here since the paper's (63) is missing (docs:
+  theory/flatness):
   a = p*'' + g e3, rho = a/|a|, q = K a + s1 rho'', K = (m+M)/(gamma l M),
   y* = (p*, p*', s1 rho, S(a)a'/|a|^2, s2 q/|q|, S(q)q'/|q|^2), v* = (s1|a|, varpi*');
-- the closed-loop law v_cl (Assumption 20, CONTROL.md): VTOL tracking of p* with
+- the closed-loop law v_cl (Assumption 20; docs: theory/control): VTOL tracking of p* with
   the rod axis as thrust direction, then the UAV axis n tracking U_3d^cl/|U_3d^cl|.
 """
 
@@ -182,7 +183,8 @@ def flatness(p_jet: Jet, pv: ca.SX, s1: int, s2: int) -> tuple[ca.SX, ca.SX]:
 
 def feasibility_margins(p_jet: Jet, pv: ca.SX) -> ca.SX:
     """(62b) |p*'' + g e3| and (62c) |U_3d^cl(y*, v*)| / (gamma l M) = |q_{s1}| for
-    s1 = + and s1 = - (EQUATIONS.md: the bracket of (62c) is |q|^2)."""
+    s1 = + and s1 = - (the bracket of (62c) equals |q|^2; docs: theory/deviations,
+    dev-62c)."""
     c = PhysicalConstants.of(pv)
     t = axis_jet_terms(p_jet, pv)
     K = (c.m + c.M) / (c.gamma * c.l * c.M)

@@ -3,7 +3,7 @@
 ::
 
     +-------------------+ ----> jet      (reference jet the controller needs)
-    | FlatnessReference | ----> y_star   (y*_{+,+}(t), (33)-(34) or EQUATIONS.md Sec. 3)
+    | FlatnessReference | ----> y_star   (y*_{+,+}(t), (33)-(34), or problem 2's maps)
     +-------------------+ ----> v_star   (v*_+(t))
 
                    +------------+ ----> v         (v_cl(t, y), Assumptions 12 / 20)
@@ -110,7 +110,7 @@ FlatnessReference = FlatnessReference_[None]
 @TemplateSystem.define("Controller_", T_list=[float, AutoDiffXd])
 def Controller_(T):
     class Impl(LeafSystem_[T]):
-        """v_cl(t, y) for the chosen problem, laws and gains (CONTROL.md)."""
+        """v_cl(t, y) for the chosen problem, laws and gains (docs: theory/control)."""
 
         def _construct(
             self,

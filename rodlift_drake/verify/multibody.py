@@ -172,7 +172,7 @@ def _rotation(flat: np.ndarray, name: str) -> np.ndarray:
 
 
 def set_state(oracle: MultibodyOracle, x: np.ndarray) -> None:
-    """Set the plant context from a 36-number x (layout of DESIGN.md).
+    """Set the plant context from a 36-number x (the public layout (4)).
 
     The rod's pose and velocity come from (p, r, v, omega), the joint's from
     (R, Omega); the joint frame F is re-based so that R_FM = I. The UAV's P, V

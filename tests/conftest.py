@@ -1,0 +1,23 @@
+"""Shared test configuration.
+
+``require_tool(name)``: a test that needs an external program skips without it,
+unless ``RODLIFT_REQUIRE_TOOLS=1`` (set by CI), where a missing tool fails the test:
+CI must never pass by skipping."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+
+def require_tool(name: str, why: str = "") -> str:
+    """The path of the program ``name``, or skip (fail under RODLIFT_REQUIRE_TOOLS=1)."""
+    path = shutil.which(name)
+    if path is None:
+        message = f"{name} not found on PATH" + (f" ({why})" if why else "")
+        if os.environ.get("RODLIFT_REQUIRE_TOOLS") == "1":
+            pytest.fail(f"{message}; RODLIFT_REQUIRE_TOOLS=1 requires it")
+        pytest.skip(message)
+    return path
