@@ -1,13 +1,14 @@
-"""Build the controller and plant FMUs (FMI 2.0, Model Exchange and Co-Simulation
-in one ``.fmu``) from a scenario.
+"""Build the controller and plant FMUs (FMI 2.0 or 3.0, Model Exchange and
+Co-Simulation in one ``.fmu``) from a scenario.
 
 The FMU holds ``modelDescription.xml``, ``binaries/<platform>/<id>.so`` (built here
 with the system C compiler), ``sources/`` (the hand-written wrapper of
-``rodlift_fmu/c``, the generated ``rodlift_config.h`` and the CasADi-generated
-model code; listed in ``<SourceFiles>`` so importers such as ``fmpy compile``
-rebuild the binary) and ``documentation/index.html`` (the variable table).
-The FMI headers are taken at build time from the installed fmpy
-(``fmpy/c-code``) and are not shipped.
+``rodlift_fmu/c`` for the FMI version over the shared core, the generated
+``rodlift_config.h`` and the CasADi-generated model code; listed in
+``<SourceFiles>`` (FMI 2.0) or ``sources/buildDescription.xml`` (FMI 3.0) so
+importers such as ``fmpy compile`` rebuild the binary) and
+``documentation/index.html`` (the variable table). The FMI headers are taken at
+build time from the installed fmpy (``fmpy/c-code``) and are not shipped.
 
 Builds are deterministic: the tag of the generated symbols and the GUID are
 hashes of the content, so the same scenario gives the same FMU, and FMUs that
@@ -26,6 +27,7 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,20 +35,35 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from rodlift_drake.errors import InvalidInput, ToolError
+from rodlift_drake.errors import InvalidInput, OutputPathError, ToolError
 from rodlift_drake.model.embedding import state_to_internal
+from rodlift_drake.outputs import check_output_file, output_file
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu import codegen
-from rodlift_fmu.model_description import c_config, model_description
+from rodlift_fmu.model_description import (
+    build_description3,
+    c_config,
+    model_description,
+    model_description3,
+)
 from rodlift_fmu.variables import Layout, controller_layout, plant_layout
 
-VERSION = "0.1.0"
+VERSION = "0.2.0"
 C_DIR = Path(__file__).resolve().parent / "c"
-WRAPPER_SOURCES = {
-    "controller": ("rodlift_fmi2.c", "rodlift_fmi2.h", "rodlift_controller.h"),
-    "plant": ("rodlift_fmi2.c", "rodlift_fmi2.h", "rodlift_plant.h"),
-}
+#: The wrapper of each FMI version; both include the same core and component model.
+WRAPPERS = {2: "rodlift_fmi2.c", 3: "rodlift_fmi3.c"}
+COMMON_SOURCES = ("rodlift_core.h", "rodlift_types.h")
+COMPONENT_SOURCES = {"controller": "rodlift_controller.h", "plant": "rodlift_plant.h"}
 COMPONENTS = ("controller", "plant")
+FMI_VERSIONS = (2, 3)
+FMU_SUFFIXES = (".fmu",)
+#: The optimisation level of the generated derivative code: it is several times larger
+#: than the model's values (slung controller: about 190,000 CasADi instructions against
+#: 35,000), and gcc -O1 on it takes minutes where -O0 takes seconds; derivatives are
+#: evaluated rarely (linearization, sensitivities), so speed matters less there.
+DERIVATIVE_OPT = "-O0"
+#: Fixed timestamp of every zip entry: builds are byte-for-byte reproducible.
+ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 DEFAULT_STEP = 1e-3
 DEFAULT_PLANT_MAX_STEP = 1e-3
 
@@ -56,17 +73,19 @@ class BuildError(ToolError):
 
 
 def fmi_include_dir() -> Path:
-    """The FMI 2.0 headers of the installed fmpy."""
+    """The FMI 2.0 and 3.0 headers of the installed fmpy."""
     import fmpy
 
     path = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (path / "fmi2Functions.h").is_file():
-        raise BuildError(f"FMI 2.0 headers not found in the installed fmpy ({path})")
+    for header in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (path / header).is_file():
+            raise BuildError(f"FMI header {header} not found in the installed fmpy ({path})")
     return path
 
 
-def platform_binary() -> tuple[str, str]:
-    """(binaries/ folder name, shared library suffix) of this machine."""
+def platform_binary(fmi_version: int = 2) -> tuple[str, str]:
+    """(binaries/ folder name, shared library suffix) of this machine: the FMI 2.0
+    platform name (linux64) or the FMI 3.0 platform tuple (x86_64-linux)."""
     import fmpy
 
     if fmpy.system == "windows":
@@ -74,7 +93,13 @@ def platform_binary() -> tuple[str, str]:
             "building the FMU binary needs gcc or clang (Linux or macOS); the "
             "sources/ of an FMU built elsewhere can be compiled with `fmpy compile`"
         )
-    return fmpy.platform, fmpy.sharedLibraryExtension
+    return (fmpy.platform if fmi_version == 2 else fmpy.platform_tuple), fmpy.sharedLibraryExtension
+
+
+def check_fmi_version(fmi_version: int) -> int:
+    if fmi_version not in FMI_VERSIONS:
+        raise InvalidInput(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    return int(fmi_version)
 
 
 @dataclass
@@ -198,8 +223,9 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
     )
 
 
-def _tag(spec: FmuSpec) -> str:
+def _tag(spec: FmuSpec, fmi_version: int) -> str:
     data = {
+        "fmi_version": fmi_version,
         "component": spec.component,
         "problem": spec.scenario.problem,
         "laws": spec.scenario.laws,
@@ -214,7 +240,7 @@ def _tag(spec: FmuSpec) -> str:
     return "rl" + digest[:10]
 
 
-def _documentation(spec: FmuSpec, guid: str) -> str:
+def _documentation(spec: FmuSpec, guid: str, fmi_version: int) -> str:
     rows = "\n".join(
         f"<tr><td>{v.vr if v.type == 'Real' else 'B' + str(v.vr)}</td>"
         f"<td><code>{html.escape(v.name)}"
@@ -229,102 +255,147 @@ def _documentation(spec: FmuSpec, guid: str) -> str:
         "substeps; quaternions renormalised after each substep.</p>"
         if spec.component == "plant"
         else "<p>Stateless and direct feedthrough: after setting the inputs at a "
-        "communication point, fmi2GetReal returns u for those inputs at that time. "
-        "fmi2DoStep only advances time.</p>"
+        "communication point, the outputs are u for those inputs at that time. "
+        "DoStep only advances time.</p>"
     )
     return (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{spec.model_identifier}"
         f"</title></head><body><h1>{spec.model_identifier}</h1><p>{html.escape(spec.description)}"
-        f"</p><p>GUID {guid}; FMI 2.0 Model Exchange and Co-Simulation.</p>{integrator}"
+        f"</p><p>GUID {guid}; FMI {fmi_version}.0 Model Exchange and Co-Simulation; exact "
+        f"directional{' and adjoint' if fmi_version == 3 else ''} derivatives.</p>{integrator}"
         "<table border='1'><tr><th>vr</th><th>name</th><th>causality</th><th>variability</th>"
         f"<th>unit</th><th>start</th><th>description</th></tr>{rows}</table></body></html>\n"
     )
 
 
-def _compile(src: Path, sources: list[str], target: Path, cc: str | None, opt: str) -> None:
+def _compile(src: Path, sources: list[tuple[str, str]], target: Path, cc: str | None) -> None:
+    """Compile each (source, optimisation flag) of ``src`` and link them into ``target``."""
     compiler = cc or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if compiler is None:
         raise BuildError("no C compiler found (install gcc, or set CC)")
     target.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [
-        compiler,
-        "-shared",
-        "-fPIC",
-        opt,
-        "-std=gnu99",
-        "-fvisibility=hidden",
-        "-Wl,--no-undefined",
-        f"-I{src}",
-        f"-I{fmi_include_dir()}",
-        *[str(src / s) for s in sources],
-        "-o",
-        str(target),
-        "-lm",
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    flags = ["-fPIC", "-std=gnu99", "-fvisibility=hidden", f"-I{src}", f"-I{fmi_include_dir()}"]
+    with tempfile.TemporaryDirectory(prefix="rodlift_obj_") as obj_dir:
+        objects = []
+        for name, opt in sources:
+            obj = str(Path(obj_dir) / f"{name}.o")
+            _run([compiler, "-c", opt, *flags, str(src / name), "-o", obj], compiler)
+            objects.append(obj)
+        _run(
+            [compiler, "-shared", "-Wl,--no-undefined", *objects, "-o", str(target), "-lm"],
+            compiler,
+        )
+
+
+def _run(cmd: list[str], compiler: str) -> None:
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise BuildError(f"the C compiler {compiler!r} could not be run: {exc}") from exc
     if proc.returncode != 0:
         raise BuildError(f"compiling the FMU failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
 
 
-def _zip(folder: Path, out: Path) -> None:
-    """Deterministic zip (sorted names, fixed timestamps)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
-            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), (2020, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
+def write_zip(out: Path, entries: Iterable[tuple[str, bytes, bool]]) -> None:
+    """A deterministic zip at ``out``: the entries (name, data, compress) in the given
+    order, fixed timestamps and permissions. Used for the FMU and the SSP alike."""
+    with zipfile.ZipFile(out, "w") as zf:
+        for name, data, compress in entries:
+            info = zipfile.ZipInfo(name, ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
             info.external_attr = 0o644 << 16
-            zf.writestr(info, path.read_bytes())
-    os.replace(tmp, out)
+            zf.writestr(info, data)
+
+
+def folder_entries(folder: Path) -> list[tuple[str, bytes, bool]]:
+    """Every file below ``folder`` as a zip entry, sorted by name, compressed."""
+    return [
+        (path.relative_to(folder).as_posix(), path.read_bytes(), True)
+        for path in sorted(p for p in folder.rglob("*") if p.is_file())
+    ]
+
+
+def check_build_dir(build_dir: str | Path) -> Path:
+    """Refuse a ``build_dir`` that is a file or a non-empty folder (nothing the user
+    has is ever deleted or overwritten)."""
+    root = Path(build_dir)
+    if root.exists() and not root.is_dir():
+        raise OutputPathError(f"build_dir {root} is an existing file; give a new or empty folder")
+    if root.is_dir() and any(root.iterdir()):
+        raise OutputPathError(
+            f"build_dir {root} exists and is not empty; give a new or empty folder (rodlift "
+            "never deletes or overwrites what is there)"
+        )
+    return root
+
+
+def _build_root(build_dir: str | Path | None, tmp: str) -> Path:
+    """The folder the FMU's tree is built in: a fresh temporary one, or the user's
+    ``build_dir`` if it is new or empty (it is kept, for inspection)."""
+    if build_dir is None:
+        return Path(tmp)
+    root = check_build_dir(build_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    return root
 
 
 def build_fmu(
     spec: FmuSpec,
     out: str | Path,
     *,
+    fmi_version: int = 2,
     cc: str | None = None,
     opt: str = "-O2",
     build_dir: str | Path | None = None,
     stop_time: float | None = None,
     step_size: float = DEFAULT_STEP,
 ) -> Path:
-    """Generate, compile and zip ``spec`` into ``out``; returns the path."""
-    out = Path(out)
+    """Generate, compile and zip ``spec`` into ``out`` (written whole or not at all,
+    ``rodlift_drake.outputs.output_file``); returns the path."""
+    fmi_version = check_fmi_version(fmi_version)
+    out = check_output_file(out, FMU_SUFFIXES)
     with tempfile.TemporaryDirectory(prefix="rodlift_fmu_") as tmp:
-        root = Path(build_dir) if build_dir is not None else Path(tmp)
-        if root.exists() and build_dir is not None:
-            shutil.rmtree(root)
+        root = _build_root(build_dir, tmp)
         src = root / "sources"
-        src.mkdir(parents=True)
-        tag = _tag(spec)
+        src.mkdir()
+        tag = _tag(spec, fmi_version)
         model_c, model_h = codegen.generate(spec.functions, tag, src)
-        for name in WRAPPER_SOURCES[spec.component]:
+        wrapper = WRAPPERS[fmi_version]
+        for name in (wrapper, *COMMON_SOURCES, COMPONENT_SOURCES[spec.component]):
             shutil.copyfile(C_DIR / name, src / name)
-        source_files = ["rodlift_fmi2.c", model_c]
+        source_files = [wrapper, *model_c]
         sc = spec.scenario
+        common = {
+            "model_identifier": spec.model_identifier,
+            "description": spec.description,
+            "version": VERSION,
+            "generation_tool": f"rodlift_fmu {VERSION} (CasADi {ca.__version__})",
+            "stop_time": sc.duration if stop_time is None else stop_time,
+            "step_size": step_size,
+            "output_dependencies": spec.dependencies["outputs"],
+            "derivative_dependencies": spec.dependencies.get("derivatives", {}),
+            "initial_dependencies": spec.dependencies["initial"],
+        }
 
         def md(guid: str) -> str:
-            return model_description(
-                spec.layout,
-                model_identifier=spec.model_identifier,
-                guid=guid,
-                description=spec.description,
-                version=VERSION,
-                generation_tool=f"rodlift_fmu {VERSION} (CasADi {ca.__version__})",
-                source_files=source_files,
-                stop_time=sc.duration if stop_time is None else stop_time,
-                step_size=step_size,
-                output_dependencies=spec.dependencies["outputs"],
-                derivative_dependencies=spec.dependencies.get("derivatives", {}),
-                initial_dependencies=spec.dependencies["initial"],
-            )
+            if fmi_version == 3:
+                return model_description3(spec.layout, token=guid, **common)
+            return model_description(spec.layout, guid=guid, source_files=source_files, **common)
 
         def config(guid: str) -> str:
             return c_config(
-                spec.layout, guid=guid, model_name=spec.model_identifier, tag=tag, header=model_h
+                spec.layout,
+                guid=guid,
+                model_name=spec.model_identifier,
+                tag=tag,
+                headers=model_h,
+                fmi_version=fmi_version,
             )
 
+        if fmi_version == 3:
+            (src / "buildDescription.xml").write_text(
+                build_description3(spec.model_identifier, source_files)
+            )
         digest = hashlib.sha256()
         for name in sorted(p.name for p in src.iterdir()):
             digest.update(name.encode() + b"\0" + (src / name).read_bytes())
@@ -334,12 +405,12 @@ def build_fmu(
         (root / "modelDescription.xml").write_text(md(guid))
         doc = root / "documentation"
         doc.mkdir()
-        (doc / "index.html").write_text(_documentation(spec, guid))
-        plat, ext = platform_binary()
-        _compile(
-            src, source_files, root / "binaries" / plat / f"{spec.model_identifier}{ext}", cc, opt
-        )
-        _zip(root, out)
+        (doc / "index.html").write_text(_documentation(spec, guid, fmi_version))
+        plat, ext = platform_binary(fmi_version)
+        compiled = [(wrapper, opt), (model_c[0], opt), (model_c[1], DERIVATIVE_OPT)]
+        _compile(src, compiled, root / "binaries" / plat / f"{spec.model_identifier}{ext}", cc)
+        with output_file(out, FMU_SUFFIXES) as part:
+            write_zip(part, folder_entries(root))
     return out
 
 
@@ -348,18 +419,29 @@ def export_fmu(
     out: str | Path,
     component: str = "controller",
     *,
+    fmi_version: int = 2,
     plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
     cc: str | None = None,
     opt: str = "-O2",
     build_dir: str | Path | None = None,
 ) -> Path:
-    """Export the ``component`` ("controller" or "plant") of ``scenario`` as an FMU.
+    """Export the ``component`` ("controller" or "plant") of ``scenario`` as an FMU
+    (``fmi_version`` 2 or 3; Model Exchange and Co-Simulation in one file).
 
     Start values come from the scenario: the controller's constants
     (``controller_model``), gains, reference family and x0 (inputs); the
-    plant's constants and z0 = state_to_internal(x0). Returns ``out``."""
+    plant's constants and z0 = state_to_internal(x0). Before any work ``out`` is
+    checked (an ``.fmu`` path that may be written; an existing file is replaced
+    only when the new one is complete), ``build_dir`` must be new or empty, and
+    the scenario's reference must pass ``Scenario.check_feasibility``. Returns
+    ``out``."""
     if component not in COMPONENTS:
         raise InvalidInput(f"component must be one of {list(COMPONENTS)}, got {component!r}")
+    fmi_version = check_fmi_version(fmi_version)
+    out = check_output_file(out, FMU_SUFFIXES)
+    if build_dir is not None:
+        check_build_dir(build_dir)
     sc = load_scenario(scenario)
+    sc.check_feasibility()
     spec = controller_spec(sc) if component == "controller" else plant_spec(sc, plant_max_step)
-    return build_fmu(spec, out, cc=cc, opt=opt, build_dir=build_dir)
+    return build_fmu(spec, out, fmi_version=fmi_version, cc=cc, opt=opt, build_dir=build_dir)

@@ -1,31 +1,33 @@
 """An SSP 1.0 file (``.ssp``) with the plant FMU and the controller FMU of a scenario,
-connected in a closed loop: plant x.* -> controller x.*, controller u.* -> plant u.*.
+connected in a closed loop: plant x.* -> controller x.*, controller u.* -> plant
+u.*.
 
-Layout: ``SystemStructure.ssd`` and ``resources/plant.fmu``, ``resources/controller.fmu``
-(components ``plant`` and ``controller``). The default experiment is the
-scenario's duration; an OSP annotation gives libcosim the fixed step (1 ms by
-default). The FMUs carry the scenario's values as start values, so the SSP
-needs no parameter bindings.
+Layout: ``SystemStructure.ssd`` and ``resources/plant.fmu``,
+``resources/controller.fmu`` (components ``plant`` and ``controller``; FMI 2.0 or
+3.0, both of one version). The default experiment is the scenario's duration; an OSP
+annotation gives libcosim the fixed step (1 ms by default). The FMUs carry the
+scenario's values as start values, so the SSP needs no parameter bindings.
 """
 
 from __future__ import annotations
 
-import os
 import tempfile
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 from typing import Any
 
 from rodlift_drake.errors import InvalidInput
+from rodlift_drake.outputs import check_output_file, output_file
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu.build import (
     DEFAULT_PLANT_MAX_STEP,
     DEFAULT_STEP,
     VERSION,
     build_fmu,
+    check_fmi_version,
     controller_spec,
     plant_spec,
+    write_zip,
 )
 from rodlift_fmu.variables import input_names, state_names
 
@@ -34,12 +36,20 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
-def system_structure(sc: Scenario, step: float = DEFAULT_STEP) -> str:
+def connector_names(problem: str, fmi_version: int = 2) -> tuple[list[str], list[str]]:
+    """The connected variables (x, u): FMI 2.0 scalars, or the FMI 3.0 arrays ``x``, ``u``
+    (SSP 1.0 has no array connectors: one connector per FMI 3.0 variable, by name)."""
+    if fmi_version == 3:
+        return ["x"], ["u"]
+    return state_names(), input_names(problem)
+
+
+def system_structure(sc: Scenario, step: float = DEFAULT_STEP, fmi_version: int = 2) -> str:
     """The text of ``SystemStructure.ssd``."""
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("osp", OSP)
-    xs, us = state_names(), input_names(sc.problem)
+    xs, us = connector_names(sc.problem, fmi_version)
     root = ET.Element(
         f"{{{SSD}}}SystemStructureDescription",
         {
@@ -54,7 +64,7 @@ def system_structure(sc: Scenario, step: float = DEFAULT_STEP) -> str:
         {
             "name": "closed_loop",
             "description": f"rodlift closed loop, problem '{sc.problem}': plant x -> controller, "
-            "controller u -> plant (scenario " + sc.name + ")",
+            f"controller u -> plant (FMI {fmi_version}.0 FMUs; scenario {sc.name})",
         },
     )
     elements = ET.SubElement(system, f"{{{SSD}}}Elements")
@@ -97,34 +107,38 @@ def system_structure(sc: Scenario, step: float = DEFAULT_STEP) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+SSP_SUFFIXES = (".ssp",)
+
+
 def export_ssp(
     scenario: str | Path | dict[str, Any] | Scenario,
     out: str | Path,
     *,
+    fmi_version: int = 2,
     step: float = DEFAULT_STEP,
     plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
     cc: str | None = None,
     opt: str = "-O2",
 ) -> Path:
-    """Build both FMUs of ``scenario`` and write the ``.ssp`` to ``out``."""
+    """Build both FMUs of ``scenario`` (FMI ``fmi_version``) and write the ``.ssp`` to
+    ``out``, whole or not at all. ``out`` is checked and the reference must pass
+    ``Scenario.check_feasibility`` before any work."""
+    fmi_version = check_fmi_version(fmi_version)
     if not (step > 0):
         raise InvalidInput(f"step must be > 0, got {step!r}")
+    out = check_output_file(out, SSP_SUFFIXES)
     sc = load_scenario(scenario)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    sc.check_feasibility()
     with tempfile.TemporaryDirectory(prefix="rodlift_ssp_") as tmp:
-        res = Path(tmp) / "resources"
-        res.mkdir()
-        build_fmu(controller_spec(sc), res / "controller.fmu", cc=cc, opt=opt, step_size=step)
-        build_fmu(plant_spec(sc, plant_max_step), res / "plant.fmu", cc=cc, opt=opt, step_size=step)
-        part = out.with_name(f".{out.name}.tmp")
-        with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            info = zipfile.ZipInfo("SystemStructure.ssd", (2020, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            zf.writestr(info, system_structure(sc, step))
-            for name in ("controller.fmu", "plant.fmu"):
-                info = zipfile.ZipInfo(f"resources/{name}", (2020, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_STORED
-                zf.writestr(info, (res / name).read_bytes())
-        os.replace(part, out)
+        res = Path(tmp)
+        specs = {"controller": controller_spec(sc), "plant": plant_spec(sc, plant_max_step)}
+        for name, spec in specs.items():
+            build_fmu(
+                spec, res / f"{name}.fmu", fmi_version=fmi_version, cc=cc, opt=opt, step_size=step
+            )
+        entries = [("SystemStructure.ssd", system_structure(sc, step, fmi_version).encode(), True)]
+        # FMUs are zips already: stored, not compressed again
+        entries += [(f"resources/{n}.fmu", (res / f"{n}.fmu").read_bytes(), False) for n in specs]
+        with output_file(out, SSP_SUFFIXES) as part:
+            write_zip(part, entries)
     return out

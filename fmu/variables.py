@@ -220,6 +220,20 @@ def _param_variables(values: np.ndarray, variability: str, whose: str) -> list[V
     ]
 
 
+GAIN_LOOPS = {
+    "position": "position loop (bounded double integrator of the tracked point)",
+    "uav_attitude": "UAV attitude loop (on the sphere of the thrust axis)",
+    "rod_axis": "rod axis loop (on the sphere of the rod axis)",
+    "yaw": "UAV yaw-rate damping e3^T Omega' = -k_psi e3^T Omega (Remark 13)",
+    "spin": "optional rod spin damping by the axial joint torque (problem 1; 0 in the paper)",
+}
+
+
+def _gain_description(name: str) -> str:
+    loop, gain = name.split(".")
+    return f"{GAIN_LOOPS[loop]}, gain {gain}"
+
+
 def jet_names(problem: str) -> list[str]:
     prob = check_system(problem)
     blocks = ["p_star"] + (["r_star"] if prob.has_axis_reference else [])
@@ -307,7 +321,7 @@ def controller_layout(
             Variable(
                 f"gains.{name}",
                 "parameter",
-                f"controller gain {name} (CONTROL.md)",
+                f"controller gain {name}: {_gain_description(name)}",
                 float(gains[i]),
                 None,
                 "tunable",
@@ -465,3 +479,89 @@ def plant_layout(
     lay.offsets["RL_Z_QR"] = INTERNAL_SLICES["q_r"][0]
     lay.offsets["RL_Z_QUAV"] = INTERNAL_SLICES["q_R"][0]
     return lay.finish()
+
+
+# --- FMI 3.0: arrays ---------------------------------------------------------------
+
+
+@dataclass
+class Variable3:
+    """An FMI 3.0 variable: a scalar, or an array over consecutive FMI 2.0 variables of
+    the layout (the same Real or Boolean storage, so both versions share the C model)."""
+
+    name: str
+    vr: int
+    type: str  # Float64, Boolean
+    elements: list[Variable]  # the layout's variables, in order
+    description: str
+
+    @property
+    def first(self) -> Variable:
+        return self.elements[0]
+
+    @property
+    def count(self) -> int:
+        return len(self.elements)
+
+    @property
+    def is_array(self) -> bool:
+        return self.name in ARRAY_DESCRIPTIONS
+
+    @property
+    def unit(self) -> str | None:
+        units = {v.unit for v in self.elements}
+        return units.pop() if len(units) == 1 else None
+
+
+#: FMI 3.0 arrays: name -> description (the element order is that of the FMI 2.0 names).
+ARRAY_DESCRIPTIONS = {
+    "x": "state x (36, paper (4)): p, r (row-major), P, R (row-major), v, omega (rod body "
+    "frame), V, Omega (UAV body frame)",
+    "jet": "external reference jet (used if use_external_reference): d^k p*/dt^k, k = 0.."
+    "(4 or 6), then (problem 1) d^k r*/dt^k, k = 0..4, each x, y, z",
+    "u": "plant input u: total thrust U, UAV body torque tau (3) and, problem 1, the joint "
+    "torque tau_m (3, rod body frame)",
+    "position_error": "tracked point's error y[0:3] - y*[0:3]",
+    "T": "internal force T of (6a) at the joint, inertial",
+    "z": "internal state z (20): p, unit quaternions q_r, q_R (w, x, y, z), v, omega, Omega",
+    "der(z)": "time derivative of z",
+}
+
+
+def fmi3_name(name: str) -> str:
+    """The FMI 3.0 variable an FMI 2.0 variable belongs to (arrays by prefix)."""
+    if name.startswith("der(z."):
+        return "der(z)"
+    for prefix in ("x.", "jet.", "u.", "z."):
+        if name.startswith(prefix):
+            return prefix[:-1]
+    if name.startswith("position_error_"):
+        return "position_error"
+    if name in ("T_x", "T_y", "T_z"):
+        return "T"
+    return name
+
+
+def fmi3_variables(layout: Layout) -> list[Variable3]:
+    """Group the layout into FMI 3.0 variables. Value reference 0 is ``time``; then the
+    Float64 variables in storage order, then the Booleans."""
+    groups: list[Variable3] = []
+    for v in layout.variables:
+        name = fmi3_name(v.name)
+        if groups and groups[-1].name == name and groups[-1].type == "Float64" == _t3(v):
+            groups[-1].elements.append(v)
+            continue
+        desc = ARRAY_DESCRIPTIONS.get(name, v.description)
+        groups.append(Variable3(name, len(groups) + 1, _t3(v), [v], desc))
+    for g in groups:
+        kinds = {(v.role, v.variability, v.type) for v in g.elements}
+        assert len(kinds) == 1, (g.name, kinds)
+        if g.is_array:
+            g.description = (
+                f"{g.description}; elements: " + " ".join(v.name for v in g.elements) + ""
+            )
+    return groups
+
+
+def _t3(v: Variable) -> str:
+    return "Float64" if v.type == "Real" else "Boolean"

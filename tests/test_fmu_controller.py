@@ -459,7 +459,6 @@ def test_unsupported_functions_return_error_and_log(fmu):
     order = (ctypes.c_int * 1)(1)
     val = (ctypes.c_double * 1)(0.0)
     calls = {
-        "fmi2GetDirectionalDerivative": (vr, 1, vr, 1, val, val),
         "fmi2SetRealInputDerivatives": (vr, 1, order, val),
         "fmi2GetRealOutputDerivatives": (vr, 1, order, val),
         "fmi2CancelStep": (),

@@ -4,21 +4,35 @@
  *   RL_FN_REF(t, reference[9]) -> jet        (reference_jet_function: the paper's family)
  *   RL_FN_FB(x[36], jet, gains[17], params[9]) -> (u, V, W, position_error[3], rTn)
  *                                            (feedback_function with jet_input=True)
+ * and their generated forward (Jacobian-vector) and reverse (transposed) products
+ *   RL_FN_REF_FWD(t, reference, d reference) -> d jet
+ *   RL_FN_REF_ADJ(t, reference, jet adjoint) -> reference adjoint
+ *   RL_FN_FB_FWD(x, jet, gains, params, dx, d jet, d gains, d params) -> d outputs
+ *   RL_FN_FB_ADJ(x, jet, gains, params, output adjoints) -> adjoints of x, jet, gains, params
  * With use_external_reference = true the jet comes from the jet.* inputs instead.
  * Stateless: doStep only advances time; outputs are recomputed when an input, a
  * parameter or the time changed (direct feedthrough).
  *
- * Included by rodlift_fmi2.c (one translation unit); everything is static.
+ * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
 static int rl_model_setup(RLInstance *c) {
-    RLWork need = {4, 5, 0, 0};
+    RLWork need = {9, 5, 0, 0};
     casadi_int a = 0, r = 0, iw = 0, w = 0;
     RL_FN_REF_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
     RL_FN_FB_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
-    return rl_work_alloc(c, &need, RL_N_JET + 4);
+    RL_FN_REF_FWD_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_REF_ADJ_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_FB_FWD_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_FB_ADJ_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    /* the jet and a jet derivative/adjoint */
+    return rl_work_alloc(c, &need, 2 * RL_N_JET);
 }
 
 static void rl_controller_fail_outputs(RLInstance *c) {
@@ -97,4 +111,92 @@ static int rl_model_step(RLInstance *c, double t, double h) {
     (void)t;
     (void)h;
     return 0; /* stateless */
+}
+
+/* The jet the controller used: the jet.* inputs, or the built-in reference at t
+ * (into buf). NULL if the reference cannot be evaluated. */
+static const double *rl_controller_jet(RLInstance *c, double *buf) {
+    double t = c->d.time;
+    if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) return c->d.r + RL_VR_JET;
+    c->arg[0] = &t;
+    c->arg[1] = c->d.r + RL_VR_REFERENCE;
+    c->res[0] = buf;
+    if (RL_FN_REF((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0)
+        return NULL;
+    return buf;
+}
+
+/* sens[outputs] = d outputs / d (x, jet, gains, params, reference) . seed; 0 on success */
+static int rl_model_forward(RLInstance *c, const double *seed, double *sens) {
+    double *r = c->d.r;
+    double *djet_buf = c->scratch + RL_N_JET;
+    double t = c->d.time, drtn_local = 0.0;
+    const double *jet = rl_controller_jet(c, c->scratch), *djet;
+    if (jet == NULL) return 1;
+    if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) {
+        djet = seed + RL_VR_JET;
+    } else {
+        c->arg[0] = &t;
+        c->arg[1] = r + RL_VR_REFERENCE;
+        c->arg[2] = seed + RL_VR_REFERENCE;
+        c->res[0] = djet_buf;
+        if (RL_FN_REF_FWD((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0)
+            return 1;
+        djet = djet_buf;
+    }
+    c->arg[0] = r + RL_VR_X;
+    c->arg[1] = jet;
+    c->arg[2] = r + RL_VR_GAINS;
+    c->arg[3] = r + RL_VR_PARAMS;
+    c->arg[4] = seed + RL_VR_X;
+    c->arg[5] = djet;
+    c->arg[6] = seed + RL_VR_GAINS;
+    c->arg[7] = seed + RL_VR_PARAMS;
+    c->res[0] = sens + RL_VR_U;
+    c->res[1] = sens + RL_VR_LYAPUNOV;
+    c->res[2] = sens + RL_VR_LYAPUNOV_RATE;
+    c->res[3] = sens + RL_VR_POSITION_ERROR;
+#if RL_VR_RTN >= 0
+    c->res[4] = sens + RL_VR_RTN;
+#else
+    c->res[4] = &drtn_local;
+#endif
+    (void)drtn_local;
+    return RL_FN_FB_FWD((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0;
+}
+
+/* sens[knowns] = (d outputs / d knowns)^T . adj[outputs]; 0 on success */
+static int rl_model_reverse(RLInstance *c, const double *adj, double *sens) {
+    double *r = c->d.r;
+    double *ajet_buf = c->scratch + RL_N_JET;
+    double t = c->d.time, artn_zero = 0.0;
+    const double *jet = rl_controller_jet(c, c->scratch);
+    int external = c->d.b[RL_VB_USE_EXTERNAL_REFERENCE];
+    if (jet == NULL) return 1;
+    c->arg[0] = r + RL_VR_X;
+    c->arg[1] = jet;
+    c->arg[2] = r + RL_VR_GAINS;
+    c->arg[3] = r + RL_VR_PARAMS;
+    c->arg[4] = adj + RL_VR_U;
+    c->arg[5] = adj + RL_VR_LYAPUNOV;
+    c->arg[6] = adj + RL_VR_LYAPUNOV_RATE;
+    c->arg[7] = adj + RL_VR_POSITION_ERROR;
+#if RL_VR_RTN >= 0
+    c->arg[8] = adj + RL_VR_RTN;
+#else
+    c->arg[8] = &artn_zero; /* rTn is no output of problem 1 */
+#endif
+    (void)artn_zero;
+    c->res[0] = sens + RL_VR_X;
+    c->res[1] = external ? sens + RL_VR_JET : ajet_buf;
+    c->res[2] = sens + RL_VR_GAINS;
+    c->res[3] = sens + RL_VR_PARAMS;
+    if (RL_FN_FB_ADJ((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0)
+        return 1;
+    if (external) return 0;
+    c->arg[0] = &t;
+    c->arg[1] = r + RL_VR_REFERENCE;
+    c->arg[2] = ajet_buf;
+    c->res[0] = sens + RL_VR_REFERENCE;
+    return RL_FN_REF_ADJ((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0;
 }

@@ -5,6 +5,9 @@
  *   RL_FN_ZDOT(z, u, params) -> z'           (the ME derivatives)
  *   RL_FN_XOFZ(z, params) -> x[36]           (the outputs; normalises the quaternions)
  *   RL_FN_TENSION(x, u, params) -> T[3]      (the internal force of (6a))
+ * and the generated forward and reverse products of all three, composed:
+ *   RL_FN_FWD(z, u, params, dz, du, d params) -> (dx, dT, d z')
+ *   RL_FN_ADJ(z, u, params, x adjoint, T adjoint, z' adjoint) -> adjoints of z, u, params
  *
  * Co-Simulation integrator: classical fixed-step Runge-Kutta 4 with the input
  * held constant over the communication step (zero-order hold), in
@@ -14,19 +17,23 @@
  * both quaternions are renormalised after every substep (the exact flow keeps
  * them unit; the outputs do not depend on their norm).
  *
- * Included by rodlift_fmi2.c (one translation unit); everything is static.
+ * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
 #define RL_MAX_SUBSTEPS 100000000.0
 
 static int rl_model_setup(RLInstance *c) {
-    RLWork need = {3, 1, 0, 0};
+    RLWork need = {6, 3, 0, 0};
     casadi_int a = 0, r = 0, iw = 0, w = 0;
     RL_FN_ZDOT_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
     RL_FN_XOFZ_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
     RL_FN_TENSION_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_FWD_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+    RL_FN_ADJ_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
     /* z, zt, k1..k4 */
     return rl_work_alloc(c, &need, 6 * RL_N_STATES);
@@ -109,7 +116,7 @@ static int rl_model_step(RLInstance *c, double t, double h) {
     long n, s;
     int i;
     if (!(ratio < RL_MAX_SUBSTEPS)) {
-        rl_error(c, "fmi2DoStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
+        rl_error(c, "doStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
                  h, c->d.r[RL_VR_MAX_STEP]);
         return 1;
     }
@@ -130,7 +137,7 @@ static int rl_model_step(RLInstance *c, double t, double h) {
             z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         for (i = 0; i < RL_N_STATES; ++i) {
             if (!rl_finite(z[i])) {
-                rl_error(c, "fmi2DoStep: the state %s became non-finite in the step from t = %g "
+                rl_error(c, "doStep: the state %s became non-finite in the step from t = %g "
                             "(substep %ld of %ld); the input u is probably too large",
                          RL_REALS[RL_VR_STATES + i].name, t, s + 1, n);
                 return 1;
@@ -143,6 +150,36 @@ static int rl_model_step(RLInstance *c, double t, double h) {
     memcpy(c->d.r + RL_VR_STATES, z, RL_N_STATES * sizeof(double));
     return 0;
 fail:
-    rl_error(c, "fmi2DoStep: the derivatives could not be evaluated in the step from t = %g", t);
+    rl_error(c, "doStep: the derivatives could not be evaluated in the step from t = %g", t);
     return 1;
+}
+
+/* sens[x, T, z'] = d (x, T, z') / d (z, u, params) . seed; 0 on success */
+static int rl_model_forward(RLInstance *c, const double *seed, double *sens) {
+    double *r = c->d.r;
+    c->arg[0] = r + RL_VR_STATES;
+    c->arg[1] = r + RL_VR_U;
+    c->arg[2] = r + RL_VR_PARAMS;
+    c->arg[3] = seed + RL_VR_STATES;
+    c->arg[4] = seed + RL_VR_U;
+    c->arg[5] = seed + RL_VR_PARAMS;
+    c->res[0] = sens + RL_VR_XOUT;
+    c->res[1] = sens + RL_VR_TENSION;
+    c->res[2] = sens + RL_VR_DERIVATIVES;
+    return RL_FN_FWD((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0;
+}
+
+/* sens[z, u, params] = (d (x, T, z') / d (z, u, params))^T . adj; 0 on success */
+static int rl_model_reverse(RLInstance *c, const double *adj, double *sens) {
+    double *r = c->d.r;
+    c->arg[0] = r + RL_VR_STATES;
+    c->arg[1] = r + RL_VR_U;
+    c->arg[2] = r + RL_VR_PARAMS;
+    c->arg[3] = adj + RL_VR_XOUT;
+    c->arg[4] = adj + RL_VR_TENSION;
+    c->arg[5] = adj + RL_VR_DERIVATIVES;
+    c->res[0] = sens + RL_VR_STATES;
+    c->res[1] = sens + RL_VR_U;
+    c->res[2] = sens + RL_VR_PARAMS;
+    return RL_FN_ADJ((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0;
 }

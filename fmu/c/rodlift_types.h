@@ -1,15 +1,16 @@
-/* rodlift FMI 2.0 wrapper: types shared by the wrapper (rodlift_fmi2.c), the
- * generated configuration (rodlift_config.h) and the component models
- * (rodlift_controller.h, rodlift_plant.h).
+/* rodlift FMU wrappers: types shared by the version-neutral core (rodlift_core.h),
+ * the FMI 2.0 and FMI 3.0 wrappers (rodlift_fmi2.c, rodlift_fmi3.c), the generated
+ * configuration (rodlift_config.h) and the component models (rodlift_controller.h,
+ * rodlift_plant.h).
  *
- * Everything lives in one translation unit (rodlift_fmi2.c includes the
+ * Everything lives in one translation unit (the wrapper includes the core, the
  * configuration and the component), so that every helper is `static`; the only
  * other translation unit is the CasADi-generated model code, whose symbols
  * carry a prefix unique to the FMU. No global or thread-local mutable state:
  * all state is in the instance.
  */
-#ifndef RODLIFT_FMI2_H
-#define RODLIFT_FMI2_H
+#ifndef RODLIFT_TYPES_H
+#define RODLIFT_TYPES_H
 
 /* causality / role of a Real variable */
 enum {
@@ -45,5 +46,16 @@ typedef struct {
     int variability;
     int start;
 } RLBoolInfo;
+
+/* FMI 3.0: one variable (scalar or array) = a run of `count` consecutive entries
+ * of the Real (or Boolean) storage, starting at `first` */
+enum { RL_TYPE_TIME = 0, RL_TYPE_FLOAT64 = 1, RL_TYPE_BOOLEAN = 2 };
+
+typedef struct {
+    const char *name;
+    int type;
+    int first;
+    int count;
+} RLVariable;
 
 #endif
