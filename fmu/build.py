@@ -223,9 +223,10 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
     )
 
 
-def _tag(spec: FmuSpec, fmi_version: int) -> str:
+def _tag(spec: FmuSpec, fmi_version: int, arrays: bool) -> str:
     data = {
         "fmi_version": fmi_version,
+        "arrays": arrays,
         "component": spec.component,
         "problem": spec.scenario.problem,
         "laws": spec.scenario.laws,
@@ -344,6 +345,7 @@ def build_fmu(
     out: str | Path,
     *,
     fmi_version: int = 2,
+    fmi3_arrays: bool = True,
     cc: str | None = None,
     opt: str = "-O2",
     build_dir: str | Path | None = None,
@@ -358,7 +360,7 @@ def build_fmu(
         root = _build_root(build_dir, tmp)
         src = root / "sources"
         src.mkdir()
-        tag = _tag(spec, fmi_version)
+        tag = _tag(spec, fmi_version, fmi3_arrays)
         model_c, model_h = codegen.generate(spec.functions, tag, src)
         wrapper = WRAPPERS[fmi_version]
         for name in (wrapper, *COMMON_SOURCES, COMPONENT_SOURCES[spec.component]):
@@ -379,7 +381,7 @@ def build_fmu(
 
         def md(guid: str) -> str:
             if fmi_version == 3:
-                return model_description3(spec.layout, token=guid, **common)
+                return model_description3(spec.layout, token=guid, arrays=fmi3_arrays, **common)
             return model_description(spec.layout, guid=guid, source_files=source_files, **common)
 
         def config(guid: str) -> str:
@@ -390,6 +392,7 @@ def build_fmu(
                 tag=tag,
                 headers=model_h,
                 fmi_version=fmi_version,
+                arrays=fmi3_arrays,
             )
 
         if fmi_version == 3:
@@ -420,13 +423,16 @@ def export_fmu(
     component: str = "controller",
     *,
     fmi_version: int = 2,
+    fmi3_arrays: bool = True,
     plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
     cc: str | None = None,
     opt: str = "-O2",
     build_dir: str | Path | None = None,
 ) -> Path:
     """Export the ``component`` ("controller" or "plant") of ``scenario`` as an FMU
-    (``fmi_version`` 2 or 3; Model Exchange and Co-Simulation in one file).
+    (``fmi_version`` 2 or 3; Model Exchange and Co-Simulation in one file). FMI 3.0
+    declares x, u, z ... as arrays, or with ``fmi3_arrays=False`` as the FMI 2.0
+    scalars (for importers without array support, such as ecos 0.7).
 
     Start values come from the scenario: the controller's constants
     (``controller_model``), gains, reference family and x0 (inputs); the
@@ -444,4 +450,12 @@ def export_fmu(
     sc = load_scenario(scenario)
     sc.check_feasibility()
     spec = controller_spec(sc) if component == "controller" else plant_spec(sc, plant_max_step)
-    return build_fmu(spec, out, fmi_version=fmi_version, cc=cc, opt=opt, build_dir=build_dir)
+    return build_fmu(
+        spec,
+        out,
+        fmi_version=fmi_version,
+        fmi3_arrays=fmi3_arrays,
+        cc=cc,
+        opt=opt,
+        build_dir=build_dir,
+    )

@@ -1,26 +1,37 @@
-"""Closed-loop co-simulation of the plant FMU and the controller FMU in external
-masters, and the paper's error measures of the result.
+"""Closed-loop co-simulation of a rodlift plant FMU and controller FMU (FMI 2.0 or
+3.0) in an external master, the paper's error measures of the run, and its files.
 
-- ``run_fmpy``: a master loop of our own on fmpy's ``FMU2Slave`` API, Gauss-Seidel
-  (at each communication point: plant outputs x -> controller inputs, controller
-  outputs u -> plant inputs, then both step), so the plant sees u(t_k, x_k): no
-  delay, only the zero-order hold of u over the step.
-- ``run_libcosim`` (OSP libcosim, ``libcosimpy``) and ``run_ecos`` (``ecospy``): their
-  fixed-step algorithms exchange values Jacobi-style after each step, so the
-  plant integrates [t_k, t_k+1] with the controller's output computed from
-  x_{k-1}: a delay of one communication step on top of the hold.
-- ``run_ssp_libcosim`` / ``run_ssp_ecos``: the same from an ``.ssp`` file.
+Masters (``MASTERS``):
 
-Each returns a ``CosimResult`` sampled every ``log_every`` communication steps.
+- ``fmpy``: our own master loop on fmpy's slaves, Gauss-Seidel (at each
+  communication point: plant outputs x -> controller inputs, controller outputs u ->
+  plant inputs, then both step), so the plant sees u(t_k, x_k): no delay, only the
+  zero-order hold of u over the step. FMI 2.0 and 3.0.
+- ``libcosim`` (OSP libcosim, ``libcosimpy``; FMI 1.0/2.0 only) and ``ecos``
+  (``ecospy``): their fixed-step algorithms exchange values Jacobi-style after each
+  step, so the plant integrates [t_k, t_k+1] with the controller's output computed
+  from x_{k-1}: a delay of one communication step on top of the hold.
+
+``cosimulate(plant, controller, master)`` runs two FMUs, ``cosimulate_ssp(ssp,
+master)`` the ``.ssp`` of ``rodlift export-ssp`` (libcosim and ecos read the SSP
+themselves; the fmpy master runs its two FMUs). Each returns a ``CosimResult``
+sampled every ``log_every`` communication steps. ``metrics(result)`` computes the
+run's error measures with ``rodlift_drake.metrics.summary_metrics`` from nothing but
+the FMUs: the plant FMU's constants and the controller FMU's built-in reference
+(its ``reference.*`` start values). ``write_outputs(result, out)`` writes ``log.csv``
+and ``summary.json`` as one set (``rodlift_drake.outputs.output_directory``); the
+command ``rodlift cosim LOOP.ssp --master ... --out DIR`` does all of it.
 ``libcosimpy`` and ``ecospy`` are imported only when their master is used.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
 import time
+import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +39,29 @@ from typing import Any
 
 import numpy as np
 
-from rodlift_drake.errors import InvalidInput
-from rodlift_drake.scenario import Scenario, load_scenario
+from rodlift_drake.errors import InvalidInput, ToolError
+from rodlift_drake.outputs import output_directory
+from rodlift_fmu.access import FmuInstance, Port, read_ports
+from rodlift_fmu.variables import input_names, state_names
 
-TAIL_SECONDS = 2.0
+MASTERS = ("fmpy", "libcosim", "ecos")
+DEFAULT_STEP = 1e-3
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+
+
+@dataclass
+class LoopInfo:
+    """What the two FMUs say about the loop they form."""
+
+    problem: str
+    fmi_version: int
+    plant_params: np.ndarray  # the plant FMU's constants m .. g
+    reference: np.ndarray  # the controller FMU's reference family (start values)
+    external_reference: bool  # the controller's use_external_reference start value
+    x0: np.ndarray  # the plant's initial x (the controller's x start values)
+    stop_time: float | None
+    fmi3_arrays: bool  # FMI 3.0 with array variables (x, u as one variable each)
 
 
 @dataclass
@@ -41,258 +71,258 @@ class CosimResult:
     x: np.ndarray  # (36, N)
     u: np.ndarray  # (nu, N)
     wall_time_s: float
+    loop: LoopInfo
     info: dict[str, Any] = field(default_factory=dict)
 
 
-def _variables(fmu: str | Path) -> tuple[Any, dict[str, Any]]:
+def _md(path: str | Path) -> Any:
     from fmpy import read_model_description
 
-    md = read_model_description(str(fmu))
-    return md, {v.name: v for v in md.modelVariables}
+    return read_model_description(str(path))
 
 
-def _x_names() -> list[str]:
-    from rodlift_fmu.variables import state_names
+def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
+    """Check that the two FMUs are a rodlift plant and controller of one problem and FMI
+    version, and read the loop's constants from their start values."""
+    from rodlift_drake.params import FIELDS
 
-    return state_names()
+    pmd, cmd = _md(plant_fmu), _md(controller_fmu)
+    versions = {int(md.fmiVersion[0]) for md in (pmd, cmd)}
+    if len(versions) != 1:
+        raise InvalidInput("the plant and controller FMUs must be of the same FMI version")
+    pp, cp = read_ports(pmd), read_ports(cmd)
+    for what, ports, need in (
+        ("plant", pp, ("x", "u", "z", "m")),
+        ("controller", cp, ("x", "u", "reference.omega")),
+    ):
+        if any(n not in ports for n in need):
+            raise InvalidInput(f"{what} FMU: not a rodlift {what} (missing {need})")
+    problem = "manipulator" if pp["u"].size == 7 else "slung"
+    if cp["u"].size != pp["u"].size:
+        raise InvalidInput("the plant and controller FMUs are of different problems")
+    from rodlift_drake.model.references import REFERENCE_FIELDS
+
+    reference = np.array([cp[f"reference.{n}"].start[0] for n in REFERENCE_FIELDS])
+    ext = cp["use_external_reference"].start
+    return LoopInfo(
+        problem=problem,
+        fmi_version=versions.pop(),
+        plant_params=np.array([pp[n].start[0] for n in FIELDS]),
+        reference=reference,
+        external_reference=bool(ext and ext[0]),
+        x0=np.array(cp["x"].start, dtype=float),
+        stop_time=_stop_time(pmd),
+        fmi3_arrays=len(pp["x"].vrs) == 1,
+    )
 
 
-def _u_names(problem: str) -> list[str]:
-    from rodlift_fmu.variables import input_names
-
-    return input_names(problem)
-
-
-def _problem_of(md: Any) -> str:
-    """Problem 1 has the joint torque inputs/outputs u.tau_m_*."""
-    names = {v.name for v in md.modelVariables}
-    return "manipulator" if "u.tau_m_x" in names else "slung"
+def _stop_time(md: Any) -> float | None:
+    exp = md.defaultExperiment
+    return None if exp is None or exp.stopTime is None else float(exp.stopTime)
 
 
 def _steps(duration: float, step: float) -> int:
+    if not (step > 0 and np.isfinite(step)):
+        raise InvalidInput(f"step must be finite and > 0, got {step!r}")
     n = int(round(duration / step))
     if n <= 0 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
         raise InvalidInput(f"duration {duration} must be a whole number of steps {step}")
     return n
 
 
-def run_fmpy(
-    plant_fmu: str | Path,
-    controller_fmu: str | Path,
-    duration: float,
-    step: float = 1e-3,
-    log_every: int = 10,
-) -> CosimResult:
-    """Our own Gauss-Seidel master on fmpy's FMU2Slave (see the module docstring)."""
-    from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
-
-    n = _steps(duration, step)
-    pmd, pvars = _variables(plant_fmu)
-    cmd, cvars = _variables(controller_fmu)
-    problem = _problem_of(pmd)
-    xs, us = _x_names(), _u_names(problem)
-    dirs = [extract(str(plant_fmu)), extract(str(controller_fmu))]
-    try:
-        plant = FMU2Slave(
-            guid=pmd.guid,
-            unzipDirectory=dirs[0],
-            modelIdentifier=pmd.coSimulation.modelIdentifier,
-            instanceName="plant",
-        )
-        ctrl = FMU2Slave(
-            guid=cmd.guid,
-            unzipDirectory=dirs[1],
-            modelIdentifier=cmd.coSimulation.modelIdentifier,
-            instanceName="controller",
-        )
-        p_x = [pvars[s].valueReference for s in xs]
-        p_u = [pvars[s].valueReference for s in us]
-        c_x = [cvars[s].valueReference for s in xs]
-        c_u = [cvars[s].valueReference for s in us]
-        start = time.perf_counter()
-        for fmu in (plant, ctrl):
-            fmu.instantiate()
-            fmu.setupExperiment(startTime=0.0, stopTime=duration)
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
-        times, x_log, u_log = [], [], []
-        for k in range(n + 1):
-            t = k * step
-            x = plant.getReal(p_x)
-            ctrl.setReal(c_x, x)
-            u = ctrl.getReal(c_u)
-            if k % log_every == 0 or k == n:
-                times.append(t)
-                x_log.append(x)
-                u_log.append(u)
-            if k == n:
-                break
-            plant.setReal(p_u, u)
-            plant.doStep(t, step)
-            ctrl.doStep(t, step)
-        wall = time.perf_counter() - start
-        for fmu in (plant, ctrl):
-            fmu.terminate()
-            fmu.freeInstance()
-    finally:
-        for d in dirs:
-            shutil.rmtree(d, ignore_errors=True)
+def _result(master: str, loop: LoopInfo, samples: list, wall: float, info: dict) -> CosimResult:
+    times, xs, us = zip(*samples, strict=True)
     return CosimResult(
-        "fmpy",
+        master,
         np.array(times),
-        np.array(x_log).T,
-        np.array(u_log).T,
+        np.array(xs, dtype=float).T,
+        np.array(us, dtype=float).T,
         wall,
-        {"algorithm": "Gauss-Seidel (own loop)", "steps": n},
+        loop,
+        info,
     )
 
 
-def _libcosim_quiet() -> None:
-    """libcosim logs every FMI call at its default level (slow, and noisy)."""
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-
-    log_output_level(CosimLogLevel.WARNING)
+# --- fmpy: our own Gauss-Seidel master ------------------------------------------------------
 
 
-def _libcosim_run(
+def _run_fmpy(
+    plant_fmu: Path, controller_fmu: Path, loop: LoopInfo, n: int, step: float, log_every: int
+) -> CosimResult:
+    duration = n * step
+    plant = FmuInstance(plant_fmu, "cs", "plant")
+    try:
+        ctrl = FmuInstance(controller_fmu, "cs", "controller")
+    except BaseException:
+        plant.close()
+        raise
+    try:
+        start = time.perf_counter()
+        plant.start(0.0, duration)
+        ctrl.start(0.0, duration)
+        samples = []
+        for k in range(n + 1):
+            t = k * step
+            x = plant.get("x")
+            ctrl.set("x", x)
+            u = ctrl.get("u")
+            if k % log_every == 0 or k == n:
+                samples.append((t, x, u))
+            if k == n:
+                break
+            plant.set("u", u)
+            plant.do_step(t, step)
+            ctrl.do_step(t, step)
+        wall = time.perf_counter() - start
+        for f in (plant, ctrl):
+            f.fmu.terminate()
+    finally:
+        plant.close()
+        ctrl.close()
+    return _result("fmpy", loop, samples, wall, {"algorithm": "Gauss-Seidel (own loop)"})
+
+
+# --- libcosim ------------------------------------------------------------------------------
+
+
+def _libcosim() -> Any:
+    try:
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    except ImportError as exc:
+        raise ToolError(f"the libcosim master needs libcosimpy ({exc})") from exc
+    log_output_level(CosimLogLevel.WARNING)  # it logs every FMI call by default (slow)
+    import libcosimpy
+
+    return libcosimpy
+
+
+def _libcosim_error(what: str) -> ToolError:
+    from libcosimpy._internal import get_last_error_message
+
+    return ToolError(f"libcosim {what}: {get_last_error_message()}")
+
+
+def _step_ns(step: float) -> int:
+    step_ns = int(round(step * 1e9))
+    if step_ns <= 0 or abs(step_ns - step * 1e9) > 1e-3:
+        raise InvalidInput(f"libcosim needs a whole number of nanoseconds, got step {step}")
+    return step_ns
+
+
+def _run_libcosim(
     execution: Any,
     plant: int,
     ctrl: int,
-    pvars: dict,
-    cvars: dict,
-    problem: str,
+    pports: dict[str, Port],
+    cports: dict[str, Port],
+    loop: LoopInfo,
     n: int,
     step: float,
     log_every: int,
-    x0: np.ndarray,
-    master: str,
 ) -> CosimResult:
+    """The one libcosim runner (an execution built from two FMUs or read from an SSP)."""
     from libcosimpy.CosimObserver import CosimObserver
 
-    xs, us = _x_names(), _u_names(problem)
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
-    p_x = [pvars[s].valueReference for s in xs]
-    c_u = [cvars[s].valueReference for s in us]
-    times, x_log, u_log = [], [], []
+    p_x, c_u = pports["x"].vrs, cports["u"].vrs
+    samples = []
     start = time.perf_counter()
     k = 0
     while k < n:
         chunk = min(log_every, n - k)
         if not execution.step(chunk):
-            from libcosimpy._internal import get_last_error_message
-
-            raise RuntimeError(f"libcosim step failed at step {k}: {get_last_error_message()}")
+            raise _libcosim_error(f"step failed at step {k}")
         if k == 0:  # values after initialisation are only observable after a step
-            times.append(0.0)
-            x_log.append(np.asarray(x0, dtype=float))
-            u_log.append(np.full(len(us), np.nan))
+            samples.append((0.0, loop.x0, np.full(len(c_u), np.nan)))
         k += chunk
-        times.append(k * step)
-        x_log.append(observer.last_real_values(plant, p_x))
-        u_log.append(observer.last_real_values(ctrl, c_u))
+        samples.append(
+            (k * step, observer.last_real_values(plant, p_x), observer.last_real_values(ctrl, c_u))
+        )
     wall = time.perf_counter() - start
     execution.stop()
-    return CosimResult(
-        master,
-        np.array(times),
-        np.array(x_log, dtype=float).T,
-        np.array(u_log, dtype=float).T,
-        wall,
-        {"algorithm": "fixed-step (Jacobi)", "steps": n},
-    )
+    return _result("libcosim", loop, samples, wall, {"algorithm": "fixed-step (Jacobi)"})
 
 
-def run_libcosim(
-    plant_fmu: str | Path,
-    controller_fmu: str | Path,
-    duration: float,
-    step: float = 1e-3,
-    log_every: int = 10,
+def _libcosim_fmus(
+    plant_fmu: Path, controller_fmu: Path, loop: LoopInfo, n: int, step: float, log_every: int
 ) -> CosimResult:
-    """OSP libcosim's fixed-step master (times in integer nanoseconds)."""
+    _libcosim()
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    _libcosim_quiet()
-    n = _steps(duration, step)
-    step_ns = int(round(step * 1e9))
-    if step_ns <= 0 or abs(step_ns - step * 1e9) > 1e-3:
-        raise InvalidInput(f"libcosim needs a whole number of nanoseconds, got step {step}")
-    pmd, pvars = _variables(plant_fmu)
-    _, cvars = _variables(controller_fmu)
-    problem = _problem_of(pmd)
-    execution = CosimExecution.from_step_size(step_ns)
+    pports, cports = read_ports(_md(plant_fmu)), read_ports(_md(controller_fmu))
+    execution = CosimExecution.from_step_size(_step_ns(step))
     plant = execution.add_local_slave(CosimLocalSlave(str(plant_fmu), "plant"))
     ctrl = execution.add_local_slave(CosimLocalSlave(str(controller_fmu), "controller"))
     if plant < 0 or ctrl < 0:
-        from libcosimpy._internal import get_last_error_message
-
-        raise RuntimeError(f"libcosim could not load the FMUs: {get_last_error_message()}")
-    for s in _x_names():
-        execution.connect_real_variables(
-            plant, pvars[s].valueReference, ctrl, cvars[s].valueReference
-        )
-    for s in _u_names(problem):
-        execution.connect_real_variables(
-            ctrl, cvars[s].valueReference, plant, pvars[s].valueReference
-        )
-    x0 = np.array([cvars[s].start for s in _x_names()], dtype=float)
-    return _libcosim_run(
-        execution, plant, ctrl, pvars, cvars, problem, n, step, log_every, x0, "libcosim"
-    )
+        raise _libcosim_error("could not load the FMUs")
+    for src, dst, port in ((plant, ctrl, "x"), (ctrl, plant, "u")):
+        a = pports if src == plant else cports
+        b = cports if src == plant else pports
+        for va, vb in zip(a[port].vrs, b[port].vrs, strict=True):
+            execution.connect_real_variables(src, va, dst, vb)
+    return _run_libcosim(execution, plant, ctrl, pports, cports, loop, n, step, log_every)
 
 
-def run_ssp_libcosim(
-    ssp: str | Path, duration: float, step: float = 1e-3, log_every: int = 10
-) -> CosimResult:
-    """The ``.ssp`` of ``export_ssp`` in libcosim (instances ``plant`` and ``controller``)."""
+def _libcosim_ssp(folder: Path, loop: LoopInfo, n: int, step: float, log_every: int) -> CosimResult:
+    _libcosim()
     from libcosimpy.CosimExecution import CosimExecution
 
-    _libcosim_quiet()
-    n = _steps(duration, step)
-    tmp = tempfile.mkdtemp(prefix="rodlift_ssp_")
+    execution = CosimExecution.from_ssp_file(str(folder), _step_ns(step))
+    plant = execution.slave_index_from_instance_name("plant")
+    ctrl = execution.slave_index_from_instance_name("controller")
+    if plant < 0 or ctrl < 0:
+        raise _libcosim_error("could not load the SSP")
+    pports = read_ports(_md(folder / "resources" / "plant.fmu"))
+    cports = read_ports(_md(folder / "resources" / "controller.fmu"))
+    result = _run_libcosim(execution, plant, ctrl, pports, cports, loop, n, step, log_every)
+    del execution
+    return result
+
+
+# --- ecos ----------------------------------------------------------------------------------
+
+
+def _ecos() -> Any:
     try:
-        with zipfile.ZipFile(ssp) as zf:
-            zf.extractall(tmp)
-        execution = CosimExecution.from_ssp_file(tmp, int(round(step * 1e9)))
-        plant = execution.slave_index_from_instance_name("plant")
-        ctrl = execution.slave_index_from_instance_name("controller")
-        pmd, pvars = _variables(Path(tmp) / "resources" / "plant.fmu")
-        _, cvars = _variables(Path(tmp) / "resources" / "controller.fmu")
-        x0 = np.array([cvars[s].start for s in _x_names()], dtype=float)
-        result = _libcosim_run(
-            execution,
-            plant,
-            ctrl,
-            pvars,
-            cvars,
-            _problem_of(pmd),
-            n,
-            step,
-            log_every,
-            x0,
-            "libcosim (SSP)",
-        )
-        del execution
-        return result
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        import ecospy
+    except (ImportError, OSError) as exc:  # OSError: the system library libtbb12 is missing
+        raise ToolError(
+            f"the ecos master needs ecospy and the system library libtbb12 ({exc})"
+        ) from exc
+    return ecospy
 
 
-def _ecos_run(
-    sim: Any, problem: str, n: int, step: float, log_every: int, master: str
-) -> CosimResult:
-    xs, us = _x_names(), _u_names(problem)
+ECOS_ARRAYS = (
+    "ecos (ecospy 0.7) does not support FMI 3.0 array variables: it calls fmi3GetFloat64 and "
+    "fmi3SetFloat64 with one value per value reference (it ignores <Dimension>) and goes on "
+    "with stale values when the FMU refuses the call; export the FMUs with "
+    "--fmi3-scalars (fmi3_arrays=False) to run FMI 3.0 in ecos"
+)
+
+
+def ecos_names(loop: LoopInfo) -> tuple[list[str], list[str]]:
+    """The scalar variables ecos connects and reads (the FMI 2.0 names)."""
+    if loop.fmi3_arrays:
+        raise InvalidInput(ECOS_ARRAYS)
+    return state_names(), input_names(loop.problem)
+
+
+def _run_ecos(sim: Any, loop: LoopInfo, n: int, step: float, log_every: int) -> CosimResult:
+    xs, us = ecos_names(loop)
     start = time.perf_counter()
     sim.init()
-    times, x_log, u_log = [], [], []
+    samples = []
 
     def sample(k: int) -> None:
-        times.append(k * step)
-        x_log.append([sim.get_real(f"plant::{s}") for s in xs])
-        u_log.append([sim.get_real(f"controller::{s}") for s in us])
+        samples.append(
+            (
+                k * step,
+                [sim.get_real(f"plant::{s}") for s in xs],
+                [sim.get_real(f"controller::{s}") for s in us],
+            )
+        )
 
     sample(0)
     k = 0
@@ -302,85 +332,210 @@ def _ecos_run(
         k += chunk
         sample(k)
     wall = time.perf_counter() - start
+    final = sim.get_time()
     sim.terminate()
-    return CosimResult(
-        master,
-        np.array(times),
-        np.array(x_log, dtype=float).T,
-        np.array(u_log, dtype=float).T,
-        wall,
-        {"algorithm": "fixed-step (Jacobi)", "steps": n, "final_time": sim.get_time()},
+    return _result(
+        "ecos", loop, samples, wall, {"algorithm": "fixed-step (Jacobi)", "final_time": final}
     )
 
 
-def run_ecos(
-    plant_fmu: str | Path,
-    controller_fmu: str | Path,
-    duration: float,
-    step: float = 1e-3,
-    log_every: int = 10,
+def _ecos_fmus(
+    plant_fmu: Path, controller_fmu: Path, loop: LoopInfo, n: int, step: float, log_every: int
 ) -> CosimResult:
-    """The ecos fixed-step master (needs the system library libtbb12)."""
-    from ecospy import EcosSimulation, EcosSimulationStructure
-
-    n = _steps(duration, step)
-    pmd, _ = _variables(plant_fmu)
-    problem = _problem_of(pmd)
-    ss = EcosSimulationStructure()
-    ss.add_model("plant", os.fspath(plant_fmu))
-    ss.add_model("controller", os.fspath(controller_fmu))
-    for s in _x_names():
-        ss.make_real_connection(f"plant::{s}", f"controller::{s}")
-    for s in _u_names(problem):
-        ss.make_real_connection(f"controller::{s}", f"plant::{s}")
-    sim = EcosSimulation(structure=ss, step_size=step)
+    ecospy = _ecos()
+    ss = ecospy.EcosSimulationStructure()
     try:
-        return _ecos_run(sim, problem, n, step, log_every, "ecos")
+        ss.add_model("plant", os.fspath(plant_fmu))
+        ss.add_model("controller", os.fspath(controller_fmu))
+        xs, us = ecos_names(loop)
+        for s in xs:
+            ss.make_real_connection(f"plant::{s}", f"controller::{s}")
+        for s in us:
+            ss.make_real_connection(f"controller::{s}", f"plant::{s}")
+        sim = ecospy.EcosSimulation(structure=ss, step_size=step)
+        try:
+            return _run_ecos(sim, loop, n, step, log_every)
+        finally:
+            sim.free()
     finally:
-        sim.free()
         ss.free()
 
 
-def run_ssp_ecos(
-    ssp: str | Path, duration: float, step: float = 1e-3, log_every: int = 10
-) -> CosimResult:
-    """The ``.ssp`` of ``export_ssp`` in ecos."""
-    from ecospy import EcosSimulation
-
-    n = _steps(duration, step)
-    with zipfile.ZipFile(ssp) as zf:
-        tmp = tempfile.mkdtemp(prefix="rodlift_ssp_")
-        zf.extract("resources/plant.fmu", tmp)
+def _ecos_ssp(ssp: Path, loop: LoopInfo, n: int, step: float, log_every: int) -> CosimResult:
+    ecospy = _ecos()
+    sim = ecospy.EcosSimulation(ssp_path=os.fspath(ssp), step_size=step)
     try:
-        pmd, _ = _variables(Path(tmp) / "resources" / "plant.fmu")
-        problem = _problem_of(pmd)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    sim = EcosSimulation(ssp_path=os.fspath(ssp), step_size=step)
-    try:
-        return _ecos_run(sim, problem, n, step, log_every, "ecos (SSP)")
+        return _run_ecos(sim, loop, n, step, log_every)
     finally:
         sim.free()
 
 
-def error_metrics(
-    scenario: str | Path | dict | Scenario, times: np.ndarray, x: np.ndarray
-) -> dict[str, Any]:
-    """The paper's error measures of a logged run (as in ``rodlift_drake.simulate``),
-    with the plant's true constants: the series ``position_error_norm``,
-    ``rod_attitude_error_deg``, ``uav_attitude_error_deg`` and the tail/final summary."""
-    from rodlift_drake.metrics import tracking_errors
+# --- the public runners --------------------------------------------------------------------
 
-    sc = load_scenario(scenario)
-    jets = np.array([sc.reference.jet_vector(sc.problem, t) for t in times]).T
-    err = tracking_errors(sc.problem, sc.plant_params, x, jets)
-    tail = times >= times[-1] - TAIL_SECONDS
+
+def _check_master(master: str, loop: LoopInfo) -> None:
+    if master not in MASTERS:
+        raise InvalidInput(f"master must be one of {list(MASTERS)}, got {master!r}")
+    if master == "libcosim" and loop.fmi_version != 2:
+        raise InvalidInput(
+            "libcosim runs FMI 1.0/2.0 Co-Simulation FMUs only; these are FMI 3.0 (use "
+            "--master fmpy or ecos, or export with --fmi-version 2)"
+        )
+    if master == "ecos" and loop.fmi3_arrays:
+        raise InvalidInput(ECOS_ARRAYS)
+
+
+def _finish(result: CosimResult, n: int, step: float) -> CosimResult:
+    result.info.update({"steps": n, "step_s": step, "fmi_version": result.loop.fmi_version})
+    return result
+
+
+def cosimulate(
+    plant_fmu: str | Path,
+    controller_fmu: str | Path,
+    master: str = "fmpy",
+    duration: float | None = None,
+    step: float = DEFAULT_STEP,
+    log_every: int = 10,
+) -> CosimResult:
+    """Run the loop of two FMUs in ``master`` for ``duration`` (default: the plant FMU's
+    default experiment) at the communication step ``step``."""
+    plant_fmu, controller_fmu = Path(plant_fmu), Path(controller_fmu)
+    loop = loop_info(plant_fmu, controller_fmu)
+    _check_master(master, loop)
+    duration = loop.stop_time if duration is None else duration
+    n = _steps(duration, step)
+    run = {"fmpy": _run_fmpy, "libcosim": _libcosim_fmus, "ecos": _ecos_fmus}[master]
+    return _finish(run(plant_fmu, controller_fmu, loop, n, step, log_every), n, step)
+
+
+def ssp_experiment(folder: Path) -> tuple[float | None, float | None]:
+    """(stop time, OSP base step) of an extracted SSP's default experiment."""
+    root = ET.parse(folder / "SystemStructure.ssd").getroot()
+    exp = root.find(f"{{{SSD}}}DefaultExperiment")
+    if exp is None:
+        return None, None
+    stop = exp.get("stopTime")
+    alg = exp.find(f".//{{{OSP}}}FixedStepAlgorithm")
+    base = None if alg is None else alg.get("baseStepSize")
+    return (None if stop is None else float(stop)), (None if base is None else float(base))
+
+
+def cosimulate_ssp(
+    ssp: str | Path,
+    master: str = "fmpy",
+    duration: float | None = None,
+    step: float | None = None,
+    log_every: int = 10,
+) -> CosimResult:
+    """Run an ``.ssp`` of ``rodlift export-ssp`` in ``master``. Duration and step default
+    to the SSP's default experiment (stop time, OSP fixed step)."""
+    ssp = Path(ssp)
+    if not ssp.is_file():
+        raise InvalidInput(f"SSP file not found: {ssp}")
+    tmp = Path(tempfile.mkdtemp(prefix="rodlift_ssp_"))
+    try:
+        try:
+            with zipfile.ZipFile(ssp) as zf:
+                zf.extractall(tmp)
+        except zipfile.BadZipFile as exc:
+            raise InvalidInput(f"{ssp} is not an SSP (zip) file: {exc}") from exc
+        plant, ctrl = tmp / "resources" / "plant.fmu", tmp / "resources" / "controller.fmu"
+        if not (tmp / "SystemStructure.ssd").is_file() or not plant.is_file() or not ctrl.is_file():
+            raise InvalidInput(
+                f"{ssp}: not a rodlift SSP (needs SystemStructure.ssd, resources/plant.fmu and "
+                "resources/controller.fmu)"
+            )
+        loop = loop_info(plant, ctrl)
+        _check_master(master, loop)
+        stop, base = ssp_experiment(tmp)
+        duration = duration if duration is not None else stop
+        step = step if step is not None else (base or DEFAULT_STEP)
+        if duration is None:
+            raise InvalidInput(f"{ssp} has no default experiment: give the duration")
+        n = _steps(duration, step)
+        if master == "fmpy":
+            result = _run_fmpy(plant, ctrl, loop, n, step, log_every)
+        elif master == "libcosim":
+            result = _libcosim_ssp(tmp, loop, n, step, log_every)
+        else:
+            result = _ecos_ssp(ssp, loop, n, step, log_every)
+        result.info["ssp"] = str(ssp)
+        return _finish(result, n, step)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+# --- metrics and files ---------------------------------------------------------------------
+
+
+def reference_jets(loop: LoopInfo, times: np.ndarray) -> np.ndarray:
+    """The controller FMU's built-in reference jet at ``times`` (n_jet x N)."""
+    from rodlift_drake.model.functions import reference_jet_function
+
+    if loop.external_reference:
+        raise InvalidInput(
+            "the controller FMU takes its reference from its jet.* inputs: the run's "
+            "reference is not known to the FMUs"
+        )
+    fn = reference_jet_function(loop.problem).map(len(times))
+    return np.asarray(fn(np.asarray(times)[None, :], np.tile(loop.reference, (len(times), 1)).T))
+
+
+def metrics(result: CosimResult) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """``summary_metrics`` of the run (plant FMU's constants, controller FMU's reference)."""
+    from rodlift_drake.metrics import summary_metrics
+    from rodlift_drake.params import Params
+
+    loop = result.loop
+    jets = reference_jets(loop, result.times)
+    params = Params.from_vector(loop.plant_params)
+    return summary_metrics(loop.problem, params, result.times, result.x, jets)
+
+
+SERIES = (
+    "position_error_norm",
+    "rod_attitude_error_deg",
+    "uav_attitude_error_deg",
+    "distance_x",
+    "distance_y",
+)
+
+
+def summary(result: CosimResult, scalars: dict[str, float]) -> dict[str, Any]:
+    """The content of ``summary.json``."""
     return {
-        "position_error_norm": err["position_error_norm"],
-        "rod_attitude_error_deg": err["rod_attitude_error_deg"],
-        "uav_attitude_error_deg": err["uav_attitude_error_deg"],
-        "position_error_final_m": float(err["position_error_norm"][-1]),
-        "position_error_tail_max_m": float(np.max(err["position_error_norm"][tail])),
-        "rod_attitude_error_tail_max_deg": float(np.max(err["rod_attitude_error_deg"][tail])),
-        "uav_attitude_error_tail_max_deg": float(np.max(err["uav_attitude_error_deg"][tail])),
+        "problem": result.loop.problem,
+        "master": result.master,
+        **result.info,
+        "duration_s": float(result.times[-1]),
+        "wall_time_s": result.wall_time_s,
+        **scalars,
+        "metrics_constants": "the plant FMU's constants (start values)",
+        "reference": "the controller FMU's built-in reference (reference.* start values)",
+        "note": "a co-simulation is a sampled-data loop: u is held over each step (and "
+        "delayed by one step in Jacobi masters), so it deviates from the continuous loop by "
+        "O(step)",
     }
+
+
+def write_outputs(result: CosimResult, out: str | Path) -> list[str]:
+    """``log.csv`` (t, x.*, u.*, the error series) and ``summary.json`` in ``out``, whole
+    or not at all. Returns the file names."""
+    from rodlift_drake.analysis.report import json_safe
+
+    series, scalars = metrics(result)
+    names = ["t", *state_names(), *input_names(result.loop.problem)]
+    cols = [result.times[None, :], result.x, result.u]
+    keys = [*SERIES, *(["alignment"] if "alignment" in series else [])]
+    names += ["rTn" if k == "alignment" else k for k in keys]
+    cols += [np.asarray(series[k]).reshape(1, -1) for k in keys]
+    data = np.vstack(cols).T
+    with output_directory(out) as stage:
+        np.savetxt(
+            stage / "log.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.12g"
+        )
+        (stage / "summary.json").write_text(
+            json.dumps(json_safe(summary(result, scalars)), indent=2) + "\n"
+        )
+    return ["log.csv", "summary.json"]

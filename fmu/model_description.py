@@ -178,11 +178,12 @@ def model_description3(
     output_dependencies: dict[str, set[int]],
     derivative_dependencies: dict[str, set[int]],
     initial_dependencies: dict[str, set[int]],
+    arrays: bool = True,
 ) -> str:
     """The FMI 3.0 XML text: the layout grouped into arrays (``fmi3_variables``).
     Dependencies are given as for FMI 2.0 (per FMI 2.0 name, 1-based ScalarVariable
     indices) and mapped to the FMI 3.0 variables (value references) holding them."""
-    groups = fmi3_variables(layout)
+    groups = fmi3_variables(layout, arrays)
     group_of = {v.name: g for g in groups for v in g.elements}
     by_index = {v.index: v for v in layout.variables}
     root = ET.Element(
@@ -331,6 +332,7 @@ def c_config(
     tag: str,
     headers: list[str],
     fmi_version: int = 2,
+    arrays: bool = True,
 ) -> str:
     """``rodlift_config.h``: component, sizes, offsets, variable tables, function names
     (FMI 3.0 also the table of (array) variables by value reference)."""
@@ -381,7 +383,7 @@ def c_config(
             )
         lines.append("};")
     if fmi_version == 3:
-        groups = fmi3_variables(layout)
+        groups = fmi3_variables(layout, arrays)
         lines += [
             "",
             f"#define RL_N_VARS {len(groups) + 1}",

@@ -36,20 +36,24 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
-def connector_names(problem: str, fmi_version: int = 2) -> tuple[list[str], list[str]]:
+def connector_names(
+    problem: str, fmi_version: int = 2, arrays: bool = True
+) -> tuple[list[str], list[str]]:
     """The connected variables (x, u): FMI 2.0 scalars, or the FMI 3.0 arrays ``x``, ``u``
     (SSP 1.0 has no array connectors: one connector per FMI 3.0 variable, by name)."""
-    if fmi_version == 3:
+    if fmi_version == 3 and arrays:
         return ["x"], ["u"]
     return state_names(), input_names(problem)
 
 
-def system_structure(sc: Scenario, step: float = DEFAULT_STEP, fmi_version: int = 2) -> str:
+def system_structure(
+    sc: Scenario, step: float = DEFAULT_STEP, fmi_version: int = 2, arrays: bool = True
+) -> str:
     """The text of ``SystemStructure.ssd``."""
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("osp", OSP)
-    xs, us = connector_names(sc.problem, fmi_version)
+    xs, us = connector_names(sc.problem, fmi_version, arrays)
     root = ET.Element(
         f"{{{SSD}}}SystemStructureDescription",
         {
@@ -115,6 +119,7 @@ def export_ssp(
     out: str | Path,
     *,
     fmi_version: int = 2,
+    fmi3_arrays: bool = True,
     step: float = DEFAULT_STEP,
     plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
     cc: str | None = None,
@@ -134,9 +139,16 @@ def export_ssp(
         specs = {"controller": controller_spec(sc), "plant": plant_spec(sc, plant_max_step)}
         for name, spec in specs.items():
             build_fmu(
-                spec, res / f"{name}.fmu", fmi_version=fmi_version, cc=cc, opt=opt, step_size=step
+                spec,
+                res / f"{name}.fmu",
+                fmi_version=fmi_version,
+                fmi3_arrays=fmi3_arrays,
+                cc=cc,
+                opt=opt,
+                step_size=step,
             )
-        entries = [("SystemStructure.ssd", system_structure(sc, step, fmi_version).encode(), True)]
+        ssd = system_structure(sc, step, fmi_version, fmi3_arrays)
+        entries = [("SystemStructure.ssd", ssd.encode(), True)]
         # FMUs are zips already: stored, not compressed again
         entries += [(f"resources/{n}.fmu", (res / f"{n}.fmu").read_bytes(), False) for n in specs]
         with output_file(out, SSP_SUFFIXES) as part:

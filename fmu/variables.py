@@ -505,7 +505,7 @@ class Variable3:
 
     @property
     def is_array(self) -> bool:
-        return self.name in ARRAY_DESCRIPTIONS
+        return self.name in ARRAY_DESCRIPTIONS and self.name != self.first.name
 
     @property
     def unit(self) -> str | None:
@@ -542,12 +542,13 @@ def fmi3_name(name: str) -> str:
     return name
 
 
-def fmi3_variables(layout: Layout) -> list[Variable3]:
-    """Group the layout into FMI 3.0 variables. Value reference 0 is ``time``; then the
-    Float64 variables in storage order, then the Booleans."""
+def fmi3_variables(layout: Layout, arrays: bool = True) -> list[Variable3]:
+    """Group the layout into FMI 3.0 variables (``arrays`` false: every variable a
+    scalar, named as in FMI 2.0, for importers without array support). Value reference
+    0 is ``time``; then the Float64 variables in storage order, then the Booleans."""
     groups: list[Variable3] = []
     for v in layout.variables:
-        name = fmi3_name(v.name)
+        name = fmi3_name(v.name) if arrays else v.name
         if groups and groups[-1].name == name and groups[-1].type == "Float64" == _t3(v):
             groups[-1].elements.append(v)
             continue
