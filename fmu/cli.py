@@ -6,7 +6,7 @@ the ``rodlift`` command through the entry-point group ``rodlift.commands``.
     rodlift export-fmu SCENARIO.yaml --out OUT.fmu [--component controller|plant]
                        [--fmi-version 2|3] [--fmi3-scalars]
     rodlift export-ssp SCENARIO.yaml --out OUT.ssp [--step 0.001] [--fmi-version 2|3]
-    rodlift cosim LOOP.ssp --master fmpy|libcosim|ecos --out DIR [--duration T] [--step h]
+    rodlift cosim LOOP.ssp --master fmpy|fmpy-me|libcosim|ecos --out DIR [--duration T]
 
 Every command checks its ``--out`` before any work (a one-line error and exit code 2
 for an existing folder where a file is asked, an unwritable place, a wrong suffix, a

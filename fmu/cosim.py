@@ -7,6 +7,10 @@ Masters (``MASTERS``):
   communication point: plant outputs x -> controller inputs, controller outputs u ->
   plant inputs, then both step), so the plant sees u(t_k, x_k): no delay, only the
   zero-order hold of u over the step. FMI 2.0 and 3.0.
+- ``fmpy-me``: no co-simulation but the continuous loop: both FMUs in Model Exchange,
+  the plant's states integrated by fmpy's CVode (BDF, relative tolerance ``ME_RTOL``),
+  the controller evaluated at every right-hand side; ``step`` is then only the output
+  interval. It reproduces the Drake loop without sampling error. FMI 2.0 and 3.0.
 - ``libcosim`` (OSP libcosim, ``libcosimpy``; FMI 1.0/2.0 only) and ``ecos``
   (``ecospy``): their fixed-step algorithms exchange values Jacobi-style after each
   step, so the plant integrates [t_k, t_k+1] with the controller's output computed
@@ -44,7 +48,9 @@ from rodlift_drake.outputs import output_directory
 from rodlift_fmu.access import FmuInstance, Port, read_ports
 from rodlift_fmu.variables import input_names, state_names
 
-MASTERS = ("fmpy", "libcosim", "ecos")
+MASTERS = ("fmpy", "fmpy-me", "libcosim", "ecos")
+#: Relative tolerance of fmpy's CVode in the Model Exchange loop.
+ME_RTOL = 1e-10
 DEFAULT_STEP = 1e-3
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -180,6 +186,89 @@ def _run_fmpy(
         plant.close()
         ctrl.close()
     return _result("fmpy", loop, samples, wall, {"algorithm": "Gauss-Seidel (own loop)"})
+
+
+# --- fmpy, Model Exchange: the continuous loop with fmpy's CVode -----------------------------
+
+
+class _NoInput:
+    """fmpy's solver applies an input object at its root checks; the loop has none."""
+
+    def apply(self, t: float) -> None:
+        pass
+
+
+def _run_fmpy_me(
+    plant_fmu: Path, controller_fmu: Path, loop: LoopInfo, n: int, step: float, log_every: int
+) -> CosimResult:
+    from fmpy.sundials import CVodeSolver
+
+    duration = n * step
+    plant = FmuInstance(plant_fmu, "me", "plant")
+    try:
+        ctrl = FmuInstance(controller_fmu, "me", "controller")
+    except BaseException:
+        plant.close()
+        raise
+    try:
+        start = time.perf_counter()
+        plant.start(0.0, duration)
+        ctrl.start(0.0, duration)
+        p, nx = plant.fmu, plant.n_states
+        derivatives = p.getContinuousStateDerivatives if plant.version == 3 else p.getDerivatives
+        evaluations = 0
+
+        def feed() -> tuple[np.ndarray, np.ndarray]:
+            x = plant.get("x")
+            ctrl.set("x", x)
+            u = ctrl.get("u")
+            plant.set("u", u)
+            return x, u
+
+        def set_time(t: float) -> None:
+            p.setTime(t)
+            ctrl.fmu.setTime(t)
+
+        def get_dx(dx: Any, size: int) -> None:
+            nonlocal evaluations
+            feed()
+            derivatives(dx, size)
+            evaluations += 1
+
+        solver = CVodeSolver(
+            nx=nx,
+            nz=0,
+            get_x=p.getContinuousStates,
+            set_x=p.setContinuousStates,
+            get_dx=get_dx,
+            get_z=lambda z, size: None,
+            get_nominals=p.getNominalsOfContinuousStates,
+            set_time=set_time,
+            input=_NoInput(),
+            startTime=0.0,
+            relativeTolerance=ME_RTOL,
+            maxNumSteps=1_000_000,
+        )
+        samples = [(0.0, *feed())]
+        t = 0.0
+        for k in range(log_every, n + log_every, log_every):
+            t_next = min(k, n) * step
+            _, _, t = solver.step(t, t_next)
+            set_time(t)
+            p.completedIntegratorStep()
+            samples.append((t, *feed()))
+        wall = time.perf_counter() - start
+        for f in (plant, ctrl):
+            f.fmu.terminate()
+    finally:
+        plant.close()
+        ctrl.close()
+    info = {
+        "algorithm": f"Model Exchange, fmpy CVode (BDF, rtol {ME_RTOL:g})",
+        "rhs_evaluations": evaluations,
+        "output_interval_s": step * log_every,
+    }
+    return _result("fmpy-me", loop, samples, wall, info)
 
 
 # --- libcosim ------------------------------------------------------------------------------
@@ -386,7 +475,9 @@ def _check_master(master: str, loop: LoopInfo) -> None:
 
 
 def _finish(result: CosimResult, n: int, step: float) -> CosimResult:
-    result.info.update({"steps": n, "step_s": step, "fmi_version": result.loop.fmi_version})
+    if result.master != "fmpy-me":  # Model Exchange has no communication step
+        result.info.update({"steps": n, "step_s": step})
+    result.info["fmi_version"] = result.loop.fmi_version
     return result
 
 
@@ -405,7 +496,12 @@ def cosimulate(
     _check_master(master, loop)
     duration = loop.stop_time if duration is None else duration
     n = _steps(duration, step)
-    run = {"fmpy": _run_fmpy, "libcosim": _libcosim_fmus, "ecos": _ecos_fmus}[master]
+    run = {
+        "fmpy": _run_fmpy,
+        "fmpy-me": _run_fmpy_me,
+        "libcosim": _libcosim_fmus,
+        "ecos": _ecos_fmus,
+    }[master]
     return _finish(run(plant_fmu, controller_fmu, loop, n, step, log_every), n, step)
 
 
@@ -454,8 +550,9 @@ def cosimulate_ssp(
         if duration is None:
             raise InvalidInput(f"{ssp} has no default experiment: give the duration")
         n = _steps(duration, step)
-        if master == "fmpy":
-            result = _run_fmpy(plant, ctrl, loop, n, step, log_every)
+        if master in ("fmpy", "fmpy-me"):
+            run = _run_fmpy if master == "fmpy" else _run_fmpy_me
+            result = run(plant, ctrl, loop, n, step, log_every)
         elif master == "libcosim":
             result = _libcosim_ssp(tmp, loop, n, step, log_every)
         else:
