@@ -69,7 +69,12 @@ DEFAULT_PLANT_MAX_STEP = 1e-3
 
 
 class BuildError(ToolError):
-    """The C compiler failed or is missing (its output is in the message)."""
+    """The C compiler failed or is missing. The message is one line (the command's first
+    error line); ``output`` holds the command and its whole output."""
+
+    def __init__(self, message: str, output: str = ""):
+        super().__init__(message)
+        self.output = output
 
 
 def fmi_include_dir() -> Path:
@@ -294,7 +299,13 @@ def _run(cmd: list[str], compiler: str) -> None:
     except OSError as exc:
         raise BuildError(f"the C compiler {compiler!r} could not be run: {exc}") from exc
     if proc.returncode != 0:
-        raise BuildError(f"compiling the FMU failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        text = (proc.stdout + proc.stderr).strip()
+        first = next((ln for ln in text.splitlines() if "error" in ln.lower()), None)
+        first = first or (text.splitlines()[0] if text else "no output")
+        raise BuildError(
+            f"compiling the FMU failed ({compiler} exit {proc.returncode}): {first.strip()}",
+            f"{' '.join(cmd)}\n{text}",
+        )
 
 
 def write_zip(out: Path, entries: Iterable[tuple[str, bytes, bool]]) -> None:

@@ -1,8 +1,12 @@
 """Closed loop plant FMU + controller FMU at a 1 ms communication step in three
 external masters (fmpy with our own loop, OSP libcosim, ecos) and the SSP file
-(libcosim and ecos), against the Drake closed loop of the paper's nominal
-UAV-manipulator scenario over 10 s (the transient from 2 m of error down to
-the mm range).
+(libcosim and ecos, and the ``rodlift cosim`` command), against the Drake closed
+loop of the paper's nominal UAV-manipulator scenario over 10 s (the transient from
+2 m of error down to the mm range).
+
+Independent routes: the Drake closed loop (``rodlift_drake.simulate``), and a
+Python model of the sampled-data loop (``discrete_loop``: CasADi model functions,
+RK4, the same exchange order), which the engines must reproduce to 1e-9.
 
 Tolerance. A co-simulation is a sampled-data loop: u is held over each 1 ms
 step (zero-order hold, an average input delay of h/2), and libcosim and ecos
@@ -28,6 +32,7 @@ So we check, per master:
 from __future__ import annotations
 
 import copy
+import json
 import shutil
 from pathlib import Path
 
@@ -36,6 +41,9 @@ import numpy as np
 import pytest
 import yaml
 
+from fmu_helpers import ecos_available, require_tool
+from rodlift_drake.cli import main
+from rodlift_drake.metrics import summary_metrics
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.functions import check_laws, feedback_function, plant_functions
 from rodlift_drake.scenario import load_scenario
@@ -43,6 +51,7 @@ from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
 from rodlift_fmu.build import export_fmu
 from rodlift_fmu.ssp import export_ssp
+from rodlift_fmu.variables import state_names
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "paper_manipulator_nominal.yaml"
@@ -50,7 +59,7 @@ DURATION = 10.0
 STEP = 1e-3
 LOG_EVERY = 10  # samples every 10 ms, as Drake's log (log_period 0.01)
 C_TOL = {"gauss-seidel": 40.0, "jacobi": 120.0}  # m/s, see the module docstring
-EXACT = 1e-9
+EXACT = 1e-11  # measured 1e-15 (fmpy, libcosim) and 1.3e-12 (ecos)
 TRANSIENT = 6.0  # s: where the deviation is a clean first-order effect
 
 
@@ -131,9 +140,14 @@ def _exact(result: cosim.CosimResult, reference: np.ndarray) -> None:
     assert gap <= EXACT
 
 
+def _metrics(result: cosim.CosimResult) -> dict:
+    series, scalars = cosim.metrics(result)
+    return {**series, **scalars}
+
+
 def _compare(env, result: cosim.CosimResult, kind: str, step: float = STEP) -> dict:
     drake = env["drake"]
-    metrics = cosim.error_metrics(env["sc"], result.times, result.x)
+    metrics = _metrics(result)
     assert result.times.shape == drake.times.shape
     assert np.allclose(result.times, drake.times, atol=1e-9)
     e, e0 = metrics["position_error_norm"], drake.logs["position_error_norm"]
@@ -161,17 +175,22 @@ def _compare(env, result: cosim.CosimResult, kind: str, step: float = STEP) -> d
 
 
 def _transient_deviation(env, result) -> float:
-    e = cosim.error_metrics(env["sc"], result.times, result.x)["position_error_norm"]
+    e = _metrics(result)["position_error_norm"]
     mask = result.times <= TRANSIENT
     return float(np.max(np.abs(e[mask] - env["drake"].logs["position_error_norm"][mask])))
 
 
+def _ecos() -> None:
+    ok, what = ecos_available()
+    require_tool(ok, what)
+
+
 def test_fmpy_master(env, references):
     f = env["fmus"]
-    r = cosim.run_fmpy(f["plant"], f["controller"], DURATION, STEP, LOG_EVERY)
+    r = cosim.cosimulate(f["plant"], f["controller"], "fmpy", DURATION, STEP, LOG_EVERY)
     _exact(r, references["gauss-seidel"])
     _compare(env, r, "gauss-seidel")
-    half = cosim.run_fmpy(f["plant"], f["controller"], DURATION, STEP / 2, 2 * LOG_EVERY)
+    half = cosim.cosimulate(f["plant"], f["controller"], "fmpy", DURATION, STEP / 2, 2 * LOG_EVERY)
     ratio = _transient_deviation(env, r) / _transient_deviation(env, half)
     print(f"fmpy: deviation ratio h / (h/2) = {ratio:.3f}")
     assert 1.8 <= ratio <= 2.2
@@ -179,20 +198,21 @@ def test_fmpy_master(env, references):
 
 def test_libcosim_master(env, references):
     f = env["fmus"]
-    r = cosim.run_libcosim(f["plant"], f["controller"], DURATION, STEP, LOG_EVERY)
+    r = cosim.cosimulate(f["plant"], f["controller"], "libcosim", DURATION, STEP, LOG_EVERY)
     _exact(r, references["jacobi"])
     _compare(env, r, "jacobi")
     env["libcosim"] = r
 
 
 def test_ecos_master(env, references):
+    _ecos()
     f = env["fmus"]
-    r = cosim.run_ecos(f["plant"], f["controller"], DURATION, STEP, LOG_EVERY)
+    r = cosim.cosimulate(f["plant"], f["controller"], "ecos", DURATION, STEP, LOG_EVERY)
     _exact(r, references["jacobi"])
     _compare(env, r, "jacobi")
     if "libcosim" in env:
         assert np.max(np.abs(r.x[:, 1:] - env["libcosim"].x[:, 1:])) <= EXACT
-    half = cosim.run_ecos(f["plant"], f["controller"], DURATION, STEP / 2, 2 * LOG_EVERY)
+    half = cosim.cosimulate(f["plant"], f["controller"], "ecos", DURATION, STEP / 2, 2 * LOG_EVERY)
     ratio = _transient_deviation(env, r) / _transient_deviation(env, half)
     print(f"ecos: deviation ratio h / (h/2) = {ratio:.3f}")
     assert 1.8 <= ratio <= 2.2
@@ -200,7 +220,62 @@ def test_ecos_master(env, references):
 
 @pytest.mark.parametrize("master", ["libcosim", "ecos"])
 def test_ssp(env, references, master):
-    run = getattr(cosim, f"run_ssp_{master}")
-    r = run(env["fmus"]["ssp"], DURATION, STEP, LOG_EVERY)
+    if master == "ecos":
+        _ecos()
+    r = cosim.cosimulate_ssp(env["fmus"]["ssp"], master, DURATION, STEP, LOG_EVERY)
+    assert r.info["ssp"] == str(env["fmus"]["ssp"])
     _exact(r, references["jacobi"])
     _compare(env, r, "jacobi")
+
+
+def test_cosim_command_writes_log_and_summary(env, tmp_path, capsys):
+    """`rodlift cosim LOOP.ssp --master fmpy --out DIR`: log.csv holds the run of
+    cosimulate_ssp, summary.json the metrics that summary_metrics gives with the
+    scenario's own constants and reference (not the FMUs' start values the command
+    reads); the folder is written whole, and a folder of someone else's files is refused."""
+    out = tmp_path / "run"
+    rc = main(
+        [
+            "cosim",
+            str(env["fmus"]["ssp"]),
+            "--master",
+            "fmpy",
+            "--out",
+            str(out),
+            "--duration",
+            "2",
+            "--quiet",
+        ]
+    )
+    assert rc == 0, capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".rodlift-output.json",
+        "log.csv",
+        "summary.json",
+    ]
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    data = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1)
+    r = cosim.cosimulate_ssp(env["fmus"]["ssp"], "fmpy", 2.0)
+    assert np.allclose(data[:, header.index("t")], r.times, atol=1e-12)
+    for k, name in enumerate(state_names()):
+        col = data[:, header.index(name)]
+        assert np.allclose(col, r.x[k], rtol=1e-11, atol=1e-12), name  # written with %.12g
+    series, _ = cosim.metrics(r)
+    assert np.allclose(data[:, header.index("position_error_norm")], series["position_error_norm"])
+    summary = json.loads((out / "summary.json").read_text())
+    sc = env["sc"]
+    jets = np.array([sc.reference.jet_vector(sc.problem, t) for t in r.times]).T
+    _, want = summary_metrics(sc.problem, sc.plant_params, r.times, r.x, jets)
+    for key, value in want.items():
+        assert summary[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+    assert summary["master"] == "fmpy" and summary["fmi_version"] == 2
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "data.txt").write_text("mine")
+    rc = main(["cosim", str(env["fmus"]["ssp"]), "--out", str(foreign), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rodlift did not write" in err, err
+    assert [p.name for p in foreign.iterdir()] == ["data.txt"]
+    assert main(["cosim", str(tmp_path / "none.ssp"), "--out", str(tmp_path / "o")]) == 2
+    assert "SSP file not found" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -1,8 +1,13 @@
 """Exporting the FMUs and the SSP: ``fmpy validate``, the content of
 ``modelDescription.xml`` (interfaces, capabilities, variables, units, start
 values, ModelStructure), the binary's exported symbols, the ``rodlift
-export-fmu`` / ``export-ssp`` commands, and the SSP's system structure (checked
-against the SSP schema by pyssp-standard)."""
+export-fmu`` / ``export-ssp`` commands and what they refuse, and the SSP's system
+structure.
+
+Independent routes: fmpy's validation (schema and checks), the FMI headers (the
+exported symbols, through nm), pyssp-standard (the SSP 1.0 schema), the scenario's
+own values (start values), objdump (no mutable static storage), and the file system
+(what exists after a refused or failed command: nothing new, nothing changed)."""
 
 from __future__ import annotations
 
@@ -18,7 +23,9 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from fmu_helpers import have, require_tool
 from rodlift_drake.cli import main
+from rodlift_drake.errors import OutputPathError, TrajectoryError
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.gains import GAIN_FIELDS
 from rodlift_drake.model.references import REFERENCE_FIELDS
@@ -77,6 +84,7 @@ def test_interfaces_capabilities_and_files(out, name):
         assert iface.needsExecutionTool is False
         assert iface.canGetAndSetFMUstate is True and iface.canSerializeFMUstate is True
         assert iface.canBeInstantiatedOnlyOncePerProcess is False
+        assert iface.providesDirectionalDerivative is True
     assert md.coSimulation.canHandleVariableCommunicationStepSize is True
     ident = md.coSimulation.modelIdentifier
     assert md.modelExchange.modelIdentifier == ident
@@ -100,8 +108,7 @@ def _exported(so: Path) -> set[str]:
 
 @pytest.mark.parametrize("name", ["controller.fmu", "plant.fmu"])
 def test_every_fmi2_function_is_exported_and_nothing_else(out, name, tmp_path):
-    if shutil.which("nm") is None:
-        pytest.skip("nm (binutils) not available")
+    require_tool(have("nm"), "nm (binutils)")
     with zipfile.ZipFile(out / name) as z:
         so = [n for n in z.namelist() if n.endswith(".so")][0]
         z.extract(so, tmp_path)
@@ -238,7 +245,7 @@ def test_ssp_structure(out, tmp_path):
         assert validate_fmu(str(tmp_path / "resources" / n)) == []
 
 
-def test_cli_errors(tmp_path, capsys):
+def test_cli_usage_errors(tmp_path, capsys):
     assert (
         main(["export-fmu", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "x.fmu")]) == 2
     )
@@ -246,20 +253,159 @@ def test_cli_errors(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("problem: manipulator\nduration: 5\nplant: {m: -1}\n")
     assert main(["export-ssp", str(bad), "--out", str(tmp_path / "x.ssp")]) == 2
-    assert "m" in capsys.readouterr().err
+    assert "Params.m" in capsys.readouterr().err
     args = ["export-fmu", str(NOMINAL), "--out", str(tmp_path / "x.fmu"), "--component", "rod"]
     assert main(args) == 2
     assert "invalid choice: 'rod'" in capsys.readouterr().err
     assert main(["export-ssp", str(NOMINAL), "--out", str(tmp_path / "x.ssp"), "--step", "0"]) == 2
     assert "--step: must be finite and > 0" in capsys.readouterr().err
-    assert not (tmp_path / "x.fmu").exists() and not (tmp_path / "x.ssp").exists()
+    assert (
+        main(["export-fmu", str(NOMINAL), "--out", str(tmp_path / "x.fmu"), "--fmi3-scalars"]) == 2
+    )
+    assert "--fmi3-scalars needs --fmi-version 3" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [bad]
+
+
+def _one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("command,suffix", [("export-fmu", ".fmu"), ("export-ssp", ".ssp")])
+def test_bad_out_paths_are_refused_before_any_work(tmp_path, capsys, command, suffix):
+    """An existing folder, a wrong suffix, a parent that is a file: one line, exit 2, and
+    nothing written (checked before the scenario is even read: a missing scenario
+    would be the other error)."""
+    folder = tmp_path / f"taken{suffix}"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("mine")
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("mine")
+    missing = str(tmp_path / "no_such_scenario.yaml")
+    cases = {
+        str(folder): "is an existing folder",
+        str(tmp_path / f"x{'.zip' if suffix == '.fmu' else '.fmu'}"): "unsupported file type",
+        str(blocker / f"x{suffix}"): "is not a folder",
+    }
+    for out, message in cases.items():
+        assert main([command, missing, "--out", out]) == 2, out
+        line = _one_line(capsys.readouterr().err)
+        assert message in line and f"rodlift {command}" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt", f"taken{suffix}"]
+    assert [p.name for p in folder.iterdir()] == ["keep.txt"]
+    assert blocker.read_text() == "mine"
+
+
+def _infeasible(tmp_path: Path) -> Path:
+    bad = tmp_path / "infeasible.yaml"
+    bad.write_text(
+        "problem: slung\nduration: 5.0\nreference: {type: paper, radius: 0.0, z_amplitude: 1.0, "
+        "z_period: 1.0}\n"
+    )
+    return bad
+
+
+@pytest.mark.parametrize("command,suffix", [("export-fmu", ".fmu"), ("export-ssp", ".ssp")])
+def test_infeasible_reference_is_refused_like_simulate(tmp_path, capsys, command, suffix):
+    """The reference check of ``simulate`` (``Scenario.check_feasibility``): one line
+    naming the condition and the time, exit 2, no file."""
+    bad = _infeasible(tmp_path)
+    out = tmp_path / f"x{suffix}"
+    assert main([command, str(bad), "--out", str(out)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert re.search(r"infeasible reference: \(62b\).* at t = ", line), line
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "sim"), "--quiet"]) == 2
+    assert re.search(r"infeasible reference: \(62b\)", capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["infeasible.yaml"]
+    from rodlift_fmu.build import export_fmu
+
+    with pytest.raises(TrajectoryError, match=r"infeasible reference: \(62b\).* at t = "):
+        export_fmu(bad, tmp_path / "api.fmu", "plant")
+    assert not (tmp_path / "api.fmu").exists()
+
+
+@pytest.mark.parametrize("command,suffix", [("export-fmu", ".fmu"), ("export-ssp", ".ssp")])
+def test_a_failed_build_leaves_nothing_and_keeps_the_old_file(
+    tmp_path, capsys, monkeypatch, command, suffix
+):
+    """The C compiler fails (CC=false): exit 4 with one line, the existing output file
+    keeps its bytes, and no temporary file is left beside it."""
+    out = tmp_path / f"old{suffix}"
+    out.write_bytes(b"the user's file")
+    monkeypatch.setenv("CC", "false")
+    assert main([command, str(NOMINAL), "--out", str(out)]) == 4
+    line = _one_line(capsys.readouterr().err)
+    assert "compiling the FMU failed" in line or "compiler" in line, line
+    assert out.read_bytes() == b"the user's file"
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_an_existing_file_is_replaced_only_when_the_new_one_is_whole(out, tmp_path):
+    from rodlift_fmu.build import export_fmu
+
+    target = tmp_path / "c.fmu"
+    target.write_bytes(b"old")
+    export_fmu(NOMINAL, target, "plant")
+    assert validate_fmu(str(target)) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["c.fmu"]
+
+
+def test_build_dir_is_never_deleted_or_overwritten(tmp_path):
+    from rodlift_fmu.build import export_fmu
+
+    mine = tmp_path / "build"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    with pytest.raises(OutputPathError, match=r"build_dir .* exists and is not empty"):
+        export_fmu(NOMINAL, tmp_path / "p.fmu", "plant", build_dir=mine)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    assert not (tmp_path / "p.fmu").exists()
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    with pytest.raises(OutputPathError, match=r"build_dir .* is an existing file"):
+        export_fmu(NOMINAL, tmp_path / "p.fmu", "plant", build_dir=afile)
+    assert afile.read_text() == "mine"
+    # a new (or empty) folder is used and kept, for inspection
+    fresh = tmp_path / "fresh"
+    export_fmu(NOMINAL, tmp_path / "p.fmu", "plant", build_dir=fresh)
+    assert (fresh / "modelDescription.xml").is_file() and (fresh / "sources").is_dir()
+    with zipfile.ZipFile(tmp_path / "p.fmu") as z:
+        assert z.read("modelDescription.xml") == (fresh / "modelDescription.xml").read_bytes()
+
+
+def test_fmi3_export_and_ssp(tmp_path):
+    """`--fmi-version 3`: FMI 3.0 FMUs that fmpy validates; the SSP connects the arrays."""
+    from pyssp_standard.ssd import SSD
+
+    assert (
+        main(["export-fmu", str(NOMINAL), "--out", str(tmp_path / "c3.fmu"), "--fmi-version", "3"])
+        == 0
+    )
+    md = read_model_description(str(tmp_path / "c3.fmu"))
+    assert md.fmiVersion == "3.0" and validate_fmu(str(tmp_path / "c3.fmu")) == []
+    assert (
+        main(["export-ssp", str(NOMINAL), "--out", str(tmp_path / "l3.ssp"), "--fmi-version", "3"])
+        == 0
+    )
+    with zipfile.ZipFile(tmp_path / "l3.ssp") as z:
+        z.extractall(tmp_path / "l3")
+    with SSD(tmp_path / "l3" / "SystemStructure.ssd") as ssd:
+        ssd.__check_compliance__()
+        conns = {
+            (c.start_element, c.start_connector, c.end_element, c.end_connector)
+            for c in ssd.system.connections
+        }
+    assert conns == {("plant", "x", "controller", "x"), ("controller", "u", "plant", "u")}
+    for n in ("plant.fmu", "controller.fmu"):
+        m = read_model_description(str(tmp_path / "l3" / "resources" / n))
+        assert m.fmiVersion == "3.0"
 
 
 def test_console_script_from_a_clean_environment(tmp_path):
     """`rodlift export-fmu` as a user runs it (the installed console script)."""
     exe = shutil.which("rodlift")
-    if exe is None:
-        pytest.skip("the rodlift console script is not on PATH")
+    require_tool(exe is not None, "the rodlift console script")
     target = tmp_path / "p.fmu"
     proc = subprocess.run(
         [exe, "export-fmu", str(NOMINAL), "--out", str(target), "--component", "plant"],
@@ -276,9 +422,8 @@ def test_console_script_from_a_clean_environment(tmp_path):
 def test_no_mutable_static_storage(out, name, tmp_path):
     """All state per instance: the FMU's own code (wrapper and generated model) has
     empty .data and .bss sections; tables are const (.rodata, .data.rel.ro)."""
-    if shutil.which("objdump") is None or shutil.which("gcc") is None:
-        pytest.skip("gcc and objdump (binutils) needed")
-    from rodlift_fmu.build import fmi_include_dir
+    require_tool(have("objdump") and have("gcc"), "gcc and objdump (binutils)")
+    from rodlift_fmu.build import DERIVATIVE_OPT, fmi_include_dir
 
     md = read_model_description(str(out / name))
     with zipfile.ZipFile(out / name) as z:
@@ -291,7 +436,7 @@ def test_no_mutable_static_storage(out, name, tmp_path):
                 "gcc",
                 "-c",
                 "-fPIC",
-                "-O2",
+                DERIVATIVE_OPT if "_derivatives" in source else "-O2",
                 f"-I{src}",
                 f"-I{fmi_include_dir()}",
                 str(src / source),

@@ -1,11 +1,11 @@
 """Problem 2 (UAV-slung-manipulator): the controller FMU equals the Python
-controller at random states, refuses states outside its domain r^T n > 0
-(fmi2Error in Co-Simulation, fmi2Discard in Model Exchange, with a log message),
-and the closed loop with the plant FMU in fmpy and ecos follows the Drake loop
-of the paper's nominal slung scenario.
+controller (``feedback_function``, the independent route) at random states, refuses
+states outside its domain r^T n > 0 (Error in Co-Simulation, Discard in Model
+Exchange, with a log message; FMI 2.0 and 3.0), and the closed loop with the plant
+FMU in fmpy and ecos follows the Drake loop of the paper's nominal slung scenario.
 
 Slow: the slung controller's generated C (the flatness map needs p* up to the
-6th derivative) takes about 30 s to compile."""
+6th derivative) takes about a minute to compile."""
 
 from __future__ import annotations
 
@@ -25,12 +25,12 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from fmu_helpers import Logged
+from fmu_helpers import FMI_DISCARD, FMI_ERROR, Logged, built_fmu, ecos_available, require_tool
+from fmu_helpers import scenario as scenario_of
 from rodlift_drake.model.functions import check_laws, feedback_function
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
-from rodlift_fmu.build import export_fmu
 from rodlift_fmu.variables import state_names
 
 pytestmark = pytest.mark.slow
@@ -47,8 +47,8 @@ def slung(tmp_path_factory):
     data = copy.deepcopy(yaml.safe_load(SCENARIO.read_text()))
     data["duration"] = DURATION
     sc = load_scenario(data)
-    ctrl = export_fmu(sc, root / "controller.fmu", "controller")
-    plant = export_fmu(sc, root / "plant.fmu", "plant")
+    ctrl = built_fmu(data, "controller")
+    plant = built_fmu(data, "plant")
     md = read_model_description(str(ctrl))
     yield {
         "sc": sc,
@@ -167,9 +167,12 @@ def test_closed_loop_follows_drake(slung):
     sc = slung["sc"]
     drake = simulate(sc)
     e0 = drake.logs["position_error_norm"]
-    for run in (cosim.run_fmpy, cosim.run_ecos):
-        r = run(slung["plant"], slung["ctrl"], DURATION, 1e-3, 10)
-        m = cosim.error_metrics(sc, r.times, r.x)
+    ok, what = ecos_available()
+    require_tool(ok, what)
+    for master in ("fmpy", "ecos"):
+        r = cosim.cosimulate(slung["plant"], slung["ctrl"], master, DURATION, 1e-3, 10)
+        series, scalars = cosim.metrics(r)
+        m = {**series, **scalars}
         dev = float(np.max(np.abs(m["position_error_norm"] - e0)))
         print(
             f"\nslung {r.master}: max |e - e_Drake| = {dev:.4g} m, tail max "
@@ -181,3 +184,31 @@ def test_closed_loop_follows_drake(slung):
             abs(m["position_error_tail_max_m"] - drake.summary["position_error_tail_max_m"])
             <= C_TOL * 1e-3
         )
+
+
+def test_fmi3_domain_refusal(slung):
+    """The FMI 3.0 controller (built from the hover scenario: another start state, the
+    same code) refuses r^T n <= min_alignment the same way: fmi3Error in Co-Simulation,
+    fmi3Discard in Model Exchange, a log message naming r^T n, NaN outputs; and the
+    directional derivative is refused there too."""
+    from rodlift_fmu.access import FmuInstance
+
+    sc = slung["sc"]
+    path = built_fmu(
+        scenario_of("hover_slung_nominal", initial_state={"type": "equilibrium"}), "controller", 3
+    )
+    flip = np.diag([1.0, -1.0, -1.0])
+    bad = _state(np.random.default_rng(1), sc.controller_params.l, np.eye(3), flip)
+    good = _state(np.random.default_rng(1), sc.controller_params.l, np.eye(3), np.eye(3))
+    for kind, status in (("cs", FMI_ERROR), ("me", FMI_DISCARD)):
+        log = Logged()
+        with FmuInstance(path, kind, "slung3", logger=log) as f:
+            f.start()
+            f.set("x", bad)
+            with pytest.raises(FMICallException, match=f"status {status}"):
+                f.get("u")
+            assert any("r^T n" in m and "domain" in m for m in log.errors()), log.messages
+            with pytest.raises(FMICallException, match=f"status {status}"):
+                f.directional(["u"], ["x"], np.eye(36)[0])
+            f.set("x", good)
+            assert np.all(np.isfinite(f.get("u")))
