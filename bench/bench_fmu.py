@@ -14,6 +14,13 @@ One evaluation = new measured state x and a new time -> u (7 numbers):
   FlatnessReference (the jet), Controller (v_cl) and InputTransform (ubar).
 Each figure is the median over ``repeats`` evaluations, in microseconds; the
 ratio is Drake / FMU.
+
+Derivatives (the same controller FMU, FMI 2.0 and 3.0, through ctypes): one
+directional derivative du = (du/dx) dx (fmi2GetDirectionalDerivative, 7 unknowns,
+36 knowns); the full 7 x 36 Jacobian du/dx by 36 directional derivatives (FMI 2.0) or
+by 7 adjoint derivatives (fmi3GetAdjointDerivative); and the closed-loop Jacobian of
+``rodlift_fmu.linearize`` at the (+,+) hover equilibrium (20 x 20, from 20 + 7 + 36
+directional derivatives; FMUs already built).
 """
 
 from __future__ import annotations
@@ -160,6 +167,83 @@ def fmu_costs(fmu: Path, repeats: int) -> dict[str, float]:
     return out
 
 
+def _median_us(fn, repeats: int) -> float:
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return 1e6 * float(np.median(samples))
+
+
+def _controller_derivatives(fmu: Path, version: int, repeats: int) -> dict[str, float]:
+    from rodlift_fmu.access import FmuInstance
+
+    out = {}
+    with FmuInstance(fmu, "cs", "bench") as c:
+        c.start()
+        f, comp = c.fmu, c.fmu.component
+        uv, xv, nu = c.port("u").vrs, c.port("x").vrs, c.port("u").size
+        uvs = (ctypes.c_uint * len(uv))(*uv)
+        xvs = (ctypes.c_uint * len(xv))(*xv)
+        seed = (ctypes.c_double * 36)(*np.linspace(-1, 1, 36))
+        sens = (ctypes.c_double * 36)()
+        if version == 2:
+            dd = f.dll.fmi2GetDirectionalDerivative
+            one = (ctypes.c_double * 1)(1.0)
+            columns = [(ctypes.c_uint * 1)(v) for v in xv]
+            out["FMI 2.0 one directional derivative (ctypes)"] = _median_us(
+                lambda: dd(comp, uvs, nu, xvs, 36, seed, sens), repeats
+            )
+
+            def full() -> None:
+                for col in columns:
+                    dd(comp, uvs, nu, col, 1, one, sens)
+
+            out["FMI 2.0 du/dx, 36 directional derivatives"] = _median_us(full, repeats // 20)
+        else:
+            dd, adj = f.dll.fmi3GetDirectionalDerivative, f.dll.fmi3GetAdjointDerivative
+            out["FMI 3.0 one directional derivative (ctypes)"] = _median_us(
+                lambda: dd(comp, uvs, 1, xvs, 1, seed, 36, sens, nu), repeats
+            )
+            rows = [(ctypes.c_double * nu)(*np.eye(nu)[k]) for k in range(nu)]
+
+            def full() -> None:
+                for row in rows:
+                    adj(comp, uvs, 1, xvs, 1, row, nu, sens, 36)
+
+            out["FMI 3.0 du/dx, 7 adjoint derivatives"] = _median_us(full, repeats // 20)
+    return out
+
+
+def derivative_costs(tmp: Path, repeats: int) -> dict[str, float]:
+    import copy
+
+    import yaml
+
+    from rodlift_fmu.build import export_fmu
+    from rodlift_fmu.linearize import linearize
+
+    out = {}
+    for version in (2, 3):
+        fmu = export_fmu(SCENARIO, tmp / f"c{version}.fmu", "controller", fmi_version=version)
+        out.update(_controller_derivatives(fmu, version, repeats))
+    hover = copy.deepcopy(
+        yaml.safe_load((ROOT / "diagrams" / "hover_manipulator_nominal.yaml").read_text())
+    )
+    hover["initial_state"] = {"type": "equilibrium"}
+    plant = export_fmu(hover, tmp / "hp.fmu", "plant")
+    ctrl = export_fmu(hover, tmp / "hc.fmu", "controller")
+    runs = 5
+    start = time.perf_counter()
+    for _ in range(runs):
+        linearize(plant, ctrl)
+    out["rodlift_fmu.linearize, closed loop (20 x 20), hover"] = (
+        1e6 * (time.perf_counter() - start) / runs
+    )
+    return out
+
+
 def drake_cost(repeats: int) -> float:
     from pydrake.systems.framework import DiagramBuilder
 
@@ -207,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         fmu = export_fmu(SCENARIO, Path(tmp) / "controller.fmu", "controller")
         costs = fmu_costs(fmu, args.repeats)
+        derivs = derivative_costs(Path(tmp), args.repeats)
     drake = drake_cost(args.repeats)
     fmpy_us = costs["FMU via fmpy (setReal + doStep + getReal)"]
     lines = [
@@ -231,6 +316,9 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(
             f"ratio Drake / FMU from C     = {drake / costs['FMU from C (same calls, mean)']:8.1f}"
         )
+    lines += ["", "derivatives (medians; the linearization: mean of 5)"]
+    for name, us in derivs.items():
+        lines.append(f"{name:58s} {us:9.1f} us")
     text = "\n".join(lines) + "\n"
     print(text, end="")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,11 @@
 outputs equal the Python controller ``feedback_function`` at random states,
 external reference, Model Exchange, FMU state get/set/serialize, two
 instances, and every kind of bad input (NaN/inf, non-physical parameters,
-calls out of order, unsupported functions): fmi2Error with a log message."""
+calls out of order, unsupported functions): fmi2Error with a log message.
+
+Independent route: ``rodlift_drake.model.functions.feedback_function`` evaluated by
+CasADi in Python (the FMU runs generated C of the jet-input variant composed with
+the reference jet), to 1e-10 relative (measured 0 to 1e-15)."""
 
 from __future__ import annotations
 
@@ -291,7 +295,7 @@ def test_fmu_state_get_set_serialize_round_trip(fmu):
     assert np.array_equal(other.get(fmu["outputs"]), c.get(fmu["outputs"]))
     # a corrupted or truncated blob is refused
     for bad in (blob[:-1], blob[:10] + bytes([blob[10] ^ 0xFF]) + blob[11:], b"x" * len(blob)):
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMICallException, match="status 3"):
             other.fmu.deSerializeFMUstate(bad)
         assert other.log.errors()
         other.log.clear()
@@ -343,9 +347,8 @@ def test_non_finite_inputs_are_refused(fmu, value):
     c.set(state_names(), sc.x0)
     good = c.get(fmu["outputs"])
     for name in ("x.p_x", "x.R_22", "x.Omega_z", "jet.p_star_d0_x"):
-        with pytest.raises(FMICallException) as exc:
+        with pytest.raises(FMICallException, match="status 3"):
             c.set([name], [value])
-        assert "status 3" in str(exc.value)
         assert any(name in m and "finite" in m for m in c.log.errors()), c.log.messages
         c.log.clear()
     # nothing was stored: the outputs are those of the last good inputs
@@ -353,7 +356,7 @@ def test_non_finite_inputs_are_refused(fmu, value):
     # a vector with one bad entry is refused as a whole
     x = sc.x0.copy()
     x[5] = value
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         c.set(state_names(), x + 0.1)
     assert np.array_equal(c.get(state_names()), sc.x0)
     c.close()
@@ -376,14 +379,16 @@ def test_non_finite_inputs_are_refused(fmu, value):
 )
 def test_non_physical_parameters_are_refused(fmu, name, value):
     c = Ctrl(fmu, start=False)
-    with pytest.raises(FMICallException):  # before initialization
+    with pytest.raises(FMICallException, match="status 3"):  # before initialization
         c.set([name], [value])
     assert any(name in m for m in c.log.errors()), c.log.messages
     c.fmu.setupExperiment(startTime=0.0)
     c.fmu.enterInitializationMode()
     c.fmu.exitInitializationMode()
     c.log.clear()
-    with pytest.raises(FMICallException):  # and while running (the parameters are tunable)
+    with pytest.raises(
+        FMICallException, match="status 3"
+    ):  # and while running (the parameters are tunable)
         c.set([name], [value])
     assert any(name in m and "rejected" in m for m in c.log.errors())
     c.close()

@@ -2,7 +2,11 @@
 derivatives and outputs equal the model's ``zdot``, ``x_of_z``, ``T``; the
 Co-Simulation integrator is the documented RK4 (substeps, libcosim's rounded
 step); start state from the scenario; FMU state round trip; bad inputs; and
-fmpy's own simulate_fmu runs it (Model Exchange with CVode, Co-Simulation)."""
+fmpy's own simulate_fmu runs it (Model Exchange with CVode, Co-Simulation).
+
+Independent routes: the CasADi model functions evaluated in Python, an RK4 written
+here in numpy, the scenario's own x0 (state_to_internal), and physics (hover thrust
+keeps the hanging rod at rest)."""
 
 from __future__ import annotations
 
@@ -220,39 +224,39 @@ def test_bad_inputs_and_parameters(fmu):
         ("integrator.max_step", 0.0),
         ("Jxx", math.inf),
     ):
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMICallException, match="status 3"):
             f.setReal([fmu["vr"][name]], [value])
         assert any(name in m for m in log.errors())
     for name in ("u.U", "u.tau_m_z", "z.q_r_w"):
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMICallException, match="status 3"):
             f.setReal([fmu["vr"][name]], [math.nan])
         assert any(name in m and "finite" in m for m in log.errors())
     # a zero quaternion is refused when initialization ends
     f.setReal(vrs(fmu, ["z.q_R_w", "z.q_R_x", "z.q_R_y", "z.q_R_z"]), [0.0] * 4)
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         f.exitInitializationMode()
     assert any("quaternion" in m for m in log.errors())
     f.setReal(vrs(fmu, ["z.q_R_w"]), [1.0])
     f.exitInitializationMode()
     # fixed parameters cannot change during the run; states only through the integrator
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         f.setReal([fmu["vr"]["m"]], [0.31])
     assert any("fixed" in m for m in log.errors())
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         f.setReal([fmu["vr"]["z.p_x"]], [1.0])
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         f.setReal([fmu["vr"]["x.p_x"]], [1.0])  # an output
     # an absurd input makes the state non-finite: error, the error state, and recovery
     good = f.getFMUstate()
     f.setReal(vrs(fmu, fmu["u"]), [1e300] + [1e300] * 6)
     n_before = len(log.errors())
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException, match="status 3"):
         for k in range(20):
             f.doStep(k * 1e-3, 1e-3)
     assert any("non-finite" in m for m in log.errors()[n_before:]), log.errors()[n_before:]
-    with pytest.raises(FMICallException):  # in the error state
+    with pytest.raises(FMICallException, match="status 3"):  # in the error state
         f.doStep(0.0, 1e-3)
     f.setFMUstate(good)
     f.setReal(vrs(fmu, fmu["u"]), [(sc.plant_params.m + sc.plant_params.M) * 9.81] + [0.0] * 6)

@@ -1,6 +1,11 @@
-"""The FMUs rebuilt from their ``sources/`` by an importer (``fmpy compile``, CMake,
-Release configuration, on a copy: it overwrites the FMU in place) give the same
-outputs as the shipped binaries, and still validate."""
+"""The FMUs (FMI 2.0 and 3.0) rebuilt from their ``sources/`` by an importer (``fmpy
+compile``, CMake, Release configuration, on a copy: it overwrites the FMU in place)
+give the same outputs and derivatives as the shipped binaries, and still validate.
+
+Independent route: fmpy's own build (its CMake project and compiler flags, from
+``<SourceFiles>`` in FMI 2.0 and ``sources/buildDescription.xml`` in FMI 3.0) against
+our gcc build. Tolerance 1e-12 relative: other optimisation flags reorder floating
+point operations (measured here: bit-identical)."""
 
 from __future__ import annotations
 
@@ -8,113 +13,96 @@ import shutil
 import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from fmu_helpers import built_fmu, have, require_tool, scenario
 from rodlift_drake.scenario import load_scenario
-from rodlift_fmu.build import export_fmu
-from rodlift_fmu.variables import input_names, state_names
+from rodlift_fmu.access import FmuInstance
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "diagrams" / "paper_manipulator_nominal.yaml"
-
-
-def _open(path: Path, name: str):
-    md = read_model_description(str(path))
-    d = extract(str(path))
-    f = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=d,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName=name,
-    )
-    f.instantiate()
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
-    f.exitInitializationMode()
-    return f, {v.name: v.valueReference for v in md.modelVariables}, d
+NOMINAL = scenario("paper_manipulator_nominal")
+TOL = 1e-12
 
 
 @pytest.fixture(scope="module")
 def pairs(tmp_path_factory):
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is needed by fmpy compile")
+    require_tool(have("cmake"), "cmake (needed by fmpy compile)")
     root = tmp_path_factory.mktemp("rebuild")
     out = {}
-    for comp in ("controller", "plant"):
-        shipped = export_fmu(SCENARIO, root / f"{comp}.fmu", comp)
-        copy = root / f"{comp}_rebuilt.fmu"
-        shutil.copyfile(shipped, copy)
-        # the shipped binary goes, so the rebuilt one is surely the importer's
-        with zipfile.ZipFile(shipped) as zin, zipfile.ZipFile(copy, "w") as zout:
-            for item in zin.infolist():
-                if not item.filename.startswith("binaries/"):
-                    zout.writestr(item, zin.read(item))
-        proc = subprocess.run(
-            [sys.executable, "-m", "fmpy.cli", "compile", str(copy)], capture_output=True, text=True
-        )
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-        with zipfile.ZipFile(copy) as z:
-            assert any(
-                n.startswith("binaries/linux64/") and n.endswith(".so") for n in z.namelist()
+    for version in (2, 3):
+        for comp in ("controller", "plant"):
+            shipped = built_fmu(NOMINAL, comp, version)
+            copy = root / f"{comp}{version}_rebuilt.fmu"
+            # the shipped binary goes, so the rebuilt one is surely the importer's
+            with zipfile.ZipFile(shipped) as zin, zipfile.ZipFile(copy, "w") as zout:
+                for item in zin.infolist():
+                    if not item.filename.startswith("binaries/"):
+                        zout.writestr(item, zin.read(item))
+            proc = subprocess.run(
+                [sys.executable, "-m", "fmpy.cli", "compile", str(copy)],
+                capture_output=True,
+                text=True,
             )
-        out[comp] = (shipped, copy)
-    return out
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            with zipfile.ZipFile(copy) as z:
+                plat = "linux64" if version == 2 else "x86_64-linux"
+                assert any(
+                    n.startswith(f"binaries/{plat}/") and n.endswith(".so") for n in z.namelist()
+                )
+            out[(version, comp)] = (shipped, copy)
+    yield out
+    shutil.rmtree(root, ignore_errors=True)
 
 
-def test_rebuilt_fmus_validate(pairs):
-    for _, rebuilt in pairs.values():
-        assert validate_fmu(str(rebuilt)) == []
+KEYS = [(2, "controller"), (2, "plant"), (3, "controller"), (3, "plant")]
 
 
-def test_rebuilt_controller_gives_the_same_outputs(pairs):
-    sc = load_scenario(SCENARIO)
-    shipped, rebuilt = pairs["controller"]
-    (a, vr, da), (b, _, db) = _open(shipped, "shipped"), _open(rebuilt, "rebuilt")
-    outs = [
-        vr[n]
-        for n in input_names(sc.problem)
-        + ["V", "W", "position_error_x", "position_error_y", "position_error_z"]
-    ]
-    xs = [vr[n] for n in state_names()]
+@pytest.mark.parametrize("key", KEYS, ids=[f"fmi{v}-{c}" for v, c in KEYS])
+def test_rebuilt_fmus_validate(pairs, key):
+    assert validate_fmu(str(pairs[key][1])) == []
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.max(np.abs(a - b)) <= TOL * max(1.0, float(np.max(np.abs(a)))))
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_rebuilt_controller_gives_the_same_outputs(pairs, version):
+    sc = load_scenario(NOMINAL)
+    shipped, rebuilt = pairs[(version, "controller")]
+    a = FmuInstance(shipped, "cs", "shipped").start()
+    b = FmuInstance(rebuilt, "cs", "rebuilt").start()
     rng = np.random.default_rng(9)
     t = 0.0
     for _ in range(100):
         x = sc.x0 + rng.normal(0, 0.05, 36)  # near the start (rotations need not be exact)
-        a.setReal(xs, list(x))
-        b.setReal(xs, list(x))
-        ya, yb = np.array(a.getReal(outs)), np.array(b.getReal(outs))
-        assert np.allclose(ya, yb, rtol=1e-12, atol=1e-12 * np.max(np.abs(ya)))
-        a.doStep(t, 0.01)
-        b.doStep(t, 0.01)
+        a.set("x", x)
+        b.set("x", x)
+        for name in ("u", "V", "W", "position_error"):
+            assert _close(a.get(name), b.get(name)), name
+        assert _close(a.directional(["u"], ["x"], x), b.directional(["u"], ["x"], x))
+        a.do_step(t, 0.01)
+        b.do_step(t, 0.01)
         t += 0.01
-    for f, d in ((a, da), (b, db)):
-        f.terminate()
-        f.freeInstance()
-        shutil.rmtree(d, ignore_errors=True)
+    a.close()
+    b.close()
 
 
-def test_rebuilt_plant_integrates_the_same(pairs):
-    sc = load_scenario(SCENARIO)
-    shipped, rebuilt = pairs["plant"]
-    (a, vr, da), (b, _, db) = _open(shipped, "shipped"), _open(rebuilt, "rebuilt")
-    us = [vr[n] for n in input_names(sc.problem)]
-    xs = [vr[n] for n in state_names()]
+@pytest.mark.parametrize("version", [2, 3])
+def test_rebuilt_plant_integrates_the_same(pairs, version):
+    sc = load_scenario(NOMINAL)
+    shipped, rebuilt = pairs[(version, "plant")]
+    a = FmuInstance(shipped, "cs", "shipped").start()
+    b = FmuInstance(rebuilt, "cs", "rebuilt").start()
     hover = (sc.plant_params.m + sc.plant_params.M) * sc.plant_params.g
     rng = np.random.default_rng(10)
     for k in range(300):
-        u = [hover * (1 + 0.1 * rng.normal())] + list(rng.normal(0, 0.02, len(us) - 1))
+        u = np.r_[hover * (1 + 0.1 * rng.normal()), rng.normal(0, 0.02, 6)]
         for f in (a, b):
-            f.setReal(us, u)
-            f.doStep(k * 1e-3, 1e-3)
-    xa, xb = np.array(a.getReal(xs)), np.array(b.getReal(xs))
-    assert np.allclose(xa, xb, rtol=1e-12, atol=1e-13)
-    for f, d in ((a, da), (b, db)):
-        f.terminate()
-        f.freeInstance()
-        shutil.rmtree(d, ignore_errors=True)
+            f.set("u", u)
+            f.do_step(k * 1e-3, 1e-3)
+    assert _close(a.get("x"), b.get("x"))
+    a.close()
+    b.close()

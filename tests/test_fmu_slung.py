@@ -146,9 +146,8 @@ def test_outside_the_domain_is_refused(slung):
         for R, refused in ((flip, True), (quarter, True), (slight, True), (tilt, False)):
             f.setReal(xs, list(_state(np.random.default_rng(1), l, np.eye(3), R)))
             if refused:
-                with pytest.raises(FMICallException) as exc:
+                with pytest.raises(FMICallException, match=f"status {status}"):
                     f.getReal(outs)
-                assert f"status {status}" in str(exc.value)
                 assert any("r^T n" in m and "domain" in m for m in log.errors())
                 log.clear()
             else:
@@ -158,7 +157,7 @@ def test_outside_the_domain_is_refused(slung):
             f.setReal([vr["min_alignment"]], [0.0])
             f.setReal(xs, list(_state(np.random.default_rng(1), l, np.eye(3), slight)))
             assert np.isfinite(f.getReal([vr["rTn"]])[0])
-            with pytest.raises(FMICallException):
+            with pytest.raises(FMICallException, match="status 3"):
                 f.setReal([vr["min_alignment"]], [1.0])
         f.freeInstance()
 
