@@ -32,7 +32,7 @@ from rodlift_drake.model.gains import GAIN_FIELDS
 from rodlift_drake.model.references import REFERENCE_FIELDS, REFERENCE_UNITS
 from rodlift_drake.params import FIELDS, UNITS
 
-# C-side roles and checks (rodlift_fmi2.h)
+# C-side roles and checks (c/rodlift_types.h)
 ROLE = {
     "input": "RL_INPUT",
     "output": "RL_OUTPUT",
@@ -359,7 +359,8 @@ def controller_layout(
             Variable(
                 "min_alignment",
                 "parameter",
-                "evaluation refused (fmi2Error/fmi2Discard) when r^T n <= min_alignment "
+                "evaluation refused (Error in Co-Simulation, Discard in Model Exchange) when "
+                "r^T n <= min_alignment "
                 "(0 is the mathematical domain r^T n > 0)",
                 float(min_alignment),
                 None,

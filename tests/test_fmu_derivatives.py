@@ -243,7 +243,8 @@ def test_adjoint_is_the_transposed_directional_derivative():
                 inst.set("x", random_state(sc.problem, sc.controller_params, rng))
             J = inst.jacobian(unknowns, knowns)
             JT = np.array([inst.adjoint(unknowns, knowns, w) for w in np.eye(J.shape[0])])
-            assert np.max(np.abs(JT - J)) <= 1e-13 * max(1.0, np.max(np.abs(J))), component
+            # measured 3.5e-16 (controller), 7e-18 (plant)
+            assert np.max(np.abs(JT - J)) <= 1e-14 * max(1.0, np.max(np.abs(J))), component
             v, w = rng.normal(size=J.shape[1]), rng.normal(size=J.shape[0])
             lhs = w @ inst.directional(unknowns, knowns, v)
             rhs = v @ inst.adjoint(unknowns, knowns, w)
