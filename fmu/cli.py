@@ -42,6 +42,7 @@ COSIM_EXAMPLES = """\
 examples:
   rodlift cosim loop.ssp --master fmpy --out out/fmpy
   rodlift cosim loop.ssp --master libcosim --out out/libcosim --duration 10
+  rodlift cosim loop.ssp --master fmpy-me --out out/me
   rodlift cosim loop3.ssp --master ecos --out out/ecos3   # needs --fmi3-scalars at export
 """
 
@@ -192,24 +193,31 @@ def add_parsers(subparsers, parents) -> None:
         "co-simulation master and write log.csv (t, x, u, the error series) and summary.json "
         "(the run's metrics, as `rodlift simulate` computes them, from the plant FMU's "
         "constants and the controller FMU's reference) into --out, whole or not at all. "
-        "fmpy: our own Gauss-Seidel loop (FMI 2.0 and 3.0); libcosim (FMI 2.0 only) and ecos: "
-        "their fixed-step Jacobi algorithms (one step of delay).",
+        "fmpy: our own Gauss-Seidel loop (FMI 2.0 and 3.0); fmpy-me: both FMUs in Model "
+        "Exchange, fmpy's CVode (no sampling); libcosim (FMI 2.0 only) and ecos (FMI 3.0 "
+        "without arrays only): their fixed-step Jacobi algorithms (one step of delay).",
         epilog=COSIM_EXAMPLES,
     )
     p.add_argument("ssp", type=Path, help="SSP file of rodlift export-ssp")
-    p.add_argument("--master", choices=("fmpy", "libcosim", "ecos"), default="fmpy", help="master")
+    p.add_argument(
+        "--master",
+        choices=("fmpy", "fmpy-me", "libcosim", "ecos"),
+        default="fmpy",
+        help="fmpy: Gauss-Seidel co-simulation; fmpy-me: the continuous loop in Model Exchange "
+        "with fmpy's CVode; libcosim, ecos: their Jacobi co-simulation",
+    )
     p.add_argument("--out", required=True, type=Path, help="output folder")
     p.add_argument(
         "--duration",
         type=_positive,
         default=None,
-        help="simulated time in s (default: the SSP's default experiment)",
+        help="simulated time in s; None: the stop time of the SSP's default experiment",
     )
     p.add_argument(
         "--step",
         type=_positive,
         default=None,
-        help="communication step in s (default: the SSP's, else 0.001)",
+        help="communication step in s; None: the SSP's fixed step (else 0.001)",
     )
     p.add_argument(
         "--log-every", type=_positive_int, default=10, help="log every n-th communication step"

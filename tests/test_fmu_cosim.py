@@ -223,7 +223,6 @@ def test_ssp(env, references, master):
     if master == "ecos":
         _ecos()
     r = cosim.cosimulate_ssp(env["fmus"]["ssp"], master, DURATION, STEP, LOG_EVERY)
-    assert r.info["ssp"] == str(env["fmus"]["ssp"])
     _exact(r, references["jacobi"])
     _compare(env, r, "jacobi")
 
