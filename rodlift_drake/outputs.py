@@ -31,10 +31,14 @@ from rodlift_drake.errors import OutputPathError
 MANIFEST = ".rodlift-output.json"
 
 
-def _file_mode() -> int:
+def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+def _file_mode() -> int:
+    return 0o666 & ~_umask()
 
 
 def _files_below(folder: Path) -> list[str]:
@@ -113,6 +117,7 @@ def output_directory(out: str | Path, what: str = "--out") -> Iterator[Path]:
     out = check_output_directory(out, what)
     out.absolute().parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it private; an output folder is not
     try:
         yield staging
         files = _files_below(staging)

@@ -29,7 +29,7 @@ def subcommands() -> list[str]:
 def test_every_subcommand_has_help_with_an_example(capsys):
     names = subcommands()
     assert {"simulate", "check", "diagram", "stability", "verify", "export-fmu"} <= set(names)
-    for name in set(names) - {"export-fmu", "export-ssp"}:  # rodlift_fmu's: tests/test_fmu_export
+    for name in names:
         assert cli_main([name, "--help"]) == 0
         text = capsys.readouterr().out
         assert "examples:" in text and f"rodlift {name} " in text, name

@@ -6,6 +6,8 @@ and after each operation, including operations made to fail halfway."""
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -30,6 +32,9 @@ def test_a_set_replaces_an_earlier_set_whole(tmp_path):
     assert snapshot(out).keys() == {"a.txt", MANIFEST}  # no mix of two runs
     assert (out / "a.txt").read_text() == "2"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no leftovers
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~mask  # like mkdir, not private
 
 
 def test_a_failure_leaves_the_existing_set_exactly_as_it_was(tmp_path):
