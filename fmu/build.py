@@ -18,6 +18,7 @@ unpacks FMUs by GUID) and different symbol names.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import html
 import json
@@ -228,17 +229,16 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
     )
 
 
-def _tag(spec: FmuSpec, fmi_version: int, arrays: bool) -> str:
+def _tag(spec: FmuSpec) -> str:
+    """The prefix of the generated model symbols: a hash of what the generated model
+    code depends on (not of start values or the FMI version), so that FMUs of one
+    problem and law choice share it, and their compiled model objects
+    (``_cached_object``); FMUs whose model code differs get different symbols."""
     data = {
-        "fmi_version": fmi_version,
-        "arrays": arrays,
         "component": spec.component,
         "problem": spec.scenario.problem,
         "laws": spec.scenario.laws,
         "cascade": spec.scenario.cascade,
-        "variables": [
-            [v.name, v.start if v.start is None else float(v.start)] for v in spec.layout.variables
-        ],
         "version": VERSION,
         "casadi": ca.__version__,
     }
@@ -274,8 +274,10 @@ def _documentation(spec: FmuSpec, guid: str, fmi_version: int) -> str:
     )
 
 
-def _compile(src: Path, sources: list[tuple[str, str]], target: Path, cc: str | None) -> None:
-    """Compile each (source, optimisation flag) of ``src`` and link them into ``target``."""
+def _compile(src: Path, sources: list[tuple[str, str, bool]], target: Path, cc: str | None) -> None:
+    """Compile each (source, optimisation flag, cacheable) of ``src`` and link them into
+    ``target``. Cacheable sources (the generated model code, which does not depend on
+    start values) are compiled once per machine (``_cached_object``)."""
     compiler = cc or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if compiler is None:
         raise BuildError("no C compiler found (install gcc, or set CC)")
@@ -283,14 +285,46 @@ def _compile(src: Path, sources: list[tuple[str, str]], target: Path, cc: str | 
     flags = ["-fPIC", "-std=gnu99", "-fvisibility=hidden", f"-I{src}", f"-I{fmi_include_dir()}"]
     with tempfile.TemporaryDirectory(prefix="rodlift_obj_") as obj_dir:
         objects = []
-        for name, opt in sources:
+        for name, opt, cacheable in sources:
+            command = [compiler, "-c", opt, *flags]
+            if cacheable:
+                objects.append(str(_cached_object(command, src / name, compiler)))
+                continue
             obj = str(Path(obj_dir) / f"{name}.o")
-            _run([compiler, "-c", opt, *flags, str(src / name), "-o", obj], compiler)
+            _run([*command, str(src / name), "-o", obj], compiler)
             objects.append(obj)
         _run(
             [compiler, "-shared", "-Wl,--no-undefined", *objects, "-o", str(target), "-lm"],
             compiler,
         )
+
+
+def _object_cache() -> Path:
+    return Path(os.environ.get("RODLIFT_CACHE", Path.home() / ".cache" / "rodlift")) / "fmu"
+
+
+def _cached_object(command: list[str], source: Path, compiler: str) -> Path:
+    """The object file of ``source`` compiled by ``command``, from the per-machine cache
+    (keyed by the source text, its headers' and the command; built under a file lock,
+    so concurrent builds compile it once)."""
+    text = source.read_bytes()
+    header = source.with_suffix(".h")
+    if header.exists():
+        text += header.read_bytes()
+    key = hashlib.sha256(text + " ".join(command[1:]).encode()).hexdigest()[:24]
+    cache = _object_cache()
+    obj = cache / f"{source.stem}_{key}.o"
+    if obj.exists():
+        return obj
+    cache.mkdir(parents=True, exist_ok=True)
+    with open(cache / f"{obj.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not obj.exists():
+            with tempfile.TemporaryDirectory(dir=cache) as tmp:
+                part = Path(tmp) / obj.name
+                _run([*command, str(source), "-o", str(part)], compiler)
+                os.replace(part, obj)
+    return obj
 
 
 def _run(cmd: list[str], compiler: str) -> None:
@@ -371,7 +405,7 @@ def build_fmu(
         root = _build_root(build_dir, tmp)
         src = root / "sources"
         src.mkdir()
-        tag = _tag(spec, fmi_version, fmi3_arrays)
+        tag = _tag(spec)
         model_c, model_h = codegen.generate(spec.functions, tag, src)
         wrapper = WRAPPERS[fmi_version]
         for name in (wrapper, *COMMON_SOURCES, COMPONENT_SOURCES[spec.component]):
@@ -421,7 +455,11 @@ def build_fmu(
         doc.mkdir()
         (doc / "index.html").write_text(_documentation(spec, guid, fmi_version))
         plat, ext = platform_binary(fmi_version)
-        compiled = [(wrapper, opt), (model_c[0], opt), (model_c[1], DERIVATIVE_OPT)]
+        compiled = [
+            (wrapper, opt, False),
+            (model_c[0], opt, True),
+            (model_c[1], DERIVATIVE_OPT, True),
+        ]
         _compile(src, compiled, root / "binaries" / plat / f"{spec.model_identifier}{ext}", cc)
         with output_file(out, FMU_SUFFIXES) as part:
             write_zip(part, folder_entries(root))

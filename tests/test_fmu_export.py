@@ -253,7 +253,7 @@ def test_cli_usage_errors(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("problem: manipulator\nduration: 5\nplant: {m: -1}\n")
     assert main(["export-ssp", str(bad), "--out", str(tmp_path / "x.ssp")]) == 2
-    assert "Params.m" in capsys.readouterr().err
+    assert "plant.m: must be > 0" in capsys.readouterr().err
     args = ["export-fmu", str(NOMINAL), "--out", str(tmp_path / "x.fmu"), "--component", "rod"]
     assert main(args) == 2
     assert "invalid choice: 'rod'" in capsys.readouterr().err
