@@ -162,6 +162,7 @@ def _register_plugins(sub, parents) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The ``rodlift`` argument parser with every subcommand."""
     from rodlift_drake.analysis import cli as analysis_cli
+    from rodlift_drake.campaign import cli as campaign_cli
     from rodlift_drake.verify import cli as verify_cli
 
     debug_help = "show the traceback of an internal error"
@@ -216,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_diagram)
 
     analysis_cli.add_parsers(sub, parents)
+    campaign_cli.add_parsers(sub, parents)
     verify_cli.add_parsers(sub, parents)
     _register_plugins(sub, parents)
     return parser

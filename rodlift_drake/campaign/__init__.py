@@ -1,0 +1,24 @@
+"""Robustness campaigns: thousands of closed-loop runs of one base scenario with
+varied parameters, on one machine or a Dask cluster, and their report.
+
+Layers (the data's way): ``spec`` (the campaign file, its distributions and cases,
+pure data) -> ``runner`` (one case, a batch on a worker, serial or Dask) ->
+``store`` (the resumable campaign folder) -> ``report`` (the table, the numbers,
+the figures and the page) -> ``sweep`` (all of it; ``rodlift sweep``, ``cli``).
+The runs themselves are ``rodlift_drake.simulate``: nothing here computes a
+formula of the model.
+"""
+
+from __future__ import annotations
+
+from rodlift_drake.campaign.spec import Campaign, Case, load_campaign
+
+__all__ = ["Campaign", "Case", "load_campaign", "sweep"]
+
+
+def __getattr__(name: str):  # PEP 562: Dask and pyarrow load only when a sweep runs
+    if name == "sweep":
+        from rodlift_drake.campaign.sweep import sweep
+
+        return sweep
+    raise AttributeError(f"module 'rodlift_drake.campaign' has no attribute {name!r}")
