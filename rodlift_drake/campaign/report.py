@@ -224,7 +224,9 @@ def campaign_summary(rows: Sequence[dict], campaign: Campaign, out: Path) -> dic
                 "status": r["status"],
                 "message": r["message"],
                 "criteria": criteria_text(r, campaign.success),
-                "parameters": {p: r[p] for p in campaign.vary},
+                "parameters": {
+                    c: r[c] for p in campaign.vary for c in (p, f"{p}:factor") if c in r
+                },
                 "metrics": {m: r.get(m) for m in metrics if m in r},
                 "command": rerun_command(out, r["name"]),
             }

@@ -62,6 +62,10 @@ def _metrics(summary: dict[str, Any]) -> dict[str, float]:
     }
 
 
+class _InitialStateRefused(Exception):
+    pass
+
+
 def run_case(
     key: str, scenario: dict[str, Any], success: dict[str, dict[str, float]]
 ) -> dict[str, Any]:
@@ -80,18 +84,29 @@ def run_case(
     Returns
     -------
     dict
-        The row; a case that fails, is stopped by a guard or raises is recorded,
+        The row; a case that fails, is stopped by a guard (also at its initial
+        state, then not integrated and without metrics) or raises is recorded,
         never raised (``KeyboardInterrupt`` still propagates).
     """
     from rodlift_drake.errors import RodliftError, SimulationAborted
+    from rodlift_drake.guards import Guards
+    from rodlift_drake.scenario import load_scenario
     from rodlift_drake.simulation import simulate
 
     start = time.perf_counter()
     metrics: dict[str, float] = {}
     try:
-        result = simulate(scenario)
+        sc = load_scenario(scenario)
+        # an initial state the guards refuse is not integrated: the Diagram engine
+        # can hang there (e.g. r^T n = 0 exactly, where U^cl (56) divides by zero)
+        why = Guards(sc).check(0.0, sc.x0)
+        if why is not None:
+            raise _InitialStateRefused(why)
+        result = simulate(sc)
         metrics = _metrics(result.summary)
         status, message = judge(metrics, success)
+    except _InitialStateRefused as exc:
+        status, message = "aborted", f"{exc} (the initial state: not integrated)"
     except SimulationAborted as exc:
         if exc.result is not None:
             metrics = _metrics(exc.result.summary)
@@ -309,7 +324,7 @@ def _execute_dask(todo, success, how: Execution, on_rows, warm_up) -> None:
             n_workers=workers,
             threads_per_worker=1,  # CasADi integrators are not thread-safe: processes
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port (the scheduler serves HTTP anyway)
             silence_logs=logging.ERROR,
         )
         client = Client(cluster)

@@ -135,8 +135,13 @@ def sweep(
     folder = CampaignFolder.open(out)
     folder.write_cases(cases)
     finished = folder.finished()
-    todo = [c for c in cases if c.key not in finished]
-    done = len(cases) - len(todo)
+    todo: list[Case] = []  # each key once (two cases may be the same run)
+    seen: set[str] = set()
+    for case in cases:
+        if case.key not in finished and case.key not in seen:
+            seen.add(case.key)
+            todo.append(case)
+    done = len(cases) - sum(c.key not in finished for c in cases)
     if done and todo:
         _say(progress, f"  resuming {camp.name}: {done} of {len(cases)} cases already done")
     state = Progress(camp.name, len(cases), done, progress and bool(todo))
