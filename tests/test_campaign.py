@@ -361,6 +361,8 @@ def test_sigint_midway_on_a_local_cluster_then_resume(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a background job of a shell inherits SIGINT ignored: give it Ctrl-C back
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     wait_for_parts(out, 1, proc)
     children = _children(proc.pid)
@@ -390,7 +392,7 @@ def test_a_killed_worker_does_not_stop_the_campaign(tmp_path):
         text=True,
     )
     wait_for_parts(out, 1, proc)
-    workers = [c for c in _children(proc.pid) if b"spawn_main" in _cmdline(c)]
+    workers = [c for c in _children(proc.pid) if _cmdline(c).startswith(b"dask worker")]
     assert workers, "no worker process found"
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)

@@ -81,7 +81,7 @@ def add_parsers(subparsers, parents) -> None:
         "--workers",
         type=positive_int,
         default=None,
-        help="processes of the local Dask cluster (default: this machine's cores)",
+        help="processes of the local Dask cluster (none given: one per core)",
     )
     where.add_argument(
         "--scheduler",
@@ -106,7 +106,7 @@ def add_parsers(subparsers, parents) -> None:
         "--batch-size",
         type=positive_int,
         default=None,
-        help="cases per Dask task (default: about 8 tasks per worker, at most 25 cases)",
+        help="cases per Dask task (none given: about 8 tasks per worker, at most 25 cases)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress; the result still prints")
     p.set_defaults(run=_run)

@@ -181,8 +181,14 @@ def tolerated_mismatch(rows: Sequence[dict], campaign: Campaign) -> dict[str, An
     limit = dev(first_bad) if first_bad else math.inf
     good = [r for r in rows if r["status"] == "ok" and dev(r) < limit]
     best = max(good, key=dev) if good else None
+    ok = [r for r in rows if r["status"] == "ok"]
     return {
         "parameters": paths,
+        "ok_factor_range": {
+            p: [min(r[f"{p}:factor"] for r in ok), max(r[f"{p}:factor"] for r in ok)] for p in paths
+        }
+        if ok
+        else None,
         "tolerated_deviation": dev(best) if best else None,
         "tolerated_case": best["case"] if best else None,
         "tolerated_factors": {p: best[f"{p}:factor"] for p in paths} if best else None,
@@ -484,6 +490,12 @@ def report_html(
                 f"<p>Every case with all factors within &plusmn;{tol['tolerated_deviation']:.3f} "
                 f"of 1 succeeded (the farthest: case {tol['tolerated_case']}, {facs}).</p>"
             )
+        if tol["ok_factor_range"]:
+            spans = ", ".join(
+                f"{e(p)} &times; {lo:.3f} to {hi:.3f}"
+                for p, (lo, hi) in tol["ok_factor_range"].items()
+            )
+            parts.append(f"<p>The successful cases span {spans}.</p>")
         if tol["first_unsuccessful_case"] is not None:
             facs = ", ".join(
                 f"{e(p)} &times; {v:.3f}" for p, v in tol["first_unsuccessful_factors"].items()

@@ -1,0 +1,82 @@
+# The resolved campaign slung_mismatch_grid as rodlift sweep ran it (base inline, every key
+# explicit); rodlift sweep runs this file as it stands. versions and total_cases
+# are for the record.
+name: slung_mismatch_grid
+description: Paper controller (problem 2), believed rod mass 0.92x-1.08x and transverse
+  inertia 0.5x-1.5x the truth on a grid; 30 s of the paper's reference.
+base:
+  name: paper_slung_nominal
+  problem: slung
+  duration: 30.0
+  plant:
+    preset: paper
+  laws:
+    uav_attitude: pd
+    rod_axis: pd
+  reference:
+    type: paper
+    radius: 2.0
+    height: 0.2
+    z_amplitude: 0.2
+    period: 8.0
+    z_period: 4.0
+  initial_state:
+    type: paper
+  integrator:
+    scheme: runge_kutta5
+    accuracy: 1.0e-10
+    max_step: 0.01
+  output:
+    log_period: 0.01
+  guards:
+    min_alignment: 0.05
+set: {}
+cases: 1
+seed: 0
+engine: diagram
+vary:
+  controller_model.m:
+    factor:
+      grid:
+      - 0.92
+      - 0.94
+      - 0.96
+      - 0.98
+      - 0.99
+      - 1.0
+      - 1.01
+      - 1.02
+      - 1.04
+      - 1.06
+      - 1.08
+  controller_model.jxy:
+    factor:
+      grid:
+      - 0.5
+      - 0.6
+      - 0.7
+      - 0.8
+      - 0.9
+      - 1.0
+      - 1.1
+      - 1.2
+      - 1.3
+      - 1.4
+      - 1.5
+success:
+  position_error_tail_max_m:
+    max: 0.05
+  rod_attitude_error_tail_max_deg:
+    max: 5.0
+total_cases: 121
+versions:
+  python: 3.11.7
+  rodlift-drake: 0.1.0
+  drake: 1.51.1
+  casadi: 3.8.2
+  numpy: 2.4.6
+  scipy: 1.17.1
+  dask: 2026.11.0
+  distributed: 2026.11.0
+  pyarrow: 26.0.1
+  matplotlib: 3.11.2
