@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 import scipy.stats
 import yaml
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from rodlift_drake.campaign import report as report_mod
 from rodlift_drake.campaign import spec as mut
@@ -282,23 +280,28 @@ def test_loguniform_and_uniform_match_scipy():
         assert scipy.stats.kstest(draws, ref.cdf).pvalue > 1e-3
 
 
-@settings(max_examples=40, deadline=None)
-@given(
-    low=st.floats(-1e3, 1e3),
-    width=st.floats(1e-6, 1e3),
-    seed=st.integers(0, 2**32 - 1),
-    n=st.integers(1, 6),
-)
-def test_uniform_cases_stay_in_bounds_and_repeat(low, width, seed, n):
-    """Any bounds and seed: every case's value lies in [low, high] and a second
-    build gives the same values (hypothesis over the input space)."""
-    vary = {"initial_state.tilt_azimuth_deg": {"uniform": [low, low + width]}}
-    camp = campaign(cases=n, seed=seed, vary=vary)
-    values = [c.values["initial_state.tilt_azimuth_deg"] for c in camp.cases(validate=False)]
-    assert all(low <= v <= low + width for v in values)
-    assert values == [
-        c.values["initial_state.tilt_azimuth_deg"] for c in camp.cases(validate=False)
-    ]
+def test_uniform_cases_stay_in_bounds_and_repeat():
+    """Any bounds and seed: every case's value lies in [low, high] and a second build
+    gives the same values (hypothesis over the input space)."""
+    hypothesis = pytest.importorskip("hypothesis")
+    st = hypothesis.strategies
+
+    @hypothesis.settings(max_examples=40, deadline=None)
+    @hypothesis.given(
+        low=st.floats(-1e3, 1e3),
+        width=st.floats(1e-6, 1e3),
+        seed=st.integers(0, 2**32 - 1),
+        n=st.integers(1, 6),
+    )
+    def check(low, width, seed, n):
+        vary = {"initial_state.tilt_azimuth_deg": {"uniform": [low, low + width]}}
+        camp = campaign(cases=n, seed=seed, vary=vary)
+        values = [c.values["initial_state.tilt_azimuth_deg"] for c in camp.cases(validate=False)]
+        assert all(low <= v <= low + width for v in values)
+        again = [c.values["initial_state.tilt_azimuth_deg"] for c in camp.cases(validate=False)]
+        assert values == again
+
+    check()
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 1), (0, 20), (3, 10), (10, 10), (57, 100), (999, 1000)])
