@@ -114,8 +114,9 @@ class Guards:
                     ~(rtn >= lim["min_alignment"]),
                     lambda i: (
                         f"r^T n = {rtn[i]:.4g} fell below guards.min_alignment = "
-                        f"{lim['min_alignment']:g} at t = {times[i]:.6g} s: the rod axis is nearly "
-                        "orthogonal to the UAV thrust axis, where U^cl (56) is undefined"
+                        f"{lim['min_alignment']:g} at t = {times[i]:.6g} s: the angle between the "
+                        "rod axis and the UAV thrust axis leaves the controller's domain "
+                        "r^T n > 0, where U^cl (56) is defined"
                     ),
                 )
             )

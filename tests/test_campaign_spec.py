@@ -283,7 +283,8 @@ def test_loguniform_and_uniform_match_scipy():
 def test_uniform_cases_stay_in_bounds_and_repeat():
     """Any bounds and seed: every case's value lies in [low, high] and a second build
     gives the same values (hypothesis over the input space)."""
-    hypothesis = pytest.importorskip("hypothesis")
+    import hypothesis
+
     st = hypothesis.strategies
 
     @hypothesis.settings(max_examples=40, deadline=None)

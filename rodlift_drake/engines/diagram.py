@@ -52,7 +52,8 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     start = time.perf_counter()
     try:
         simulator.Initialize()
-        simulator.AdvanceTo(sc.duration)
+        if not reason:  # a start outside the envelope is not integrated at all
+            simulator.AdvanceTo(sc.duration)
     except RuntimeError as exc:
         if "minimum" not in str(exc).lower():
             raise
