@@ -20,6 +20,7 @@ from rodlift_drake.model.functions import (
     mapped_numeric,
     transform_functions,
 )
+from rodlift_drake.model.native import compiled
 from rodlift_drake.model.plant import STATE_SLICES
 from rodlift_drake.params import Params
 
@@ -73,9 +74,11 @@ def tracking_errors(
     n = x_log.shape[1]
     pv = params.vector()
     fns = transform_functions(problem)
-    y = mapped_numeric(fns["f"], n)(x_log, pv)[0].reshape(18, n)
-    y_star = mapped_numeric(flatness_function(problem, 1, 1), n)(jet_log, pv)[0].reshape(18, n)
-    x_star = mapped_numeric(fns["h"], n)(y_star, pv)[0].reshape(36, n)
+    native = {k: compiled(fns[k], force=True) for k in ("f", "h")}
+    flat = compiled(flatness_function(problem, 1, 1), force=True)
+    y = mapped_numeric(native["f"], n)(x_log, pv)[0].reshape(18, n)
+    y_star = mapped_numeric(flat, n)(jet_log, pv)[0].reshape(18, n)
+    x_star = mapped_numeric(native["h"], n)(y_star, pv)[0].reshape(36, n)
     blocks = AXIS_BLOCKS[problem]
     point_err = y[0:3] - y_star[0:3]
     return {

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from rodlift_drake import engines
-from rodlift_drake.errors import ScenarioError, SimulationAborted
+from rodlift_drake.errors import InvalidInput, ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
 from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
 from rodlift_drake.model.native import compiled
@@ -159,11 +159,16 @@ def simulate(
     out_dir: str | Path | None = None,
     progress: bool = False,
     engine: str | None = None,
+    summary_only: bool = False,
 ) -> SimulationResult:
     """Run ``scenario`` (a YAML path, a mapping or a ``Scenario``) with its engine,
     or with ``engine`` ("diagram" or "fused") if given; write the output set to
     ``out_dir`` if given. Raises ``SimulationAborted`` (with the result) when a
-    guard stopped the run."""
+    guard stopped the run.
+
+    ``summary_only`` (campaigns): the logs hold x and the error series only; u, y,
+    y*, V, W and T are evaluated at the last sample alone (for the summary's
+    ``lyapunov_final``). It cannot be combined with ``out_dir``."""
     sc = load_scenario(scenario)
     if engine is not None:
         if engine not in ENGINES:
@@ -171,9 +176,15 @@ def simulate(
         sc = dataclasses.replace(sc, engine=engine)
     if out_dir is not None:
         check_output_directory(out_dir)
+    if summary_only and out_dir is not None:
+        raise InvalidInput("simulate: summary_only runs write no files; drop out_dir")
     sc.check_feasibility()
     raw = engines.run(sc, progress)
-    logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x)}
+    if summary_only:  # the derived logs at the last sample only
+        last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:])
+        logs = {"x": raw.x, "lyapunov": last["lyapunov"]}
+    else:
+        logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x)}
     jets = sc.reference.jet_matrix(sc.problem, raw.times)
     series, metrics = summary_metrics(sc.problem, sc.plant_params, raw.times, raw.x, jets)
     logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})

@@ -102,7 +102,7 @@ def run_case(
         why = Guards(sc).check(0.0, sc.x0)
         if why is not None:
             raise _InitialStateRefused(why)
-        result = simulate(sc)
+        result = simulate(sc, summary_only=True)
         metrics = _metrics(result.summary)
         status, message = judge(metrics, success)
     except _InitialStateRefused as exc:

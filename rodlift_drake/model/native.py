@@ -39,12 +39,23 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("RODLIFT_CACHE", Path.home() / ".cache" / "rodlift"))
 
 
+_COMPILED: dict[tuple[int, bool, bool], tuple[ca.Function, ca.Function]] = {}
+
+
 def compiled(fn: ca.Function, forward: bool = False, force: bool = False) -> ca.Function:
-    """``fn`` as a native external function when worthwhile and possible, else ``fn``.
+    """``fn`` as a native external function when worthwhile and possible, else ``fn``;
+    the same object for the same ``fn`` within a process.
 
     ``forward``: also compile its first-order forward derivative (CasADi's
     ``fwd1_`` convention), which CasADi's integrators ask of their right-hand side.
     ``force``: compile even a small function."""
+    key = (id(fn), forward, force)
+    if key not in _COMPILED:  # keeps fn alive, so its id stays unique
+        _COMPILED[key] = (fn, _compiled(fn, forward, force))
+    return _COMPILED[key][1]
+
+
+def _compiled(fn: ca.Function, forward: bool, force: bool) -> ca.Function:
     if os.environ.get("RODLIFT_NATIVE", "1") == "0" or (
         not force and fn.n_instructions() < NATIVE_MIN_INSTRUCTIONS
     ):
