@@ -1,22 +1,24 @@
 """The Drake ``Plant`` system (rodlift_drake.systems.plant): initial state and
-``SetStateFromX`` validation, d/dt of output x against X (9b), tension output
-against (6a), and ``Linearize`` / ``FirstOrderTaylorApproximation`` against
-central finite differences of the float Plant's time derivatives.
+``SetStateFromX`` validation (x -> z -> x round trips), d/dt of output x against X
+(9b), the ``tension`` output against the multibody oracle's joint reaction, and
+``Linearize`` / ``FirstOrderTaylorApproximation`` against central finite differences
+of the float Plant's time derivatives.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
 from scipy.spatial.transform import Rotation
 
 from helpers import E3, constrained_state, random_input, skew
 from helpers import rel as rel_err
-from rodlift_drake.model import tension, vector_field
+from rodlift_drake.model import vector_field
 from rodlift_drake.params import paper
-from rodlift_drake.systems.plant import Plant, hover_state
+from rodlift_drake.systems.plant import Plant
+from rodlift_drake.verify.multibody import build_oracle
 
 SYSTEMS = [("manipulator", 7), ("slung", 4)]
 
@@ -29,6 +31,13 @@ def hover_input(params, nu):
 
 def output_x(plant, context):
     return plant.GetOutputPort("x").Eval(context)
+
+
+def paper_x0(params):
+    """x(0) of Sec. 7 typed by hand: (0, I, l e3, I, 0, 0, 0, 0)."""
+    x = np.zeros(36)
+    x[3:12], x[14], x[15:24] = np.eye(3).ravel(), params.l, np.eye(3).ravel()
+    return x
 
 
 @pytest.fixture(scope="module")
@@ -45,28 +54,41 @@ def report():
 
 @pytest.mark.parametrize("system,nu", SYSTEMS)
 def test_output_x_at_initial_state_equals_x0(system, nu):
+    """The default state is the paper's x(0); a given x0 comes back out of x, also
+    from the AutoDiffXd copy.
+
+    Independent route: x -> z (numpy, Shepperd's quaternion extraction) -> x
+    (CasADi's quaternion-to-rotation map) is a round trip through two separate
+    implementations; the hover state is typed by hand."""
     params = paper(system)
     rng = np.random.default_rng(11)
     default = Plant(system=system, params=params)
-    np.testing.assert_allclose(
-        output_x(default, default.CreateDefaultContext()), hover_state(params), atol=1e-15
+    np.testing.assert_array_equal(
+        output_x(default, default.CreateDefaultContext()), paper_x0(params)
     )
+    worst = worst_ad = 0.0
     for _ in range(10):
         x0 = constrained_state(params, rng)
         plant = Plant(system=system, params=params, x0=x0)
-        ctx = plant.CreateDefaultContext()
-        np.testing.assert_allclose(output_x(plant, ctx), x0, rtol=0, atol=1e-14)
-        # A converted copy keeps x0.
+        worst = max(worst, np.max(np.abs(output_x(plant, plant.CreateDefaultContext()) - x0)))
+        # The AutoDiffXd copy keeps x0 as its default state.
         ad = plant.ToAutoDiffXd()
         assert ad.num_continuous_states() == 20
-        ctx2 = plant.CreateDefaultContext()
-        plant.SetStateFromX(ctx2, x0)
-        np.testing.assert_allclose(output_x(plant, ctx2), x0, rtol=0, atol=1e-14)
+        x_ad = ExtractValue(output_x(ad, ad.CreateDefaultContext())).reshape(-1)
+        worst_ad = max(worst_ad, np.max(np.abs(x_ad - x0)))
+        ctx2 = default.CreateDefaultContext()
+        default.SetStateFromX(ctx2, x0)
+        worst = max(worst, np.max(np.abs(output_x(default, ctx2) - x0)))
+    print(f"\n[x0] {system}: max |x(z(x0)) - x0| float {worst:.3g}, AutoDiffXd copy {worst_ad:.3g}")
+    assert worst < 5e-15 and worst_ad < 5e-15  # measured 1.3e-15
 
 
 def test_set_state_round_trips_half_turns_and_random_rotations():
     """The rotation -> quaternion -> rotation round trip in x, including the
-    branches of the quaternion extraction (half turns: trace = -1)."""
+    branches of the quaternion extraction (half turns: trace = -1).
+
+    Independent route: scipy's rotations (from_rotvec of half turns, uniform random)
+    through two separate implementations (numpy extraction, CasADi reconstruction)."""
     params = paper("manipulator")
     plant = Plant(system="manipulator", params=params)
     ctx = plant.CreateDefaultContext()
@@ -75,6 +97,7 @@ def test_set_state_round_trips_half_turns_and_random_rotations():
     rotations = [Rotation.from_rotvec(np.pi * np.array(a) / np.linalg.norm(a)).as_matrix()
                  for a in axes]  # fmt: skip
     rotations += list(Rotation.random(200, random_state=rng).as_matrix())
+    worst = 0.0
     for i, rot in enumerate(rotations):
         x = constrained_state(params, rng)
         other = rotations[(i + 3) % len(rotations)]
@@ -82,11 +105,17 @@ def test_set_state_round_trips_half_turns_and_random_rotations():
         x[12:15] = x[0:3] + params.l * rot @ E3
         x[30:33] = x[24:27] + params.l * rot @ skew(x[27:30]) @ E3
         plant.SetStateFromX(ctx, x)
-        np.testing.assert_allclose(output_x(plant, ctx), x, rtol=0, atol=2e-14)
+        worst = max(worst, np.max(np.abs(output_x(plant, ctx) - x)))
+    print(f"\n[round trip] max |x(z(x)) - x| over {len(rotations)} rotations = {worst:.3g}")
+    assert worst < 5e-15  # measured 1.2e-15
 
 
 @pytest.mark.parametrize("name,block", [("r", slice(3, 12)), ("R", slice(15, 24))])
 def test_set_state_projects_small_rotation_errors(name, block):
+    """A rotation 1e-8 off SO(3) is projected onto it.
+
+    Independent route: orthonormality r^T r = I of the output and its distance to
+    the input (the perturbation's size)."""
     params = paper("manipulator")
     plant = Plant(system="manipulator", params=params)
     ctx = plant.CreateDefaultContext()
@@ -105,6 +134,7 @@ def test_set_state_projects_small_rotation_errors(name, block):
 
 @pytest.mark.parametrize("name,block", [("r", slice(3, 12)), ("R", slice(15, 24))])
 def test_set_state_rejects_large_rotation_errors(name, block):
+    """Independent route: states made invalid by hand (1e-3 off SO(3), a reflection)."""
     params = paper("manipulator")
     plant = Plant(system="manipulator", params=params)
     ctx = plant.CreateDefaultContext()
@@ -123,6 +153,8 @@ def test_set_state_rejects_large_rotation_errors(name, block):
 
 
 def test_set_state_rejects_joint_constraint_violations():
+    """Independent route: states made invalid by hand (P, V off the constraint, NaN,
+    wrong size); the context is left as it was."""
     params = paper("slung")
     plant = Plant(system="slung", params=params)
     ctx = plant.CreateDefaultContext()
@@ -137,22 +169,32 @@ def test_set_state_rejects_joint_constraint_violations():
         plant.SetStateFromX(ctx, bad)
     bad = x.copy()
     bad[7] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match=r"non-finite entries at indices \[7\]"):
         plant.SetStateFromX(ctx, bad)
     with pytest.raises(ValueError, match="36 entries"):
         plant.SetStateFromX(ctx, x[:30])
     # The rejected calls left the state unchanged.
-    np.testing.assert_allclose(output_x(plant, ctx), hover_state(params), atol=1e-15)
+    np.testing.assert_array_equal(output_x(plant, ctx), paper_x0(params))
 
 
 # --- derivatives ------------------------------------------------------------------
 
 
+# measured (worst system): autodiff 1.3e-14, central FD (h = 1e-6) 4.4e-11, tension 4.4e-14
+TOL_DERIVATIVE = {"autodiff": 5e-14, "fd": 2e-10, "tension": 2e-13}
+
+
 @pytest.mark.parametrize("system,nu", SYSTEMS)
 def test_time_derivative_of_output_x_matches_vector_field(system, nu, report):
-    """d/dt x(z) = Dx(z) z' (exact, AutoDiffXd chain rule through x_of_z, and
-    central differences along z') equals X(x, u)."""
+    """d/dt x(z) = Dx(z) z' equals X(x, u) of (9b), and the ``tension`` port equals
+    the joint reaction force.
+
+    Independent route: the quaternion kinematics of z' pushed through x(z), by exact
+    AutoDiffXd chain rule and by central differences along z', against X (whose
+    kinematic rows are r' = r S(omega)); the tension port against the multibody
+    oracle's ball-joint reaction force on the rod."""
     params = paper(system)
+    oracle = build_oracle(params)
     plant = Plant(system=system, params=params)
     ad = plant.ToAutoDiffXd()
     ctx, actx = plant.CreateDefaultContext(), ad.CreateDefaultContext()
@@ -176,14 +218,14 @@ def test_time_derivative_of_output_x_matches_vector_field(system, nu, report):
         worst_ad = max(worst_ad, rel_err(xdot_ad, ref))
         worst_fd = max(worst_fd, rel_err((x_plus - x_minus) / (2 * h), ref))
         tension_out = plant.GetOutputPort("tension").Eval(ctx)
-        worst_T = max(worst_T, rel_err(tension_out, tension(x, u, params)))
+        worst_T = max(worst_T, rel_err(tension_out, oracle.joint_reaction(x, u)[0]))
     report.append(
         f"{system}: d/dt x(z) vs X: autodiff {worst_ad:.3g}, central FD {worst_fd:.3g}; "
-        f"tension port vs (6a) {worst_T:.3g}"
+        f"tension port vs oracle {worst_T:.3g}"
     )
-    assert worst_ad < 1e-12
-    assert worst_fd < 1e-7
-    assert worst_T < 1e-14
+    assert worst_ad < TOL_DERIVATIVE["autodiff"]
+    assert worst_fd < TOL_DERIVATIVE["fd"]
+    assert worst_T < TOL_DERIVATIVE["tension"]
 
 
 def fd_jacobians(plant, z0, u0, h=1e-6):
@@ -235,6 +277,9 @@ def linearization_errors(lin, fd):
 
 @pytest.mark.parametrize("system,nu", SYSTEMS)
 def test_linearize_at_hover_matches_finite_differences(system, nu, report):
+    """Drake's Linearize (AutoDiffXd through the CasADi Jacobians) at hover.
+
+    Independent route: central finite differences of the float Plant's z' and x."""
     params = paper(system)
     plant = Plant(system=system, params=params)
     ctx = plant.CreateDefaultContext()
@@ -256,9 +301,9 @@ def test_linearize_at_hover_matches_finite_differences(system, nu, report):
         f"{system}: Linearize at hover vs central FD: "
         + ", ".join(f"{k} {v:.3g}" for k, v in errors.items())
     )
-    assert max(errors.values()) < 1e-6
+    assert max(errors.values()) < 5e-11  # measured 1.4e-11 (slung, C)
     np.testing.assert_array_equal(lin.D(), 0.0)
-    # Off equilibrium, Linearize refuses (PITFALLS.md); Taylor works (next test).
+    # Off equilibrium, Linearize refuses; the Taylor approximation works (next test).
     plant.get_input_port(0).FixValue(ctx, 1.1 * u0)
     with pytest.raises(RuntimeError, match="equilibrium"):
         Linearize(plant, ctx, input_port_index=plant.get_input_port(0).get_index(),
@@ -267,6 +312,9 @@ def test_linearize_at_hover_matches_finite_differences(system, nu, report):
 
 @pytest.mark.parametrize("system,nu", SYSTEMS)
 def test_taylor_approximation_off_equilibrium_matches_finite_differences(system, nu, report):
+    """FirstOrderTaylorApproximation at random states and inputs.
+
+    Independent route: central finite differences of the float Plant's z' and x."""
     params = paper(system)
     plant = Plant(system=system, params=params)
     ctx = plant.CreateDefaultContext()
@@ -293,4 +341,6 @@ def test_taylor_approximation_off_equilibrium_matches_finite_differences(system,
         f"{system}: FirstOrderTaylorApproximation (random state) vs central FD: "
         + ", ".join(f"{k} {v:.3g}" for k, v in worst.items())
     )
-    assert max(worst.values()) < 1e-6
+    # measured: A, B, C 7.2e-10 (slung A), D 0; f0, y0 2.8e-16
+    assert max(worst[k] for k in "ABCD") < 3e-9
+    assert max(worst["f0"], worst["y0"]) < 1e-15
