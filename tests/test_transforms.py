@@ -1,6 +1,8 @@
-"""State/input transforms and transformed fields of both problems, checked by
-independent routes: f o h = id, h o f ~ id (12), and Df X(x, ubar_x(v)) = Y(f(x), v)
-by exact differentiation of f along the plant's vector field X (9b)."""
+"""State/input transforms and transformed fields of both problems
+(``rodlift_drake.model.manipulator``, ``rodlift_drake.model.slung``), checked by
+independent routes: f o h = id, h o f ~ id (12), Df X(x, ubar_x(v)) = Y(f(x), v) by
+exact differentiation of f along the plant's vector field X (9b), Remark 13, and the
+tension decomposition (52)-(56) and the form (61) of problem 2 against (6a) and (60)."""
 
 from __future__ import annotations
 
@@ -18,56 +20,71 @@ PROBLEMS = ("manipulator", "slung")
 N = 100
 
 
-def equivalent(x1: np.ndarray, x2: np.ndarray, tol: float = 1e-12) -> bool:
-    """x1 ~ x2 per (12): same positions and linear velocities, rotations equal up to
-    a rotation about e3 on the right, body angular velocities up to it and e3 terms."""
-    same = np.allclose(
-        x1[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
-        x2[[*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]],
-        atol=tol,
-    )
+def deviation(x1: np.ndarray, x2: np.ndarray) -> float:
+    """How far x1 ~ x2 per (12) fails: same positions and linear velocities, rotations
+    equal up to a rotation about e3 on the right, body angular velocities up to it and
+    e3 terms (0 for equivalent states)."""
+    lin = [*range(3), *range(12, 15), *range(24, 27), *range(30, 33)]
+    worst = float(np.max(np.abs(x1[lin] - x2[lin])))
     for rot, rate in ((slice(3, 12), slice(27, 30)), (slice(15, 24), slice(33, 36))):
         a, b = x1[rot].reshape(3, 3), x2[rot].reshape(3, 3)
         R3 = b.T @ a
-        same &= np.allclose(R3[2], [0, 0, 1], atol=tol) and np.allclose(
-            R3[:, 2], [0, 0, 1], atol=tol
-        )
+        e3 = np.array([0.0, 0.0, 1.0])
         diff = x1[rate] - R3.T @ x2[rate]
-        same &= np.allclose(diff[:2], 0, atol=tol)
-    return bool(same)
+        worst = max(worst, np.abs(R3[2] - e3).max(), np.abs(R3[:, 2] - e3).max())
+        worst = max(worst, np.abs(diff[:2]).max())
+    return worst
+
+
+def equivalent(x1: np.ndarray, x2: np.ndarray, tol: float = 6e-15) -> bool:
+    """x1 ~ x2 per (12), to ``tol`` (absolute; h o f measured to 1.6e-15)."""
+    return deviation(x1, x2) < tol
+
+
+# measured (worst problem): 7.1e-16, 5.6e-16, 4.4e-16, 8.9e-16, 7.8e-16
+F_OF_H_TOL = {"f o h": 3e-15, "SO(3)": 2e-15, "(3)": 2e-15, "(7)": 3e-15, "spin": 3e-15}
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_f_of_h_is_identity_and_h_lands_in_X(problem):
+    """Independent route: f o h = id on random points of Y, and h(y) in X checked by
+    the constraint set's own equations (orthonormality, (3), (7), Assumption 18)."""
     rng = np.random.default_rng(1)
     params = paper(problem)
     fns = transform_functions(problem)
-    worst = 0.0
+    worst = {"f o h": 0.0, "SO(3)": 0.0, "(3)": 0.0, "(7)": 0.0, "spin": 0.0}
     for _ in range(N):
         y = random_y(problem, rng)
         x = np.asarray(fns["h"](y, params.vector())).reshape(-1)
-        worst = max(worst, rel(np.asarray(fns["f"](x, params.vector())).reshape(-1), y))
+        fh = np.asarray(fns["f"](x, params.vector())).reshape(-1)
         r, R = x[3:12].reshape(3, 3), x[15:24].reshape(3, 3)
-        assert np.allclose(r.T @ r, np.eye(3), atol=1e-14)
-        assert np.allclose(R.T @ R, np.eye(3), atol=1e-14)
-        assert np.allclose(x[0:3] + params.l * r[:, 2], x[12:15], atol=1e-14)  # (3)
-        assert np.allclose(
-            x[24:27] + params.l * r @ np.cross(x[27:30], [0, 0, 1]), x[30:33], atol=1e-13
-        )  # (7)
-        if problem == "slung":
-            assert abs(x[29]) < 1e-14  # Assumption 18
-    assert worst < 1e-13
+        vals = {
+            "f o h": rel(fh, y),
+            "SO(3)": max(np.abs(r.T @ r - np.eye(3)).max(), np.abs(R.T @ R - np.eye(3)).max()),
+            "(3)": np.abs(x[0:3] + params.l * r[:, 2] - x[12:15]).max(),
+            "(7)": np.abs(x[24:27] + params.l * r @ np.cross(x[27:30], [0, 0, 1]) - x[30:33]).max(),
+            "spin": abs(x[29]) if problem == "slung" else 0.0,  # Assumption 18
+        }
+        worst = {k: max(worst[k], float(v)) for k, v in vals.items()}
+    print(f"\n[f o h] {problem}: " + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
+    for key, val in worst.items():
+        assert val < F_OF_H_TOL[key], key
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_h_of_f_is_identity_on_the_quotient(problem):
+    """Independent route: h o f ~ id, the equivalence (12) tested by hand (``equivalent``:
+    equal positions and velocities, rotations equal up to a rotation about e3)."""
     rng = np.random.default_rng(2)
     params = paper(problem)
     fns = transform_functions(problem)
+    worst = 0.0
     for _ in range(N):
         x = random_state(problem, params, rng)
         back = np.asarray(fns["h"](fns["f"](x, params.vector()), params.vector())).reshape(-1)
-        assert equivalent(back, x)
+        worst = max(worst, deviation(back, x))
+    print(f"\n[h o f] {problem}: max deviation from (12) {worst:.3g}")
+    assert worst < 6e-15  # measured 1.6e-15
     # and f really sees the quotient: a representative change leaves f unchanged
     x = random_state(problem, params, rng)
     y = np.asarray(fns["f"](x, params.vector())).reshape(-1)
@@ -90,8 +107,15 @@ def _transformed_field_residual(problem):
     return ca.Function("residual", [x, v, pv, gv], [residual, u])
 
 
+DF_X_TOL = {"manipulator": 3e-13, "slung": 3e-13}  # measured 6.9e-14, 6.6e-14
+
+
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_transformed_field_equals_Df_X(problem):
+    """Y(f(x), v) = Df(x) X(x, ubar_x(v)) on random states of X and random v.
+
+    Independent route: exact forward differentiation of f along the plant's vector
+    field X (9b) (which the oracle tests check against the MultibodyPlant)."""
     rng = np.random.default_rng(3)
     params = paper(problem)
     gv = gains_vector(paper_gains(problem))
@@ -103,12 +127,16 @@ def test_transformed_field_equals_Df_X(problem):
         v = rng.normal(size=nv) * np.r_[5.0, np.ones(nv - 1)]
         residual, _ = fn(x, v, params.vector(), gv)
         worst = max(worst, float(np.max(np.abs(np.asarray(residual)))))
-    assert worst < 1e-11, worst
+    print(f"\n[Df X - Y] {problem}: {worst:.3g}")
+    assert worst < DF_X_TOL[problem], worst
 
 
 def test_slung_field_outside_assumption_18_is_not_Y():
     """With rod spin the transformed field is not Y: the controller's domain needs
-    e3^T omega = 0 (Assumption 18)."""
+    e3^T omega = 0 (Assumption 18).
+
+    Independent route: exact forward differentiation of f along X at the same state
+    with and without the spin."""
     rng = np.random.default_rng(4)
     params = paper("slung")
     fn = _transformed_field_residual("slung")
@@ -118,13 +146,19 @@ def test_slung_field_outside_assumption_18_is_not_Y():
     residual, _ = fn(x, v, params.vector(), gv)
     x[29] = 0.0  # the same state without the spin (V does not depend on e3^T omega)
     no_spin, _ = fn(x, v, params.vector(), gv)
-    assert float(np.max(np.abs(np.asarray(no_spin)))) < 1e-11
-    assert float(np.max(np.abs(np.asarray(residual)))) > 1e-4, residual
+    without, with_spin = (float(np.max(np.abs(np.asarray(a)))) for a in (no_spin, residual))
+    print(f"\n[Assumption 18] |Df X - Y| without spin {without:.3g}, with spin {with_spin:.3g}")
+    assert without < 1e-14  # measured 1.9e-15
+    assert with_spin > 1e-4, residual  # measured 5.6e-4
 
 
 def test_yaw_rate_obeys_remark_13():
-    """e3^T Omega' = tau_psi = -k_psi e3^T Omega under the input transform (28a)."""
+    """e3^T Omega' = tau_psi = -k_psi e3^T Omega under the input transform (28a).
+
+    Independent route: the plant's vector field X (9b) under the input transform,
+    against Remark 13 (a first-order decay at rate k_psi, set here to 2.5)."""
     rng = np.random.default_rng(5)
+    worst = 0.0
     for problem in PROBLEMS:
         params = paper(problem)
         gains = paper_gains(problem)
@@ -137,11 +171,17 @@ def test_yaw_rate_obeys_remark_13():
             v = rng.normal(size=7 if problem == "manipulator" else 4)
             u = fns["ubar"](x, v, params.vector(), gv)
             xdot = np.asarray(X(x, u, params.vector())).reshape(-1)
-            assert abs(xdot[35] + 2.5 * x[35]) < 1e-10
+            worst = max(worst, abs(xdot[35] + 2.5 * x[35]))
+    print(f"\n[Remark 13] max |e3^T Omega' + k_psi e3^T Omega| = {worst:.3g}")
+    assert worst < 4e-15  # measured 8.9e-16
 
 
 def test_slung_tension_decomposition_and_matrix_forms():
-    """(52)-(54), (56) and the equivalent form (61) of the w row of (60)."""
+    """(52)-(54), (56) and the equivalent form (61) of the w row of (60).
+
+    Independent route: the model's T is (6a) and its w row is (60); this test
+    rebuilds T by the decomposition (54), U by (56), and the w row by (61), three
+    formulas the model does not use for them."""
     rng = np.random.default_rng(6)
     params = paper("slung")
     pv = ca.SX.sym("pv", PARAM_SIZE)
@@ -166,9 +206,10 @@ def test_slung_tension_decomposition_and_matrix_forms():
         [x, U_tp, tau_tp, pv],
         [T - T54, (r_ax.T @ U3d) / (r_ax.T @ n) - U, rates["w"] - w61],
     )
+    worst = np.zeros(3)
     for _ in range(50):
         xn = random_state("slung", params, rng)
-        d54, d56, d61 = check(xn, rng.normal() * 5, rng.normal(size=3), params.vector())
-        assert float(np.max(np.abs(np.asarray(d54)))) < 1e-11
-        assert abs(float(d56)) < 1e-11
-        assert float(np.max(np.abs(np.asarray(d61)))) < 1e-11
+        d = check(xn, rng.normal() * 5, rng.normal(size=3), params.vector())
+        worst = np.maximum(worst, [float(np.max(np.abs(np.asarray(a)))) for a in d])
+    print(f"\n[(54), (56), (61)] max residuals {worst}")
+    assert np.all(worst < [5e-15, 5e-14, 5e-14])  # measured 1.1e-15, 1.1e-14, 1.4e-14
