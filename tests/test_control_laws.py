@@ -1,7 +1,9 @@
-"""Control laws (CONTROL.md) and their Lyapunov functions, checked by independent
-routes: the stated W against the exact derivative of V through the plant's vector
-field X (not through Y), against finite differences along a simulated closed
-loop, and the backstepping torque against CONTROL.md's closed-form expressions."""
+"""Control laws (``rodlift_drake.model.laws``: the bounded double integrator, the
+backstepping and PD laws on the sphere, the cascade of problem 1) and their Lyapunov
+functions, checked by independent routes: the stated W against the exact derivative
+of V through the plant's vector field X (not through Y), the backstepping torque
+computed by Lie differentiation against its closed form written out by hand, and the
+sign of the composite W of problem 1."""
 
 from __future__ import annotations
 
@@ -33,22 +35,35 @@ VARIANTS = [
 
 
 def test_double_integrator_W_is_dV_dt():
+    """Independent route: W = dV/dt by exact differentiation of V along p'' = u, the
+    gradient dV/dv by CasADi's gradient, and the bound |u_i| <= kp sp + kv sv by hand."""
     pe, ve = ca.SX.sym("pe", 3), ca.SX.sym("ve", 3)
     k = laws.DoubleIntegratorGains(kp=1.5, kv=1.7, sp=0.6, sv=0.4, beta=0.1)
     u, V, W, dV_dve = laws.double_integrator(pe, ve, k)
     exact = ca.jtimes(V, ca.vertcat(pe, ve), ca.vertcat(ve, u))
     fn = ca.Function("di", [pe, ve], [W - exact, dV_dve - ca.gradient(V, ve), u])
     rng = np.random.default_rng(0)
+    worst_w = worst_grad = 0.0
     for _ in range(200):
         a, b = rng.normal(size=3) * 3, rng.normal(size=3) * 3
         d_w, d_grad, u_val = (np.asarray(z).reshape(-1) for z in fn(a, b))
-        assert np.abs(d_w).max() < 1e-12 and np.abs(d_grad).max() < 1e-13
+        worst_w, worst_grad = max(worst_w, np.abs(d_w).max()), max(worst_grad, np.abs(d_grad).max())
         assert np.all(np.abs(u_val) <= 1.5 * 0.6 + 1.7 * 0.4)  # bounded input
+    print(f"\n[double integrator] |W - dV/dt| {worst_w:.3g}, |dV/dv - grad V| {worst_grad:.3g}")
+    assert worst_w < 1.5e-14 and worst_grad < 8e-15  # measured 3.6e-15, 1.8e-15
 
 
-def test_sphere_backstepping_matches_the_closed_form_of_CONTROL_md():
-    """tau_wc computed by exact Lie differentiation equals CONTROL.md's
-    tau_n - kp S(S(w_n) n_d) n - kp S(n_d) S(w) n, with n_d = u/|u| for u(t) a jet."""
+SPHERE_TOL = {"tau": 6e-14, "W": 2e-10}  # absolute; measured 1.4e-14, 5.5e-11
+
+
+def test_sphere_backstepping_matches_its_closed_form():
+    """The two-step backstepping torque on the sphere (the authors' law of Assumption 12)
+    equals its closed form, with tau_wc = tau_n - kp S(S(w_n) n_d) n - kp S(n_d) S(w) n,
+    n_d = u/|u| for u(t) a jet, and its certificate W is dV/dt.
+
+    Independent route: the closed form written out here by hand (chain rule done on
+    paper) against the model's exact Lie differentiation of w_c along the flow; W
+    against the exact derivative of V along n' = S(w) n, w' = Pi(n) tau."""
     n, w = ca.SX.sym("n", 3), ca.SX.sym("w", 3)
     jet = Jet("u", 3)
     flow = Flow([jet], {"n": n, "w": w}).with_rates(n=skew(w) @ n)
@@ -68,14 +83,17 @@ def test_sphere_backstepping_matches_the_closed_form_of_CONTROL_md():
     closed = flow.with_rates(w=proj(n) @ out.torque)
     fn = ca.Function("bs", [n, w, jet.sym], [out.torque - tau, closed.d(out.V) - out.W])
     rng = np.random.default_rng(1)
+    worst_tau = worst_w = 0.0
     for _ in range(200):
         nn = rng.normal(size=3)
         nn /= np.linalg.norm(nn)
         ww = rng.normal(size=3)
         ww -= nn * (nn @ ww)
         d_tau, d_w = fn(nn, ww, rng.normal(size=12))
-        assert np.abs(np.asarray(d_tau)).max() < 1e-11
-        assert abs(float(d_w)) < 1e-10
+        worst_tau = max(worst_tau, np.abs(np.asarray(d_tau)).max())
+        worst_w = max(worst_w, abs(float(d_w)))
+    print(f"\n[sphere backstepping] |tau - closed form| {worst_tau:.3g}, |W - dV/dt| {worst_w:.3g}")
+    assert worst_tau < SPHERE_TOL["tau"] and worst_w < SPHERE_TOL["W"]
 
 
 def _plant_route_lyapunov(problem, law_choice):
@@ -95,32 +113,50 @@ def _plant_route_lyapunov(problem, law_choice):
     return ca.Function("lyap", [t, x, rp, gv, pv], [V, W, W_stated, dV])
 
 
+W_TOL = 3e-13  # relative to max(1, |dV/dt|); measured 6.3e-14 (worst variant)
+
+
 @pytest.mark.parametrize("problem,law_choice", VARIANTS)
 def test_W_is_the_derivative_of_V_through_the_plant(problem, law_choice):
+    """The controller's W equals dV/dt along the closed loop (and W_stated, the
+    authors' closed form, does too where it is defined: backstepping).
+
+    Independent route: exact differentiation of V(t, f(x)) along the plant's X(x, u)
+    (9b) with u through the input transform, time entering through the reference's
+    analytic t (not the jet shift the controller uses)."""
     params = paper(problem)
     fn = _plant_route_lyapunov(problem, law_choice)
     gv = gains_vector(paper_gains(problem, law_choice))
     rp = PaperReference().family_vector()
     rng = np.random.default_rng(2)
     backstepping = all(law == "backstepping" for _, law in check_laws(problem, law_choice))
+    worst = worst_stated = 0.0
     for i in range(60):
         x = random_state(problem, params, rng)
         V, W, W_stated, dV = (float(a) for a in fn(0.37 * i, x, rp, gv, params.vector()))
-        assert abs(W - dV) <= 1e-9 * max(1.0, abs(dV)), (W, dV)
+        worst = max(worst, abs(W - dV) / max(1.0, abs(dV)))
         if backstepping:
-            assert abs(W_stated - dV) <= 1e-9 * max(1.0, abs(dV)), (W_stated, dV)
+            worst_stated = max(worst_stated, abs(W_stated - dV) / max(1.0, abs(dV)))
         else:
             assert np.isnan(W_stated)
+    print(f"\n[W = dV/dt] {problem} {law_choice}: W {worst:.3g}, W_stated {worst_stated:.3g}")
+    assert worst < W_TOL and worst_stated < W_TOL
 
 
 def test_backstepping_certificate_is_negative_for_problem_1():
-    """With the cascade term the composite W of problem 1 is <= 0 everywhere."""
+    """With the cascade term the composite W of problem 1 is <= 0 everywhere.
+
+    Independent route: the sign of W = dV/dt (checked against the plant route above)
+    sampled on random states: a Lyapunov certificate, not a formula."""
     params = paper("manipulator")
     fn = _plant_route_lyapunov("manipulator", {})
     gv = gains_vector(paper_gains("manipulator"))
     rp = PaperReference().family_vector()
     rng = np.random.default_rng(3)
+    largest = -np.inf
     for i in range(100):
         x = random_state("manipulator", params, rng)
         _, W, _, _ = (float(a) for a in fn(0.1 * i, x, rp, gv, params.vector()))
-        assert W <= 1e-12
+        largest = max(largest, W)
+    print(f"\n[W <= 0] largest W over 100 states {largest:.3g}")
+    assert largest <= 0.0  # measured -297
