@@ -1,5 +1,6 @@
-"""References: jets, user trajectories, and the checks (32a)/(32b), (62a)-(62c)
-that reject a reference before a run, naming the first violating time."""
+"""References (``rodlift_drake.reference``): jets of the paper's and of user
+trajectories, and the checks (32a)/(32b), (62a)-(62c) that reject a reference before
+a run, naming the first violating time."""
 
 from __future__ import annotations
 
@@ -20,23 +21,33 @@ from rodlift_drake.reference import (
 
 
 def test_paper_jets_match_finite_differences():
+    """Independent route: central finite differences of each derivative order."""
     ref = PaperReference()
     h = 1e-4
+    worst = 0.0
     for t in (0.0, 1.3, 5.7):
         p, r = ref.jets(t, 6)
+        pp, rp = ref.jets(t + h, 6)
+        pm, rm = ref.jets(t - h, 6)
         for k in range(6):
-            pp, rp = ref.jets(t + h, 6)
-            pm, rm = ref.jets(t - h, 6)
-            assert np.allclose((pp[k] - pm[k]) / (2 * h), p[k + 1], rtol=1e-6, atol=1e-6)
-            assert np.allclose((rp[k] - rm[k]) / (2 * h), r[k + 1], rtol=1e-6, atol=1e-6)
+            for plus, minus, exact in ((pp, pm, p), (rp, rm, r)):
+                fd = (plus[k] - minus[k]) / (2 * h)
+                worst = max(
+                    worst, np.abs(fd - exact[k + 1]).max() / max(1.0, np.abs(exact[k + 1]).max())
+                )
+    print(f"\n[paper jets] max rel |central FD - next derivative| = {worst:.3g}")
+    assert worst < 1e-8  # measured 4.1e-9 (h = 1e-4)
 
 
 def test_hover_reference_is_constant_with_the_given_axis():
+    """Independent route: the given point and normalised axis, derivatives zero."""
     axis = np.array([0.3, -0.4, 0.8])
     ref = HoverReference(position=[1, 2, 3], axis=axis)
     p, r = ref.jets(4.2, 4)
-    assert np.allclose(p[0], [1, 2, 3]) and np.allclose(p[1:], 0)
-    assert np.allclose(r[0], axis / np.linalg.norm(axis), atol=1e-15) and np.allclose(r[1:], 0)
+    np.testing.assert_array_equal(p[0], [1, 2, 3])
+    np.testing.assert_array_equal(p[1:], 0.0)
+    np.testing.assert_allclose(r[0], axis / np.linalg.norm(axis), rtol=0, atol=2e-16)
+    np.testing.assert_array_equal(r[1:], 0.0)
 
 
 def _smooth_position():
@@ -51,22 +62,29 @@ def _smooth_position():
 
 
 def test_trajectory_reference_normalises_the_axis_exactly():
+    """Independent route: |r| = 1, and central finite differences of the normalised
+    axis against its derivatives (which the reference differentiates exactly)."""
     times = [0.0, 10.0]
     axis_traj = PiecewisePolynomial.FirstOrderHold(
         times, np.array([[0.2, 1.0], [0.0, 0.3], [2.0, 2.0]])
     )
     ref = TrajectoryReference(_smooth_position(), axis_traj)
     h = 1e-5
+    worst_norm = worst_fd = 0.0
     for t in (1.0, 4.5, 8.0):
         _, r = ref.jets(t, 4)
-        assert abs(np.linalg.norm(r[0]) - 1) < 1e-15
+        worst_norm = max(worst_norm, abs(np.linalg.norm(r[0]) - 1))
         _, rp = ref.jets(t + h, 4)
         _, rm = ref.jets(t - h, 4)
         for k in range(3):
-            assert np.allclose((rp[k] - rm[k]) / (2 * h), r[k + 1], atol=1e-6)
+            worst_fd = max(worst_fd, np.abs((rp[k] - rm[k]) / (2 * h) - r[k + 1]).max())
+    print(f"\n[trajectory axis] | |r| - 1 | {worst_norm:.3g}, |FD - derivative| {worst_fd:.3g}")
+    assert worst_norm < 5e-16 and worst_fd < 5e-11  # measured 1.1e-16, 1.3e-11
 
 
 def test_a_cubic_spline_is_rejected_at_its_first_jump():
+    """Independent route: the spline's construction (not-a-knot ends) tells by hand
+    where the third derivative first jumps."""
     times = np.array([0.0, 2.0, 4.5, 7.0, 10.0])
     pts = np.array([[0, 1, 0, -1, 0], [0, 0, 1, 0, -1], [0, 0.2, 0, 0.2, 0]], dtype=float)
     cubic = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, pts)
@@ -78,6 +96,8 @@ def test_a_cubic_spline_is_rejected_at_its_first_jump():
 
 
 def test_a_smooth_bspline_is_accepted_by_both_problems():
+    """Independent route: a degree-7 B-spline is C^6 by construction, as (32a) and
+    (62a) require; the check must not reject it."""
     ref = TrajectoryReference(
         _smooth_position(), PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]]))
     )
@@ -86,6 +106,7 @@ def test_a_smooth_bspline_is_accepted_by_both_problems():
 
 
 def test_reference_must_cover_the_run():
+    """Independent route: the spline ends at 12 s, the run asks for 20 s."""
     ref = TrajectoryReference(_smooth_position())
     with pytest.raises(ValueError, match=r"does not cover the run"):
         check_reference("slung", ref, paper("slung").vector(), 20.0)
@@ -97,14 +118,19 @@ def _reported_time(message: str) -> float:
 
 def test_free_fall_reference_violates_32b_at_the_first_time():
     """A vertical oscillation a_z = g - A w^2 cos(w t) with A w^2 = 1.2 g: |a| first falls
-    below 0.1 g at w t = arccos(1.1 g / (A w^2)), which the message must name."""
+    below 0.1 g at w t = arccos(1.1 g / (A w^2)), which the message must name.
+
+    Independent route: that first time solved by hand; the checker samples the run on a
+    1 ms grid, so the reported time may lag it by up to one grid step."""
     w = np.sqrt(9.81 * 1.2)
     ref = PaperReference(radius=0.0, z_amplitude=1.0, z_period=2 * np.pi / w, tilt_deg=0.0)
     first = np.arccos(1.1 / 1.2) / w
     for problem, eq in (("manipulator", "32b"), ("slung", "62b")):
         with pytest.raises(ValueError, match=rf"infeasible reference: \({eq}\)") as err:
             check_reference(problem, ref, paper(problem).vector(), 5.0)
-        assert abs(_reported_time(str(err.value)) - first) <= 1.5e-3
+        lag = _reported_time(str(err.value)) - first
+        print(f"\n[first violation] {problem}: reported - exact = {lag:.3g} s")
+        assert 0.0 <= lag <= 1e-3  # the checker's grid step; measured 1.7e-4
 
 
 class VerticalCircle:
@@ -129,7 +155,10 @@ class VerticalCircle:
 
 def test_62c_violation_is_reported():
     """|U_3d^cl(y*_+, v*_+)| = gamma l M |K a + rho''| nearly vanishes on a fast vertical
-    circle of radius ~0.82/K, K = (m+M)/(gamma l M), while (62b) holds (|a| ~ 130)."""
+    circle of radius ~0.82/K, K = (m+M)/(gamma l M), while (62b) holds (|a| ~ 130).
+
+    Independent route: the circle's radius chosen by hand from the closed form of
+    |U_3d^cl| (a circle of radius 0.5/K keeps it well away from zero)."""
     p = paper("slung")
     K = (p.m + p.M) / (p.gamma * p.l * p.M)
     bad = TrajectoryReference(VerticalCircle(0.82 / K, 15.0))
