@@ -1,4 +1,5 @@
-"""Shared test helpers: random rotations, transformed states and plant states."""
+"""Shared test helpers: random rotations, transformed states and plant states, and the
+hover poles of problem 1's rod-axis loop derived by hand."""
 
 from __future__ import annotations
 
@@ -6,23 +7,14 @@ import numpy as np
 
 from rodlift_drake.model.functions import transform_functions
 from rodlift_drake.params import Params
+from rodlift_drake.verify.sampling import constrained_state, random_input, random_rotation
+
+__all__ = ["constrained_state", "random_input", "random_rotation"]  # re-exported samplers
 
 AXES = {
     "manipulator": {"n": 6, "varpi": 9, "r": 12, "w": 15},
     "slung": {"r": 6, "w": 9, "n": 12, "varpi": 15},
 }
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    w, a, b, c = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (b * b + c * c), 2 * (a * b - w * c), 2 * (a * c + w * b)],
-            [2 * (a * b + w * c), 1 - 2 * (a * a + c * c), 2 * (b * c - w * a)],
-            [2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b)],
-        ]
-    )
 
 
 def random_y(problem: str, rng: np.random.Generator) -> np.ndarray:
@@ -73,25 +65,47 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def constrained_state(
-    params: Params,
-    rng: np.random.Generator,
-    r: np.ndarray | None = None,
-    R: np.ndarray | None = None,
-) -> np.ndarray:
-    """A random point of the constrained state space X (3), built directly (not
-    through the model's h): P = p + l r e3, V = v + l r S(omega) e3."""
-    r = random_rotation(rng) if r is None else r
-    R = random_rotation(rng) if R is None else R
-    p = rng.uniform(-3.0, 3.0, 3)
-    v, omega, Omega = rng.normal(0.0, 1.5, 3), rng.normal(0.0, 2.0, 3), rng.normal(0.0, 2.0, 3)
-    P = p + params.l * r @ E3
-    V = v + params.l * r @ skew(omega) @ E3
-    return np.concatenate([p, r.ravel(), P, R.ravel(), v, omega, V, Omega])
+def sphere_loop_poles(sign: int, kp: float, kd: float, kVp_over_kVd: float | None = None):
+    """Hover poles of a unit-vector loop n' = S(w) n, w' = Pi(n) tau with a constant goal
+    n_d, derived by hand (each is a double pole: one per tangent axis).
+
+    Linearised at n = s n_d + delta (s = ``sign``), with eta = S(n_d) delta in the tangent
+    plane: n' = S(w) n gives eta' = s w. PD law: e_n = S(n_d) n = eta, tau = -kp eta -
+    kd w, so eta'' + kd eta' + s kp eta = 0. Backstepping: w_c = -kp eta, tau_wc = -s kp w,
+    the alignment term (kVp/kVd) S(n) n_d = -(kVp/kVd) eta, so w' = -(s kp + kd) w -
+    (kp kd + kVp/kVd) eta and eta'' + (s kp + kd) eta' + s (kp kd + kVp/kVd) eta = 0."""
+    if kVp_over_kVd is None:
+        return np.roots([1.0, kd, sign * kp])
+    return np.roots([1.0, sign * kp + kd, sign * (kp * kd + kVp_over_kVd)])
 
 
-def random_input(params: Params, nu: int, rng: np.random.Generator) -> np.ndarray:
-    """Random plant input with a thrust between 0.2 and 2 times the hover thrust."""
-    u = rng.normal(0.0, 1.0, nu)
-    u[0] = (params.m + params.M) * params.g * rng.uniform(0.2, 2.0)
-    return u
+def hover_poles(problem: str, branch: str) -> list[tuple[complex, int]]:
+    """(pole, multiplicity) of the hover equilibrium ``branch`` derived by hand, for the
+    authors' gains. The bounded double integrator linearised at 0 (sigma'(0) = 1) gives
+    e'' + kv e' + kp e = 0 per axis (kp = 1.5, kv = sqrt 3). Problem 1: the vertical axis
+    of the position loop (the other two are coupled to the UAV attitude through the
+    cascade term) and the rod-axis backstepping loop (kp = 1.5, kd = 1.73, kVp/kVd =
+    0.5), sign = the rod branch (second sign); 6 of the 14 poles. Problem 2: the cascade
+    position -> rod axis -> UAV attitude is triangular at hover, so all 14 poles are
+    known: the position loop on three axes, the rod axis by PD (kp = 4, kd = 2 sqrt 2,
+    sign = first sign), the UAV attitude by PD (kp = 15, kd = 0.8 sqrt 15, second
+    sign)."""
+    signs = [1 if c == "+" else -1 for c in branch]
+    position = np.roots([1.0, np.sqrt(3.0), 1.5])
+    if problem == "manipulator":
+        rod = sphere_loop_poles(signs[1], 1.5, 1.73, 0.5)
+        return [(p, 1) for p in position] + [(p, 2) for p in rod]
+    rod = sphere_loop_poles(signs[0], 4.0, 2.0 * np.sqrt(2.0))
+    uav = sphere_loop_poles(signs[1], 15.0, 0.8 * np.sqrt(15.0))
+    return [(p, 3) for p in position] + [(p, 2) for p in (*rod, *uav)]
+
+
+def has_poles(poles: np.ndarray, expected: list[tuple[complex, int]], tol: float) -> float:
+    """Each expected pole appears in ``poles`` at least its multiplicity times, to
+    ``tol``; asserts it and returns the worst distance."""
+    poles = np.asarray(poles, dtype=complex)
+    worst = 0.0
+    for target, mult in expected:
+        worst = max(worst, float(np.sort(np.abs(poles - target))[mult - 1]))
+    assert worst < tol, (expected, np.sort_complex(poles))
+    return worst

@@ -1,14 +1,16 @@
-"""Hover equilibria of both problems (Theorems 14, 16, 21): Drake's linearization of the
-closed-loop Diagram against finite differences of the nonlinear loop (full state and
-quotient coordinates), the reduction (neutral directions invariant, removed
-eigenvalues), the verdicts (only (+,+) stable), the independent Y-tangent cross-check,
-the moved equilibrium under mismatch, and a destabilising gain."""
+"""Hover equilibria of both problems (``rodlift_drake.analysis``; Theorems 14, 16, 21):
+Drake's linearization of the closed-loop Diagram against finite differences of the
+nonlinear loop (full state and quotient coordinates), the reduction (neutral directions
+invariant, removed eigenvalues by hand), the verdicts (only (+,+) stable) with
+poles derived by hand, the independent Y-tangent cross-check, the
+moved equilibrium under mismatch, and a destabilising gain."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from helpers import has_poles, hover_poles
 from rodlift_drake.analysis.equilibria import BRANCHES, equilibria, flatness_point, lift
 from rodlift_drake.analysis.linearization import (
     AutoDiffLoop,
@@ -54,18 +56,25 @@ def central_jacobian(fun, x0: np.ndarray, h: float) -> np.ndarray:
     return np.column_stack(cols)
 
 
+# measured (central differences, h = 1e-6): A, A_q and the Taylor A at most 6.1e-10
+# (manipulator) and 2.7e-10 (slung), relative to max(1, |A|)
+LIN_TOL = {"manipulator": 2e-9, "slung": 1e-9}
+
+
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_reduced_linearization_matches_finite_differences(problem):
     """Drake's Linearize (AutoDiffXd through every block) against central differences
     of the float Diagram's z', in z and in the quotient coordinates xi (the nonlinear
-    loop evaluated at lift(retract(y + B xi)), projected by P)."""
+    loop evaluated at lift(retract(y + B xi)), projected by P).
+
+    Independent route: central finite differences of the float Diagram's z'."""
     sc, _, diagram, _ = _setup(problem)
     jet = sc.reference.jet_vector(problem, 0.0)
     y, _ = flatness_point(problem, jet, sc.controller_params, "++")
     z = lift(problem, y, sc.plant_params)
     lin = linearize_equilibrium(diagram, z)
     A_fd = central_jacobian(lambda zz: time_derivatives(diagram, zz), z, 1e-6)
-    assert np.abs(lin.A - A_fd).max() < 1e-6 * max(1.0, np.abs(A_fd).max())
+    err_z = np.abs(lin.A - A_fd).max() / max(1.0, np.abs(A_fd).max())
     frame = quotient_frame(problem, z, sc.plant_params.vector())
     red = reduce(lin.A, frame)
 
@@ -75,14 +84,18 @@ def test_reduced_linearization_matches_finite_differences(problem):
 
     Aq_fd = central_jacobian(quotient_rate, np.zeros(14), 1e-6)
     assert red.A_q.shape == (14, 14)
-    assert np.abs(red.A_q - Aq_fd).max() < 1e-6 * max(1.0, np.abs(Aq_fd).max())
+    err_q = np.abs(red.A_q - Aq_fd).max() / max(1.0, np.abs(Aq_fd).max())
+    print(f"\n[Linearize vs FD] {problem}: A {err_z:.3g}, A_q {err_q:.3g}")
+    assert err_z < LIN_TOL[problem] and err_q < LIN_TOL[problem]
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_taylor_and_autodiff_loop_off_equilibrium(problem):
     """FirstOrderTaylorApproximation on a point of the paper's orbit, the Diagram
     converted once (AutoDiffLoop), and finite differences agree; Linearize refuses
-    the point unless its equilibrium_check_tolerance is relaxed."""
+    the point unless its equilibrium_check_tolerance is relaxed.
+
+    Independent route: central finite differences of the float Diagram's z'."""
     sc = load_scenario({"problem": problem, "duration": 1.0})
     diagram = closed_loop_diagram(sc.closed_loop_config())
     t = 1.3
@@ -92,17 +105,24 @@ def test_taylor_and_autodiff_loop_off_equilibrium(problem):
     A_ad = AutoDiffLoop(diagram).jacobian(t, z)
     A_fd = central_jacobian(lambda zz: time_derivatives(diagram, zz, t), z, 1e-6)
     scale = max(1.0, np.abs(A_fd).max())
-    assert np.abs(A_taylor - A_ad).max() < 1e-12 * scale
-    assert np.abs(A_taylor - A_fd).max() < 1e-6 * scale
+    d_ad = np.abs(A_taylor - A_ad).max() / scale
+    d_fd = np.abs(A_taylor - A_fd).max() / scale
     residual = np.abs(time_derivatives(diagram, z, t)).max()
     assert residual > 1e-3  # a moving point of the orbit, not an equilibrium
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="equilibrium"):
         linearize_equilibrium(diagram, z, t, equilibrium_check_tolerance=1e-6)
     relaxed = linearize_equilibrium(diagram, z, t, equilibrium_check_tolerance=10 * residual)
-    assert np.abs(relaxed.A - A_taylor).max() < 1e-12 * scale
+    d_relaxed = np.abs(relaxed.A - A_taylor).max() / scale
+    print(f"\n[Taylor] {problem}: vs AutoDiffLoop {d_ad:.3g}, vs FD {d_fd:.3g}, "
+          f"relaxed Linearize {d_relaxed:.3g}")  # fmt: skip
+    # the same AutoDiffXd evaluation three ways: measured 0 (bit for bit)
+    assert d_ad < 1e-15 and d_fd < LIN_TOL[problem] and d_relaxed < 1e-15
 
 
 def test_ported_loop_has_the_same_A_and_its_B_is_the_input_sensitivity():
+    """Independent route: central finite differences of the ported Diagram's z' in its
+    input (an additive perturbation of u) for B; with zero input it is the closed loop,
+    so its A is the closed loop's bit for bit."""
     sc, cfg, diagram, _ = _setup("manipulator")
     jet = sc.reference.jet_vector("manipulator", 0.0)
     y, _ = flatness_point("manipulator", jet, sc.controller_params, "++")
@@ -119,27 +139,40 @@ def test_ported_loop_has_the_same_A_and_its_B_is_the_input_sensitivity():
         return ported.EvalTimeDerivatives(ctx).CopyToVector()
 
     B_fd = central_jacobian(zdot, np.zeros(7), 1e-6)
-    assert np.abs(lin.B - B_fd).max() < 1e-7 * max(1.0, np.abs(B_fd).max())
-    assert np.allclose(lin.D, 0.0)
+    d_B = np.abs(lin.B - B_fd).max() / max(1.0, np.abs(B_fd).max())
+    print(f"\n[ported B vs FD] {d_B:.3g}")
+    assert d_B < 3e-11  # measured 7.9e-12
+    np.testing.assert_array_equal(lin.D, 0.0)
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_only_plus_plus_is_stable_at_hover(nominal, problem):
     """Theorems 14/16 (problem 1) and 21 (problem 2) at a hover: the four equilibria
     are equilibria of the Diagram, (+,+) is exponentially stable on the quotient,
-    each of the others has a pole in the open right half-plane."""
+    each of the others has a pole in the open right half-plane.
+
+    Independent route: the poles derived by hand (``helpers.hover_poles``; all 14 of
+    problem 2, 6 of problem 1) among the reported poles; each point's residual |z'| of
+    the Diagram at round-off."""
     summary = nominal[problem].summary
     entries = {e["branch"]: e for e in summary["equilibria"]}
     assert set(entries) == set(BRANCHES)
+    residual = max(e["residual"] for e in entries.values())
+    worst = 0.0
+    assert residual < 1e-13  # measured 2.4e-14
     for branch, e in entries.items():
-        assert e["residual"] < 1e-10
         assert e["newton_iterations"] == 0  # nominal: the flatness point is the equilibrium
+        p = np.asarray(e["poles"], dtype=float)
+        worst = max(
+            worst, has_poles(p[:, 0] + 1j * p[:, 1], hover_poles(problem, branch), 2e-13)
+        )  # measured 4.3e-14
         assert len(e["poles"]) == 14
         assert e["stable"] == (branch == "++")
         if branch == "++":
             assert e["max_real_part"] < -0.5
         else:
             assert e["max_real_part"] > 0.5 and e["unstable_poles"] >= 1
+    print(f"\n[hover] {problem}: max residual {residual:.3g}, hand-derived poles {worst:.3g}")
     assert summary["paper_claim"]["hover_confirmed"]
     # the saved reduced model reproduces the poles in python-control
     sys = nominal[problem].systems["++"]
@@ -148,32 +181,49 @@ def test_only_plus_plus_is_stable_at_hover(nominal, problem):
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_reduction_removes_exactly_the_neutral_directions(nominal, problem):
+    """Independent route: the removed eigenvalues by hand: -k_psi = -1 for the UAV yaw
+    rate (Remark 13), 0 for the quaternion norms, the rod's spin angle and rate
+    (Proposition 1) and the yaw angle; the invariance A E = E A_n and P E = 0."""
     for e in nominal[problem].summary["equilibria"]:
-        assert e["quotient_map_rank"] == 14
-        assert e["invariance_error"] < 1e-10  # A E = E A_n
-        assert e["kernel_error"] < 1e-12  # P E = 0
-        assert e["spectrum_split_error"] < 1e-6  # eig(A) = eig(A_q) + eig(A_n)
         removed = {r["direction"]: r["eigenvalue"] for r in e["removed"]}
-        assert abs(removed["UAV yaw rate"] + 1.0) < 1e-9  # -k_psi, Remark 13
+        print(f"\n[reduction] {problem} {e['branch']}: invariance {e['invariance_error']:.3g}, "
+              f"kernel {e['kernel_error']:.3g}, split {e['spectrum_split_error']:.3g}, "
+              f"removed {removed}")  # fmt: skip
+        assert e["quotient_map_rank"] == 14
+        # measured: 3.6e-15, 1.7e-16, 2.0e-14; removed eigenvalues exact
+        assert e["invariance_error"] < 2e-14  # A E = E A_n
+        assert e["kernel_error"] < 1e-15  # P E = 0
+        assert e["spectrum_split_error"] < 1e-13  # eig(A) = eig(A_q) + eig(A_n)
+        removed = {r["direction"]: r["eigenvalue"] for r in e["removed"]}
+        assert abs(removed["UAV yaw rate"] + 1.0) < 1e-14  # -k_psi, Remark 13
         for name in ("|q_r|", "|q_R|", "rod spin angle", "rod spin rate", "UAV yaw angle"):
-            assert abs(removed[name]) < 1e-9
+            assert abs(removed[name]) < 1e-14
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_drake_quotient_agrees_with_the_transformed_loop_on_the_tangent_space(nominal, problem):
     """Independent cross-check: y' = Y(y, v_cl(y)) linearized on T_y Y (never touching
     the plant) has the eigenvalues of the Drake quotient system, and in the same
-    basis B the same matrix."""
+    basis B the same matrix.
+
+    Independent route: the transformed loop never touches the plant or Drake."""
     for e in nominal[problem].summary["equilibria"]:
         check = e["y_tangent_check"]
+        print(f"\n[Y tangent] {problem} {e['branch']}: {check}")
         assert check["loop"].startswith("transformed")
-        assert check["eigenvalue_difference"] < 1e-8
-        assert check["matrix_difference"] < 1e-9
-        assert check["tangency_error"] < 1e-12
+        # measured: 5.0e-14, 8.0e-14, 9.1e-17
+        assert check["eigenvalue_difference"] < 2e-13
+        assert check["matrix_difference"] < 3e-13
+        assert check["tangency_error"] < 5e-16
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
+    """Under the paper's mismatch the controller's believed equilibrium is not one;
+    Newton moves it, and the verdicts stay.
+
+    Independent route: the plant pushed through f (CasADi, no Drake): zero rate at the
+    moved point and the same quotient eigenvalues."""
     sc, cfg, diagram, loop = _setup(problem, controller_model=MISMATCH)
     jet = sc.reference.jet_vector(problem, 0.0)
     eqs = equilibria(problem, loop, jet, sc.plant_params, sc.controller_params)
@@ -205,7 +255,10 @@ def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
     ],
 )
 def test_a_negative_gain_makes_plus_plus_unstable(problem, gains):
-    """The check can fail: with a destabilising gain the (+,+) verdict flips."""
+    """The check can fail: with a destabilising gain the (+,+) verdict flips.
+
+    Independent route: a gain of the wrong sign chosen by hand (a negative stiffness or
+    damping must give a pole in the right half-plane)."""
     res = stability(hover_scenario(problem, gains=gains))
     pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
     assert not pp["stable"] and pp["max_real_part"] > 0.1
@@ -215,7 +268,10 @@ def test_a_negative_gain_makes_plus_plus_unstable(problem, gains):
 def test_negative_yaw_gain_shows_in_the_removed_eigenvalues():
     """The yaw rate is a removed direction: a negative k_psi leaves the quotient
     verdict unchanged and is reported as an unstable removed eigenvalue; the
-    optional spin damping k_spin shows as the spin-rate eigenvalue -k_spin."""
+    optional spin damping k_spin shows as the spin-rate eigenvalue -k_spin.
+
+    Independent route: Remark 13 and Proposition 1 by hand: e3^T Omega' = -k_psi
+    e3^T Omega and e3^T omega' = -k_spin e3^T omega, eigenvalues +0.5 and -2."""
     gains = {"yaw": {"k_psi": -0.5}, "spin": {"k_spin": 2.0}}
     res = stability(hover_scenario("manipulator", gains=gains))
     pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
@@ -229,9 +285,10 @@ def test_negative_yaw_gain_shows_in_the_removed_eigenvalues():
 
 
 def test_equilibrium_options_are_validated():
-    with pytest.raises(ValueError):
+    """Independent route: options made invalid by hand; the message names the option."""
+    with pytest.raises(ValueError, match=r"equilibrium_check_tolerance must be > 0"):
         stability(
             hover_scenario("manipulator"), options=StabilityOptions(equilibrium_check_tolerance=0.0)
         )
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"cross_checks must be one of .*got 'some'"):
         stability(hover_scenario("manipulator"), options=StabilityOptions(cross_checks="some"))
