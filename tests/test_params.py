@@ -77,6 +77,20 @@ def test_booleans_and_strings_are_not_numbers(value):
         make(m=value)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: Params rejects Python bools (True) but accepts numpy bools (np.True_, "
+    "np.array(True)) as 1.0, e.g. a 1 kg rod mass from a mask; the bool check in "
+    "Params.__post_init__ tests isinstance(v, bool), which np.bool_ is not",
+)
+@pytest.mark.parametrize("value", [np.True_, np.array(True)], ids=["np.True_", "0-d array"])
+def test_numpy_booleans_are_not_numbers(value):
+    """Independent route: numpy's boolean scalar, which float() turns into 1.0 like
+    Python's True, must be refused like True."""
+    with pytest.raises(ValueError, match=r"Params\.m\b"):
+        make(m=value)
+
+
 def test_valid_values_are_floats_and_J_a_tuple():
     """Independent route: the types Python reports for the stored values."""
     p = make(m=1, J=np.array([0.1, 0.12, 0.2]))
