@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import has_poles, hover_poles
+from helpers import has_poles, hover_poles, sphere_loop_poles
 from rodlift_drake.analysis.equilibria import BRANCHES, equilibria, flatness_point, lift
 from rodlift_drake.analysis.linearization import (
     AutoDiffLoop,
@@ -174,9 +174,8 @@ def test_only_plus_plus_is_stable_at_hover(nominal, problem):
             assert e["max_real_part"] > 0.5 and e["unstable_poles"] >= 1
     print(f"\n[hover] {problem}: max residual {residual:.3g}, hand-derived poles {worst:.3g}")
     assert summary["paper_claim"]["hover_confirmed"]
-    # the saved reduced model reproduces the poles in python-control
-    sys = nominal[problem].systems["++"]
-    assert np.isclose(max(np.asarray(sys.poles()).real), entries["++"]["max_real_part"])
+    # the returned python-control model has the hand-derived poles too
+    has_poles(nominal[problem].systems["++"].poles(), hover_poles(problem, "++"), 2e-13)
 
 
 @pytest.mark.parametrize("problem", PROBLEMS)
@@ -227,24 +226,29 @@ def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
     sc, cfg, diagram, loop = _setup(problem, controller_model=MISMATCH)
     jet = sc.reference.jet_vector(problem, 0.0)
     eqs = equilibria(problem, loop, jet, sc.plant_params, sc.controller_params)
+    data = ClosedLoopData.of(cfg)
     for eq in eqs:
-        assert eq.flatness_residual > 0.05  # the controller's believed equilibrium is not one
-        assert eq.residual < 1e-10 and eq.newton_iterations >= 1
-        assert 0.01 < eq.shift < 1.0
         lin = linearize_equilibrium(diagram, eq.z, equilibrium_check_tolerance=1e-9)
         red = reduce(lin.A, quotient_frame(problem, eq.z, sc.plant_params.vector()))
-        assert red.invariance_error < 1e-9
         max_re = np.linalg.eigvals(red.A_q).real.max()
-        assert (max_re < -0.5) if eq.branch == "++" else (max_re > 0.5)
         # cross-check with the plant pushed through f (CasADi, no Drake)
-        data = ClosedLoopData.of(cfg)
         frame = quotient_frame(problem, eq.z, sc.plant_params.vector())
         ydot, J = data.quotient(0.0, eq.y)
-        assert np.abs(ydot).max() < 1e-9
         ev = np.linalg.eigvals(frame.B.T @ J @ frame.B)
-        assert (
-            np.abs(np.sort_complex(ev) - np.sort_complex(np.linalg.eigvals(red.A_q))).max() < 1e-7
-        )
+        d_ev = np.abs(np.sort_complex(ev) - np.sort_complex(np.linalg.eigvals(red.A_q))).max()
+        print(f"\n[mismatch] {problem} {eq.branch}: flatness residual {eq.flatness_residual:.3g}, "
+              f"residual {eq.residual:.3g}, shift {eq.shift:.3g}, invariance "
+              f"{red.invariance_error:.3g}, max Re {max_re:.3g}, |y'| {np.abs(ydot).max():.3g}, "
+              f"eigenvalues {d_ev:.3g}")  # fmt: skip
+        # measured: flatness residual 0.545 / 0.173, residual <= 2.4e-14, shift 0.19 /
+        # 0.12, invariance <= 2.8e-15, |y'| <= 2.4e-14, eigenvalues <= 6.0e-14
+        assert eq.flatness_residual > 0.1  # the controller's believed equilibrium is not one
+        assert eq.residual < 1e-13 and eq.newton_iterations >= 1
+        assert 0.1 < eq.shift < 0.3
+        assert red.invariance_error < 1e-14
+        assert (max_re < -0.5) if eq.branch == "++" else (max_re > 0.5)
+        assert np.abs(ydot).max() < 6e-14
+        assert d_ev < 2.5e-13
 
 
 @pytest.mark.parametrize(
@@ -257,11 +261,21 @@ def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
 def test_a_negative_gain_makes_plus_plus_unstable(problem, gains):
     """The check can fail: with a destabilising gain the (+,+) verdict flips.
 
-    Independent route: a gain of the wrong sign chosen by hand (a negative stiffness or
-    damping must give a pole in the right half-plane)."""
+    Independent route: the unstable poles derived by hand, as in ``helpers.hover_poles``:
+    problem 1's vertical position loop with kp = -1.5, s^2 + sqrt(3) s - 1.5 = 0 (a root
+    at +0.634); problem 2's rod-axis PD loop with kd = -1, s^2 - s + 4 = 0 (a double
+    pair 0.5 +- 1.94 i)."""
     res = stability(hover_scenario(problem, gains=gains))
     pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
-    assert not pp["stable"] and pp["max_real_part"] > 0.1
+    if problem == "manipulator":
+        expected = [(p, 1) for p in np.roots([1.0, np.sqrt(3.0), -1.5])]
+    else:
+        expected = [(p, 2) for p in sphere_loop_poles(1, 4.0, -1.0)]
+    p = np.asarray(pp["poles"], dtype=float)
+    worst = has_poles(p[:, 0] + 1j * p[:, 1], expected, 3e-14)  # measured 7.3e-15
+    print(f"\n[negative gain] {problem}: hand-derived poles {worst:.3g}, "
+          f"max Re {pp['max_real_part']:.3g}")  # fmt: skip
+    assert not pp["stable"] and pp["max_real_part"] >= max(z.real for z, _ in expected) - 1e-12
     assert not res.summary["paper_claim"]["hover_confirmed"]
 
 
@@ -277,9 +291,10 @@ def test_negative_yaw_gain_shows_in_the_removed_eigenvalues():
     pp = next(e for e in res.summary["equilibria"] if e["branch"] == "++")
     assert pp["stable"]
     removed = {r["direction"]: r["eigenvalue"] for r in pp["removed"]}
-    assert abs(removed["UAV yaw rate"] - 0.5) < 1e-9
-    assert abs(removed["rod spin rate"] + 2.0) < 1e-9
-    assert abs(pp["neutral_max_real_part"] - 0.5) < 1e-9
+    print(f"\n[negative yaw gain] removed {removed}")
+    assert abs(removed["UAV yaw rate"] - 0.5) < 1e-14
+    assert abs(removed["rod spin rate"] + 2.0) < 1e-14
+    assert abs(pp["neutral_max_real_part"] - 0.5) < 1e-14
     assert any("yaw rate" in w for w in pp["warnings"])
     assert "warning (++)" in res.table()
 
