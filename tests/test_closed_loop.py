@@ -120,7 +120,7 @@ W_FD_TOL = {
 
 @pytest.mark.parametrize(
     "name",
-    ["paper_manipulator_nominal", pytest.param("paper_slung_nominal", marks=pytest.mark.slow)],
+    ["paper_manipulator_nominal", "paper_slung_nominal"],
 )
 def test_nominal_paper_scenario_matches_the_shipped_results(name, capsys):
     """The nominal paper scenario converges to the round-off floor and reproduces the
@@ -154,9 +154,7 @@ def steady_mismatch_error(problem: str) -> float:
     return sigma * sp / np.sqrt(sp**2 - sigma**2)
 
 
-@pytest.mark.parametrize(
-    "name", ["paper_manipulator", pytest.param("paper_slung", marks=pytest.mark.slow)]
-)
+@pytest.mark.parametrize("name", ["paper_manipulator", "paper_slung"])
 def test_mismatch_paper_scenario_matches_the_shipped_results(name, capsys):
     """The mismatch paper scenario (m_c = 0.9 m, j_c = 0.8 j) reproduces the shipped
     summary and settles at the error the mass mismatch predicts.
