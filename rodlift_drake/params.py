@@ -35,6 +35,13 @@ UNITS = {
 }
 
 
+def _not_a_number(value: Any) -> bool:
+    """Booleans (Python's or numpy's) and strings convert to floats but are not numbers."""
+    return isinstance(value, (bool, np.bool_, str)) or (
+        isinstance(value, np.ndarray) and value.dtype == bool
+    )
+
+
 @dataclasses.dataclass(frozen=True)
 class Params:
     """Constants of the two bodies; all strictly positive and finite.
@@ -55,7 +62,7 @@ class Params:
 
     def __post_init__(self) -> None:
         try:
-            if isinstance(self.J, str) or any(isinstance(v, (bool, str)) for v in self.J):
+            if isinstance(self.J, str) or any(_not_a_number(v) for v in self.J):
                 raise TypeError
             j_tuple = tuple(float(v) for v in self.J)
         except (TypeError, ValueError) as exc:
@@ -66,7 +73,7 @@ class Params:
         for name in ("m", "M", "jxy", "jzz", "l", "g"):
             value = getattr(self, name)
             try:
-                if isinstance(value, (bool, str)):
+                if _not_a_number(value):
                     raise TypeError
                 value = float(value)
             except (TypeError, ValueError) as exc:

@@ -403,7 +403,9 @@ def test_fmi3_export_and_ssp(tmp_path):
 
 
 def test_console_script_from_a_clean_environment(tmp_path):
-    """`rodlift export-fmu` as a user runs it (the installed console script)."""
+    """`rodlift export-fmu` as a user runs it (the installed console script), in a
+    fresh working folder. Independent route: fmpy's validator and loading the plant
+    FMU's binary with fmpy to evaluate its outputs at the start values."""
     exe = shutil.which("rodlift")
     require_tool(exe is not None, "the rodlift console script")
     target = tmp_path / "p.fmu"
@@ -415,7 +417,11 @@ def test_console_script_from_a_clean_environment(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert validate_fmu(str(target)) == []
-    assert np.isfinite(target.stat().st_size)
+    from fmpy import simulate_fmu
+
+    res = simulate_fmu(str(target), stop_time=0.01, output_interval=0.01, fmi_type="CoSimulation")
+    assert abs(res["x.P_z"][0] - load_scenario(NOMINAL).x0[14]) < 1e-15  # P = p + l r e3 at x0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.fmu"]  # nothing else written
 
 
 @pytest.mark.parametrize("name", ["controller.fmu", "plant.fmu"])

@@ -77,12 +77,6 @@ def test_booleans_and_strings_are_not_numbers(value):
         make(m=value)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: Params rejects Python bools (True) but accepts numpy bools (np.True_, "
-    "np.array(True)) as 1.0, e.g. a 1 kg rod mass from a mask; the bool check in "
-    "Params.__post_init__ tests isinstance(v, bool), which np.bool_ is not",
-)
 @pytest.mark.parametrize("value", [np.True_, np.array(True)], ids=["np.True_", "0-d array"])
 def test_numpy_booleans_are_not_numbers(value):
     """Independent route: numpy's boolean scalar, which float() turns into 1.0 like
