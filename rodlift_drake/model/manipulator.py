@@ -18,7 +18,7 @@ import casadi as ca
 from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
-from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
+from rodlift_drake.model.geometry import E3, proj, skew
 from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
 from rodlift_drake.model.plant import PhysicalConstants, StateParts
 
@@ -47,21 +47,13 @@ def state_transform(x: ca.SX, pv: ca.SX) -> ca.SX:
 
 
 def inverse_transform(y: ca.SX, pv: ca.SX) -> ca.SX:
-    """A representative of h(y) (24b, corrected row 1)."""
+    """A representative of h(y) (24b, corrected row 1): rod at p_cm - l M/(m+M) r, UAV
+    at p_cm + l m/(m+M) r."""
     c = PhysicalConstants.of(pv)
     b = split(y)
-    rbar, Rbar = frame_with_axis(b["r"]), frame_with_axis(b["n"])
-    lever = skew(b["w"]) @ b["r"]
-    mu_rod, mu_uav = c.M / (c.m + c.M), c.m / (c.m + c.M)
-    return StateParts(
-        p=b["p_cm"] - c.l * mu_rod * b["r"],
-        r=rbar,
-        P=b["p_cm"] + c.l * mu_uav * b["r"],
-        R=Rbar,
-        v=b["v_cm"] - c.l * mu_rod * lever,
-        omega=rbar.T @ b["w"],
-        V=b["v_cm"] + c.l * mu_uav * lever,
-        Omega=Rbar.T @ b["varpi"],
+    offsets = (-c.l * c.M / (c.m + c.M), c.l * c.m / (c.m + c.M))
+    return StateParts.from_axis_point(
+        b["p_cm"], b["v_cm"], b["r"], b["w"], b["n"], b["varpi"], offsets
     ).vector()
 
 

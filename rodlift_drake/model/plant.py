@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from rodlift_drake.model.geometry import E3, I3, flat3, mat3, proj, skew
+from rodlift_drake.model.geometry import E3, I3, flat3, frame_with_axis, mat3, proj, skew
 
 STATE_SIZE = 36
 #: name -> (start, stop) in x
@@ -84,6 +84,36 @@ class StateParts:
     def vector(self) -> ca.SX:
         return ca.vertcat(
             self.p, flat3(self.r), self.P, flat3(self.R), self.v, self.omega, self.V, self.Omega
+        )
+
+    @classmethod
+    def from_axis_point(
+        cls,
+        c: ca.SX,
+        c_rate: ca.SX,
+        rod: ca.SX,
+        rod_rate: ca.SX,
+        uav: ca.SX,
+        uav_rate: ca.SX,
+        offsets: tuple[ca.SX, ca.SX],
+    ) -> StateParts:
+        """The state whose rod centre of mass is c + a r and UAV c + b r, (a, b) =
+        ``offsets``, for a point c on the rod's axis moving at c_rate: rod axis r and
+        inertial rate w (r^T w = 0), UAV axis n and rate varpi, each body frame a
+        representative rotation with that third axis (``frame_with_axis``). The
+        lever arm S(w) r carries the velocities: the inverse maps (24b), (47)."""
+        a, b = offsets
+        r_frame, n_frame = frame_with_axis(rod), frame_with_axis(uav)
+        lever = skew(rod_rate) @ rod
+        return cls(
+            p=c + a * rod,
+            r=r_frame,
+            P=c + b * rod,
+            R=n_frame,
+            v=c_rate + a * lever,
+            omega=r_frame.T @ rod_rate,
+            V=c_rate + b * lever,
+            Omega=n_frame.T @ uav_rate,
         )
 
 

@@ -21,7 +21,7 @@ import casadi as ca
 from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
-from rodlift_drake.model.geometry import E3, frame_with_axis, proj, skew
+from rodlift_drake.model.geometry import E3, proj, skew
 from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
 from rodlift_drake.model.plant import PhysicalConstants, StateParts
 
@@ -50,20 +50,12 @@ def state_transform(x: ca.SX, pv: ca.SX) -> ca.SX:
 
 
 def inverse_transform(y: ca.SX, pv: ca.SX) -> ca.SX:
-    """A representative of h(y) (47), with e3^T omega = 0."""
+    """A representative of h(y) (47), with e3^T omega = 0: rod at p_c + k r, UAV at
+    p_c + (k + l) r."""
     c = PhysicalConstants.of(pv)
     b = split(y)
-    rtil, Rtil = frame_with_axis(b["r"]), frame_with_axis(b["n"])
-    lever = skew(b["w"]) @ b["r"]
-    return StateParts(
-        p=b["p_c"] + c.k * b["r"],
-        r=rtil,
-        P=b["p_c"] + (c.k + c.l) * b["r"],
-        R=Rtil,
-        v=b["v_c"] + c.k * lever,
-        omega=rtil.T @ b["w"],
-        V=b["v_c"] + (c.k + c.l) * lever,
-        Omega=Rtil.T @ b["varpi"],
+    return StateParts.from_axis_point(
+        b["p_c"], b["v_c"], b["r"], b["w"], b["n"], b["varpi"], (c.k, c.k + c.l)
     ).vector()
 
 
