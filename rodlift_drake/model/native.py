@@ -144,6 +144,32 @@ class NumericFunction:
         for i, value in (constants or {}).items():
             self._set(self._args[i], value)
         self._free = [a for i, a in enumerate(self._args) if i not in (constants or {})]
+        if views:  # the hot path of the Drake blocks: no checks, no copies
+            self.__dict__["fast"] = self._fast_call()
+
+    def _fast_call(self):
+        """A call without checks; it holds ``self`` (the buffer must outlive it)."""
+        evaluate, out, free = self._eval, self._out, self._free
+        if len(free) == 1:
+            (a,) = free
+
+            def call(x, _owner=self):
+                a[:] = x
+                evaluate()
+                return out
+
+        elif len(free) == 2:
+            a, b = free
+
+            def call(x, y, _owner=self):
+                a[:] = x
+                b[:] = y
+                evaluate()
+                return out
+
+        else:
+            call = self.__call__
+        return call
 
     @staticmethod
     def _set(dst: np.ndarray, src: object) -> None:

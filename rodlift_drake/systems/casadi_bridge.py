@@ -44,7 +44,7 @@ class CasadiEvaluator:
             self._jacobian = self._jacobian_function()
             self.call = lambda *args: self._autodiff_call(args)
         else:  # the hot path: a bound buffer, outputs as views valid until the next call
-            self.call = NumericFunction(function, constants=self.fixed, views=True)
+            self.call = NumericFunction(function, constants=self.fixed, views=True).fast
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         return self.call(*args)
