@@ -24,6 +24,8 @@ from rodlift_drake.errors import RodliftError, ScenarioError
 from rodlift_drake.model.embedding import hover_state, state_to_internal
 from rodlift_drake.model.functions import flatness_function, transform_functions
 from rodlift_drake.model.gains import LAWS, LOOP_FIELDS, gains_vector, paper_gains, paper_laws
+from rodlift_drake.model.robust import OFF, ROBUST_FIELDS, ROBUST_SIZE, RobustSpec
+from rodlift_drake.model.robust import initial_state as robust_initial_state
 from rodlift_drake.params import UNITS, Params, paper
 from rodlift_drake.reference import (
     PAPER_TILT_DEG,
@@ -32,7 +34,7 @@ from rodlift_drake.reference import (
     Reference,
     check_reference,
 )
-from rodlift_drake.schema import Field, Section, Variant, load_yaml, resolve_section
+from rodlift_drake.schema import Field, Section, Switch, Variant, load_yaml, resolve_section
 
 PROBLEMS = ("manipulator", "slung")
 ENGINES = ("diagram", "fused")
@@ -84,6 +86,11 @@ def _gain_default(loop: str, name: str):
         return paper_gains(ctx["problem"], laws)[loop][name]
 
     return default
+
+
+def _mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
+    m = ctx["controller_model"]["m"]
+    return [0.25 * m, 4.0 * m]
 
 
 def _accuracy_default(_ctx: dict, siblings: dict) -> float | None:
@@ -388,6 +395,79 @@ SCHEMA = Section(
             },
             "what a run writes",
         ),
+        "robust": Section(
+            {
+                "cross_weight": Field(
+                    "number",
+                    1.0,
+                    "with a robust part on: the weight of the cross term of the position "
+                    "loop's Lyapunov function (the paper's beta is 0.1), which sets how fast "
+                    "the position error drives the integral and the estimate; below kv",
+                    above=0.0,
+                ),
+                "integral": Switch(
+                    {
+                        "k": Field(
+                            "number",
+                            4.0,
+                            "gain of the position integral's force",
+                            "1/s2",
+                            above=0.0,
+                        ),
+                        "s": Field(
+                            "number", 0.6, "saturation of the position integral", "m", above=0.0
+                        ),
+                        "leak": Field(
+                            "number",
+                            1.0,
+                            "leak of the integral beyond its bound (against windup)",
+                            minimum=0.0,
+                        ),
+                        "bound": Field("number", 2.0, "where the leak starts", "m", above=0.0),
+                        "rod_k": Field(
+                            "number",
+                            200.0,
+                            "problem 1: gain of the rod axis's S^2 "
+                            "integral (its torque is rod_k/kVd sigma)",
+                            above=0.0,
+                        ),
+                        "rod_s": Field(
+                            "number", 2.0, "problem 1: its saturation", "rad", above=0.0
+                        ),
+                        "rod_leak": Field("number", 1.0, "problem 1: its leak", minimum=0.0),
+                        "rod_bound": Field(
+                            "number", 5.0, "problem 1: where its leak starts", "rad", above=0.0
+                        ),
+                    },  # fmt: skip
+                    "bounded integral action on the position loop and (problem 1) the rod axis",
+                ),
+                "estimation": Switch(
+                    {
+                        "gamma": Field(
+                            "number",
+                            0.05,
+                            "adaptation gain of the thrust scale",
+                            "s3/m2",
+                            above=0.0,
+                        ),
+                        "leak": Field(
+                            "number", 10.0, "projection back into the bounds", minimum=0.0
+                        ),
+                        "bounds": Field(
+                            "vector",
+                            _mass_bounds,
+                            "the rod mass's bounds [m_min, m_max] (projection)",
+                            "kg",
+                            size=2,
+                            default_doc="0.25 and 4 times controller_model.m",
+                        ),
+                    },  # fmt: skip
+                    "online estimate of the thrust scale, hence of the rod mass, used by every "
+                    "block (certainty equivalence)",
+                ),
+            },
+            "robust tracking of a rod of unknown mass (both parts off: the paper's controller)",
+        ),
         "guards": Section(
             {
                 "min_alignment": Field(
@@ -469,11 +549,17 @@ class Scenario:
     feasibility: dict[str, float]
     guards: dict[str, float]
     engine: str = "diagram"
+    robust: RobustSpec = OFF
+    robust_gains: np.ndarray = field(default_factory=lambda: np.zeros(ROBUST_SIZE))
     resolved: dict[str, Any] = field(default_factory=dict)
 
     @property
     def min_alignment(self) -> float:
         return self.guards["min_alignment"]
+
+    def xi0(self) -> np.ndarray:
+        """The controller state's initial value (empty without robust parts)."""
+        return np.array(robust_initial_state(self.problem, self.robust), dtype=float)
 
     def check_feasibility(self) -> None:
         """Refuse the reference before any work, exactly as every command does: not
@@ -617,6 +703,26 @@ def _check_consistency(raw: dict[str, Any], res: dict[str, Any], reference: Refe
         )
 
 
+def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.ndarray]:
+    integral, estimation = data["integral"], data["estimation"]
+    m_min, m_max = estimation["bounds"]
+    if estimation["enabled"] and not 0 < m_min < controller.m < m_max:
+        raise ScenarioError(
+            f"robust.estimation.bounds = [{m_min:g}, {m_max:g}] kg must satisfy "
+            f"0 < m_min < controller_model.m = {controller.m:g} < m_max"
+        )
+    values = {
+        "cross_weight": data["cross_weight"],
+        **{f"integral.{k}": integral[k] for k in integral if k != "enabled"},
+        "estimation.gamma": estimation["gamma"],
+        "estimation.leak": estimation["leak"],
+        "estimation.m_min": m_min,
+        "estimation.m_max": m_max,
+    }
+    gains = np.array([float(values[name]) for name in ROBUST_FIELDS])
+    return RobustSpec(integral["enabled"], estimation["enabled"]), gains
+
+
 def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
     if isinstance(scenario, (str, Path)):
         path = Path(scenario)
@@ -665,6 +771,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         raise ScenarioError(f"gains: {exc}") from exc
     x0 = _initial_state(res["initial_state"], plant_params, problem, reference)
     integrator = dict(res["integrator"])
+    robust, robust_gains = _robust(res["robust"], controller_params)
     return Scenario(
         name=res["name"],
         problem=problem,
@@ -682,6 +789,8 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         feasibility=dict(res["feasibility"]),
         guards=dict(res["guards"]),
         engine=res["engine"],
+        robust=robust,
+        robust_gains=robust_gains,
         resolved=res,
     )
 

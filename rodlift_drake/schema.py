@@ -98,10 +98,24 @@ class Field:
 
 @dataclass(frozen=True)
 class Section:
-    """A mapping of keys (each a ``Field``, a nested ``Section`` or a ``Variant``)."""
+    """A mapping of keys (each a ``Field``, a nested ``Section``, a ``Switch`` or a
+    ``Variant``)."""
 
-    keys: dict[str, Field | Section | Variant]
+    keys: dict[str, Field | Section | Switch | Variant]
     doc: str = ""
+
+
+@dataclass(frozen=True)
+class Switch:
+    """A part that is off or on: ``false``, ``true`` (on, every key at its default) or
+    a mapping of its keys (on unless ``enabled: false``); resolves to the mapping
+    with ``enabled``."""
+
+    keys: dict[str, Field]
+    doc: str = ""
+
+    def section(self) -> Section:
+        return Section({"enabled": Field("boolean", False, "whether the part is on"), **self.keys})
 
 
 @dataclass(frozen=True)
@@ -204,6 +218,13 @@ def resolve_section(
         where = f"{path}.{key}" if path else key
         if isinstance(sub, Section):
             out[key] = resolve_section(where, data.get(key), sub, {**context, **out})
+        elif isinstance(sub, Switch):
+            value = data.get(key)
+            if isinstance(value, bool) or value is None:
+                value = {"enabled": bool(value)}
+            elif isinstance(value, Mapping):
+                value = {"enabled": True, **value}
+            out[key] = resolve_section(where, value, sub.section(), {**context, **out})
         elif isinstance(sub, Variant):
             out[key] = resolve_variant(where, data.get(key), sub, {**context, **out})
         elif key in data and data[key] is not None:
@@ -242,6 +263,8 @@ def walk(spec: Section, prefix: str = "") -> list[tuple[str, Field, str]]:
         path = f"{prefix}.{key}" if prefix else key
         if isinstance(sub, Section):
             rows += walk(sub, path)
+        elif isinstance(sub, Switch):
+            rows += [(p, f, "") for p, f, _ in walk(sub.section(), path)]
         elif isinstance(sub, Variant):
             rows.append(
                 (

@@ -28,6 +28,8 @@ from rodlift_drake.errors import InvalidInput, ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
 from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
 from rodlift_drake.model.native import compiled
+from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.model.robust import state_labels as robust_state_labels
 from rodlift_drake.outputs import check_output_directory, output_directory
 from rodlift_drake.scenario import ENGINES, Scenario, load_scenario
 
@@ -43,7 +45,7 @@ class SimulationResult:
     def columns(self) -> tuple[list[str], np.ndarray]:
         """CSV header and data (rows = samples)."""
         names, blocks = ["t"], [self.times[None, :]]
-        for key, labels in log_labels(self.scenario.problem).items():
+        for key, labels in log_labels(self.scenario.problem, self.scenario.robust).items():
             names += labels
             blocks.append(self.logs[key].reshape(len(labels), -1))
         return names, np.vstack(blocks).T
@@ -57,8 +59,9 @@ def _mat(prefix: str) -> list[str]:
     return [f"{prefix}_{i}{j}" for i in range(1, 4) for j in range(1, 4)]
 
 
-def log_labels(problem: str) -> dict[str, list[str]]:
-    """Column names of every logged quantity, in the public layouts."""
+def log_labels(problem: str, robust: RobustSpec = OFF) -> dict[str, list[str]]:
+    """Column names of every logged quantity, in the public layouts (with ``robust``,
+    the controller's state xi and the rod mass it estimates)."""
     x = (
         _xyz("p")
         + _mat("r")
@@ -91,28 +94,41 @@ def log_labels(problem: str) -> dict[str, list[str]]:
         "distance_x": ["distance_x"],
         "distance_y": ["distance_y"],
         **({"alignment": ["rTn"]} if problem == "slung" else {}),
+        **({"xi": [f"xi.{n}" for n in robust_state_labels(problem, robust)]} if robust.any else {}),
+        **({"estimated_m": ["estimated_m"]} if robust.estimation else {}),
     }
 
 
-def derived_logs(sc: Scenario, times: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
-    """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x, from the
-    model's functions (what the Diagram's blocks compute at the same state)."""
+def derived_logs(
+    sc: Scenario, times: np.ndarray, x: np.ndarray, xi: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x (and of the
+    controller state xi), from the model's functions (what the Diagram's blocks
+    compute at the same state); with estimation also the estimated rod mass."""
     laws = check_laws(sc.problem, sc.laws)
-    outputs = compiled(run_outputs_function(sc.problem, laws, sc.cascade), force=True)
+    fn = run_outputs_function(sc.problem, laws, sc.cascade, sc.robust)
+    outputs = compiled(fn, force=True)
     n = len(times)
     jets = sc.reference.jet_matrix(sc.problem, times)
+    robust = [xi, sc.robust_gains] if sc.robust.any else []
     values = mapped_numeric(outputs, n)(
-        x, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()
+        x, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *robust
     )
-    names = ("u", "y", "y_star", "lyapunov", "tension")
+    names = ("u", "y", "y_star", "lyapunov", "tension", "params_used")
     logs = {k: v.reshape(-1, n) for k, v in zip(names, values, strict=True)}
     logs["error"] = logs["y"] - logs["y_star"]
+    used = logs.pop("params_used")
+    if sc.robust.any:
+        logs["xi"] = xi
+    if sc.robust.estimation:
+        logs["estimated_m"] = used[0:1]
     return logs
 
 
 def _summary(
-    sc: Scenario, raw: engines.RawRun, metrics: dict[str, float], lyapunov: np.ndarray
+    sc: Scenario, raw: engines.RawRun, metrics: dict[str, float], logs: dict[str, np.ndarray]
 ) -> dict[str, Any]:
+    lyapunov = logs["lyapunov"]
     return {
         "problem": sc.problem,
         "scenario": sc.name,
@@ -121,6 +137,7 @@ def _summary(
         "requested_duration_s": sc.duration,
         **metrics,
         "lyapunov_final": float(lyapunov[0, -1]),
+        **({"estimated_m": float(logs["estimated_m"][0, -1])} if "estimated_m" in logs else {}),
         "wall_time_s": raw.wall_s,
         "tracked_point": (
             "centre of mass (m p + M P)/(m + M)"
@@ -128,6 +145,7 @@ def _summary(
             else "p - jxy/(l m) r e3"
         ),
         "metrics_constants": "plant (true) constants",
+        "robust": {"integral": sc.robust.integral, "estimation": sc.robust.estimation},
         **raw.stats,
         "aborted": raw.aborted,
     }
@@ -181,14 +199,15 @@ def simulate(
     sc.check_feasibility()
     raw = engines.run(sc, progress)
     if summary_only:  # the derived logs at the last sample only
-        last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:])
-        logs = {"x": raw.x, "lyapunov": last["lyapunov"]}
+        last_xi = None if raw.xi is None else raw.xi[:, -1:]
+        last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:], last_xi)
+        logs = {"x": raw.x, **{k: last[k] for k in ("lyapunov", "estimated_m") if k in last}}
     else:
-        logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x)}
+        logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x, raw.xi)}
     jets = sc.reference.jet_matrix(sc.problem, raw.times)
     series, metrics = summary_metrics(sc.problem, sc.plant_params, raw.times, raw.x, jets)
     logs.update({k: v for k, v in series.items() if k not in ("y", "y_star")})
-    result = SimulationResult(sc, raw.times, logs, _summary(sc, raw, metrics, logs["lyapunov"]))
+    result = SimulationResult(sc, raw.times, logs, _summary(sc, raw, metrics, logs))
     if out_dir is not None:
         write_outputs(result, out_dir)
     if raw.aborted is not None:

@@ -31,6 +31,7 @@ class RawRun:
     wall_s: float  # the integration alone
     stats: dict[str, Any] = field(default_factory=dict)
     aborted: str | None = None
+    xi: np.ndarray | None = None  # (n_xi, N): the controller's state, if it has one
 
 
 class Progress:

@@ -38,6 +38,8 @@ from rodlift_drake.model.functions import (
 from rodlift_drake.model.gains import GAIN_SIZE
 from rodlift_drake.model.native import compiled
 from rodlift_drake.model.references import REFERENCE_SIZE
+from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec, robust_tag
+from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.params import PARAM_SIZE
 from rodlift_drake.scenario import Scenario
 
@@ -50,7 +52,6 @@ DEFAULT_ACCURACY = 1e-10
 #: third digit); the fused engine uses a * TOLERANCE_RATIO, where both engines agree
 #: to four digits.
 TOLERANCE_RATIO = 1e-3
-PARAMETER_SIZE = 1 + REFERENCE_SIZE + GAIN_SIZE + 2 * PARAM_SIZE  # time offset first
 
 Laws = tuple[tuple[str, str], ...]
 
@@ -61,16 +62,23 @@ class FusedLoop:
     The right-hand side is z' = F(t0 + t, z, p) with p = (t0, reference, gains,
     controller_params, plant_params), so one integrator serves every chunk."""
 
-    def __init__(self, problem: str, laws: Laws, cascade: bool):
+    def __init__(self, problem: str, laws: Laws, cascade: bool, robust: RobustSpec = OFF):
         self.problem = problem
-        loop = closed_loop_function(problem, laws, cascade)
-        t, z, p = ca.SX.sym("t"), ca.SX.sym("z", INTERNAL_SIZE), ca.SX.sym("p", PARAMETER_SIZE)
-        cuts = np.cumsum([1, REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE])
-        rp, gv, pc, pp = (p[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True))
+        self.size = INTERNAL_SIZE + robust_state_size(problem, robust)
+        loop = closed_loop_function(problem, laws, cascade, robust=robust)
+        sizes = [1, REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
+        sizes += [ROBUST_SIZE] if robust.any else []
+        self.parameter_size = int(sum(sizes))
+        t, z, p = ca.SX.sym("t"), ca.SX.sym("z", self.size), ca.SX.sym("p", self.parameter_size)
+        cuts = np.cumsum([0, *sizes])
+        _, *rest = (p[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True))
         tag = "_".join(law for _, law in laws) + ("_cascade" if cascade else "")
-        rhs = ca.Function(f"fused_{problem}_{tag}", [t, z, p], [loop(t + p[0], z, rp, gv, pc, pp)])
+        rhs = ca.Function(
+            f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
+        )
         native = compiled(rhs, forward=True, force=True)
-        tm, zm, pm = ca.MX.sym("t"), ca.MX.sym("z", INTERNAL_SIZE), ca.MX.sym("p", PARAMETER_SIZE)
+        tm, zm = ca.MX.sym("t"), ca.MX.sym("z", self.size)
+        pm = ca.MX.sym("p", self.parameter_size)
         empty = ca.MX(0, 1)
         self.dae = ca.Function(
             "fused_dae",
@@ -91,15 +99,16 @@ class FusedLoop:
             "nonlinear_solver_iteration": "functional",
             "max_num_steps": MAX_NUM_STEPS,
             "min_step_size": min_step,
+            "disable_internal_warnings": True,  # a failure is reported as the stop's reason
         }
         grid = step * np.arange(1, samples + 1)
         return ca.integrator("fused", "cvodes", self.dae, 0.0, grid, opts)
 
 
 @functools.cache
-def fused_loop(problem: str, laws: Laws, cascade: bool) -> FusedLoop:
+def fused_loop(problem: str, laws: Laws, cascade: bool, robust: RobustSpec = OFF) -> FusedLoop:
     """The process's ``FusedLoop`` of a kind (built and compiled once)."""
-    return FusedLoop(problem, laws, cascade)
+    return FusedLoop(problem, laws, cascade, robust)
 
 
 def _parameters(sc: Scenario) -> np.ndarray:
@@ -109,8 +118,9 @@ def _parameters(sc: Scenario) -> np.ndarray:
             "engine fused: the reference must be the paper's family (reference.type paper or "
             f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
         )
+    tail = [sc.robust_gains] if sc.robust.any else []
     return np.concatenate(
-        [[0.0], reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
+        [[0.0], reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *tail]
     )
 
 
@@ -125,16 +135,17 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     guard that trips."""
     sc = scenario
     p = _parameters(sc)
-    loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade)
+    loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade, sc.robust)
     tol = max((sc.integrator["accuracy"] or DEFAULT_ACCURACY) * TOLERANCE_RATIO, 1e-15)
     settings = (tol, sc.guards["min_step_s"])
     times = _log_times(sc.duration, sc.log_period)
     chunk = max(1, int(round(CHUNK_SECONDS / sc.log_period)))
     guards = Guards(sc)
     report = Progress(sc, progress, guards.elapsed)
-    z = state_to_internal(sc.x0, sc.plant_params.l)
+    z = np.concatenate([state_to_internal(sc.x0, sc.plant_params.l), sc.xi0()])
     pp = sc.plant_params.vector()
-    xs, done = [np.asarray(loop.x_of_z(z, pp)).reshape(36, 1)], 1
+    xs, done = [np.asarray(loop.x_of_z(z[:INTERNAL_SIZE], pp)).reshape(36, 1)], 1
+    xis = [z[INTERNAL_SIZE:, None]]
     reason = guards.check(0.0, xs[0])
     stats = {"steps": 0, "derivative_evaluations": 0, "cvodes_calls": 0}
     guards.start()
@@ -145,7 +156,7 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
         h = float(steps[0])
         integ = loop.integrator(len(steps), h, *settings)
         p[0] = t0
-        out = np.asarray(integ(x0=z0, p=p)["xf"]).reshape(INTERNAL_SIZE, -1)
+        out = np.asarray(integ(x0=z0, p=p)["xf"]).reshape(loop.size, -1)
         st = integ.stats()
         stats["steps"] += int(st.get("nsteps", 0))
         stats["derivative_evaluations"] += int(st.get("nfevals", 0))
@@ -160,7 +171,7 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
         try:
             zs = advance(t0, z, steps)
         except RuntimeError:
-            zs, failure, z_k = np.empty((INTERNAL_SIZE, 0)), None, z
+            zs, failure, z_k = np.empty((loop.size, 0)), None, z
             for k, h in enumerate(steps):  # sample by sample, up to the failure
                 try:
                     z_k = advance(times[done - 1 + k], z_k, np.array([h]))[:, 0]
@@ -178,10 +189,12 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
                 break
         if zs.shape[1]:
             block = times[done : done + zs.shape[1]]
-            x_block = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
+            x_block = mapped_numeric(loop.x_of_z, zs.shape[1])(zs[:INTERNAL_SIZE], pp)[0]
+            x_block = x_block.reshape(36, -1)
             first, reason = guards.first_violation(block, x_block)
             keep = min(first + 1, zs.shape[1])
             xs.append(x_block[:, :keep])
+            xis.append(zs[INTERNAL_SIZE:, :keep])
             done += keep
             z = zs[:, keep - 1]
         report(float(times[done - 1]))
@@ -193,4 +206,4 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
         "cvodes_tolerance": tol,
         **stats,
     }
-    return RawRun(times[:done].copy(), np.hstack(xs), wall, stats, reason)
+    return RawRun(times[:done].copy(), np.hstack(xs), wall, stats, reason, np.hstack(xis))

@@ -27,6 +27,14 @@ from rodlift_drake.model import embedding, manipulator, plant, references, slung
 from rodlift_drake.model.calculus import Jet
 from rodlift_drake.model.gains import GAIN_FIELDS, GAIN_SIZE, LAWS, paper_laws
 from rodlift_drake.model.native import NumericFunction, compiled
+from rodlift_drake.model.robust import (
+    OFF,
+    ROBUST_SIZE,
+    RobustSpec,
+    current_constants,
+    robust_tag,
+)
+from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.params import PARAM_SIZE
 
 OPTIONS = {"cse": True}
@@ -194,18 +202,28 @@ def flatness_function(
 CONTROLLER_OUTPUTS = ("v", "V", "W", "W_stated", "n_d", "r_d")
 
 
+def _robust_symbols(problem: str, robust: RobustSpec) -> tuple[list[ca.SX], list[str]]:
+    if not robust.any:
+        return [], []
+    xi = ca.SX.sym("xi", robust_state_size(problem, robust))
+    return [xi, ca.SX.sym("robust_gains", ROBUST_SIZE)], ["xi", "robust_gains"]
+
+
 @functools.cache
 def controller_expressions(
-    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, robust: RobustSpec = OFF
 ) -> tuple[list[ca.SX], dict[str, ca.SX]]:
-    """Symbolic inputs [y, jet, gv, pv] and outputs of v_cl (Assumptions 12, 20)."""
+    """Symbolic inputs [y, jet, gv, pv] (and [xi, rv] with ``robust``) and outputs of
+    v_cl (Assumptions 12, 20)."""
     prob = check_system(problem)
     jets = prob.jets()
     y = ca.SX.sym("y", 18)
     pv = ca.SX.sym("params", PARAM_SIZE)
     gv = ca.SX.sym("gains", GAIN_SIZE)
-    out = prob.module.controller(y, *jets, gv, pv, dict(laws), cascade)
-    return [y, stacked(jets), gv, pv], out
+    extra, _ = _robust_symbols(problem, robust)
+    xi, rv = (extra + [None, None])[:2]
+    out = prob.module.controller(y, *jets, gv, pv, dict(laws), cascade, robust, xi, rv)
+    return [y, stacked(jets), gv, pv, *extra], out
 
 
 @functools.cache
@@ -214,16 +232,19 @@ def controller_function(
     laws: tuple[tuple[str, str], ...],
     cascade: bool = True,
     outputs: tuple[str, ...] = CONTROLLER_OUTPUTS,
+    robust: RobustSpec = OFF,
 ) -> ca.Function:
-    """(y, jet, gv, pv) -> the chosen ``outputs`` of ``CONTROLLER_OUTPUTS``:
-    v, V, W (dV/dt along Y), W_stated, n_d, r_d; problem 2 also offers U3d,
-    U3d_dot, U3d_ddot (U_3d^cl of (53) and its exact derivatives)."""
-    inputs, out = controller_expressions(problem, laws, cascade)
+    """(y, jet, gv, pv[, xi, rv]) -> the chosen ``outputs`` of ``CONTROLLER_OUTPUTS``:
+    v, V, W (dV/dt along Y), W_stated, n_d, r_d; with ``robust`` also xi_dot (the
+    controller state's rate) and params_used (the constants it uses now); problem 2 also
+    offers U3d, U3d_dot, U3d_ddot (U_3d^cl of (53) and its exact derivatives)."""
+    inputs, out = controller_expressions(problem, laws, cascade, robust)
+    _, names = _robust_symbols(problem, robust)
     return ca.Function(
-        f"controller_{problem}",
+        f"controller_{problem}{robust_tag(robust)}",
         inputs,
         [out[k] for k in outputs],
-        ["y", "jet", "gains", "params"],
+        ["y", "jet", "gains", "params", *names],
         list(outputs),
         OPTIONS,
     )
@@ -319,32 +340,36 @@ def feedback_function(
 
 @functools.cache
 def run_outputs_function(
-    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, robust: RobustSpec = OFF
 ) -> ca.Function:
     """What a run logs at each sample, from the plant state and the reference jet:
-    (x, jet, gains, controller_params, plant_params) -> u (20)/(37)/(66), y = f(x)
-    and y* = y*_{+,+} (the controller's view, its constants), (V, W, W_stated), and
-    the internal force T (6a) with the plant's constants."""
+    (x, jet, gains, controller_params, plant_params[, xi, robust_gains]) -> u
+    (20)/(37)/(66), y = f(x) and y* = y*_{+,+} (the controller's view, the constants
+    it uses), (V, W, W_stated), the internal force T (6a) with the plant's
+    constants, and the constants the controller uses (its estimate)."""
     prob = check_system(problem)
     x = ca.SX.sym("x", plant.STATE_SIZE)
     jet = ca.SX.sym("jet", prob.jet_size)
     gv = ca.SX.sym("gains", GAIN_SIZE)
     pc = ca.SX.sym("controller_params", PARAM_SIZE)
     pp = ca.SX.sym("plant_params", PARAM_SIZE)
+    extra, extra_names = _robust_symbols(problem, robust)
+    xi = extra[0] if extra else None
+    ph = current_constants(problem, robust, xi, pc)
     fns = transform_functions(problem)
-    y = fns["f"](x, pc)
+    y = fns["f"](x, ph)
     v, V, W, W_stated = controller_function(
-        problem, laws, cascade, outputs=("v", "V", "W", "W_stated")
-    )(y, jet, gv, pc)
-    u = fns["ubar"](x, v, pc, gv)
-    y_star = flatness_function(problem, 1, 1)(jet, pc)[0]
+        problem, laws, cascade, ("v", "V", "W", "W_stated"), robust
+    )(y, jet, gv, pc, *extra)
+    u = fns["ubar"](x, v, ph, gv)
+    y_star = flatness_function(problem, 1, 1)(jet, ph)[0]
     T = plant_functions(problem)["T"](x, u, pp)
     return ca.Function(
-        f"run_outputs_{problem}",
-        [x, jet, gv, pc, pp],
-        [u, y, y_star, ca.vertcat(V, W, W_stated), T],
-        ["x", "jet", "gains", "controller_params", "plant_params"],
-        ["u", "y", "y_star", "lyapunov", "tension"],
+        f"run_outputs_{problem}{robust_tag(robust)}",
+        [x, jet, gv, pc, pp, *extra],
+        [u, y, y_star, ca.vertcat(V, W, W_stated), T, ph],
+        ["x", "jet", "gains", "controller_params", "plant_params", *extra_names],
+        ["u", "y", "y_star", "lyapunov", "tension", "params_used"],
         OPTIONS,
     )
 
@@ -375,37 +400,50 @@ def envelope_function(problem: str) -> ca.Function:
 
 @functools.cache
 def closed_loop_function(
-    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, jet_input: bool = False
+    problem: str,
+    laws: tuple[tuple[str, str], ...],
+    cascade: bool = True,
+    jet_input: bool = False,
+    robust: RobustSpec = OFF,
 ) -> ca.Function:
     """The whole closed loop of Fig. 4 on the plant's internal state z (20) as one
     function: z' = zdot(z, ubar_x(v_cl(t, f([x(z)])))) with the controller's
-    constants in f, v_cl, ubar and the plant's in x(z), zdot.
+    constants in f, v_cl, ubar and the plant's in x(z), zdot. With ``robust`` the
+    state is s = (z, xi), xi the controller's (``rodlift_drake.model.robust``), and
+    the controller's constants are those it uses now (its estimate).
 
-    Inputs: (t, z, reference, gains, controller_params, plant_params) with the
-    paper's reference family; or, with ``jet_input``, (z, jet, gains,
-    controller_params, plant_params) for any reference. Output: ``zdot``."""
+    Inputs: (t, z or s, reference, gains, controller_params, plant_params[,
+    robust_gains]) with the paper's reference family; or, with ``jet_input``,
+    (z or s, jet, gains, ...) for any reference. Output: ``zdot`` (or ``sdot``)."""
     prob = check_system(problem)
-    z = ca.SX.sym("z", embedding.INTERNAL_SIZE)
+    nxi = robust_state_size(problem, robust)
+    s = ca.SX.sym("s" if nxi else "z", embedding.INTERNAL_SIZE + nxi)
+    z, xi = s[: embedding.INTERNAL_SIZE], s[embedding.INTERNAL_SIZE :]
     gv = ca.SX.sym("gains", GAIN_SIZE)
     pc = ca.SX.sym("controller_params", PARAM_SIZE)
     pp = ca.SX.sym("plant_params", PARAM_SIZE)
+    rv = ca.SX.sym("robust_gains", ROBUST_SIZE)
+    state_name = "s" if nxi else "z"
     if jet_input:
         jet = ca.SX.sym("jet", prob.jet_size)
-        head, names = [z, jet], ["z", "jet"]
+        head, names = [s, jet], [state_name, "jet"]
     else:
         t = ca.SX.sym("t")
         rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
         jet = reference_jet_function(problem)(t, rp)
-        head, names = [t, z, rp], ["t", "z", "reference"]
+        head, names = [t, s, rp], ["t", state_name, "reference"]
     x = plant_functions(problem)["x_of_z"](z, pp)
     fns = transform_functions(problem)
-    v = controller_function(problem, laws, cascade, outputs=("v",))(fns["f"](x, pc), jet, gv, pc)
-    zdot = plant_functions(problem)["zdot"](z, fns["ubar"](x, v, pc, gv), pp)
+    ph = current_constants(problem, robust, xi, pc)
+    law = controller_function(problem, laws, cascade, ("v", "xi_dot"), robust)
+    v, xi_dot = law(fns["f"](x, ph), jet, gv, pc, *([xi, rv] if robust.any else []))
+    zdot = plant_functions(problem)["zdot"](z, fns["ubar"](x, v, ph, gv), pp)
+    tail, tail_names = ([rv], ["robust_gains"]) if robust.any else ([], [])
     return ca.Function(
-        f"closed_loop_{problem}",
-        [*head, gv, pc, pp],
-        [zdot],
-        [*names, "gains", "controller_params", "plant_params"],
-        ["zdot"],
+        f"closed_loop_{problem}{robust_tag(robust)}",
+        [*head, gv, pc, pp, *tail],
+        [ca.vertcat(zdot, xi_dot)],
+        [*names, "gains", "controller_params", "plant_params", *tail_names],
+        ["sdot" if nxi else "zdot"],
         OPTIONS,
     )

@@ -5,6 +5,8 @@ derivatives.
 - ``double_integrator``: bounded double integrator with its Lyapunov function.
 - ``sphere_backstepping``: two-step backstepping on S^2 (``TorqueBacksteppingController``).
 - ``sphere_pd``: PD with feedforward on S^2 (``TorqueAttitudeControlPD``).
+- ``Integral``, ``Estimator``: bounded integral action and a projected thrust-scale
+  estimate for the robust loops (``rodlift_drake.model.robust``).
 - ``thrust_propelled``: VTOL tracking p'' = U n - g e3, n' = S(w) n, w' = Pi(n) tau
   (the form of Y1 in (30a) and of the (p_c, v_c, r, w) part of (61)).
 
@@ -15,7 +17,7 @@ stated W (dV/dt along the ideal closed loop), the PD ones have none.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 
@@ -32,6 +34,72 @@ def sat(x: ca.SX, s: ca.SX) -> ca.SX:
 def sat_slope(x: ca.SX, s: ca.SX) -> ca.SX:
     """d sigma / dx = s^3 / (s^2 + x^2)^(3/2)."""
     return s**3 / (s**2 + x**2) ** 1.5
+
+
+def dead_zone(z: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
+    """psi: 0 on [low, high], the cube of the distance outside (C^2), per component."""
+    return ca.if_else(z > high, (z - high) ** 3, ca.if_else(z < low, (z - low) ** 3, 0))
+
+
+def integral_potential(z: ca.SX, k: ca.SX, s: ca.SX) -> ca.SX:
+    """k sum(s sqrt(z^2 + s^2) - s^2): the potential of the force k sigma(z; s)."""
+    return k * ca.sum1(s * ca.sqrt(z**2 + s**2) - s**2)
+
+
+@dataclass(frozen=True)
+class Integral:
+    """A bounded integral state z (the flow's block ``name``) with force
+    -k sigma(z; s) and the leak -leak psi(z; bound) against windup."""
+
+    name: str
+    z: ca.SX
+    k: ca.SX
+    s: ca.SX
+    leak: ca.SX
+    bound: ca.SX
+
+    def force(self) -> ca.SX:
+        return -self.k * sat(self.z, self.s)
+
+    def force_on(self, n: ca.SX, kVd: ca.SX, direction: ca.SX) -> ca.SX:
+        """The S^2 form along a known ``direction``: -(k/kVd) sigma(z; s) Pi(n) direction,
+        tangent to the sphere at n (z the coefficient's integral)."""
+        return -self.k / kVd * sat(self.z, self.s) * (proj(n) @ direction)
+
+    def potential(self) -> ca.SX:
+        return integral_potential(self.z, self.k, self.s)
+
+    def rate(self, integrand: ca.SX) -> ca.SX:
+        return integrand - self.leak * dead_zone(self.z, -self.bound, self.bound)
+
+    def leak_power(self) -> ca.SX:
+        """The potential's rate from the leak alone (<= 0)."""
+        return (
+            -self.leak
+            * self.k
+            * ca.dot(sat(self.z, self.s), dead_zone(self.z, -self.bound, self.bound))
+        )
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """The thrust-scale estimate a (the flow's block ``a``) and its law:
+    a' = -gamma (dV/dv_e)^T u - leak psi_[a_min, a_max](a)."""
+
+    a: ca.SX
+    gamma: ca.SX
+    leak: ca.SX
+    a_min: ca.SX
+    a_max: ca.SX
+
+    def rate(self, dV_dve: ca.SX, u: ca.SX) -> ca.SX:
+        return -self.gamma * ca.dot(dV_dve, u) - self.leak * dead_zone(
+            self.a, self.a_min, self.a_max
+        )
+
+    def potential(self) -> ca.SX:
+        """(a - 1)^2 / (2 gamma): the estimator's part of V, about the prior a = 1."""
+        return (self.a - 1) ** 2 / (2 * self.gamma)
 
 
 @dataclass(frozen=True)
@@ -60,11 +128,15 @@ class LawOutput:
     V: ca.SX
     W: ca.SX | None  # stated dV/dt; None where the law states none
     goal: ca.SX  # the unit vector tracked
+    rates: dict = field(default_factory=dict)  # of the law's own states (integrals)
 
 
-def double_integrator(pe: ca.SX, ve: ca.SX, k: DoubleIntegratorGains):
+def double_integrator(pe: ca.SX, ve: ca.SX, k: DoubleIntegratorGains, cross: ca.SX | None = None):
     """u_DI = -kp sigma(pe; sp) - kv sigma(ve; sv) per axis; returns
-    (u_DI, V, W, dV/dve) with W = -z^T Wm z, z = (sigma(pe), ve), summed over axes."""
+    (u_DI, V, W, dV/dve) with W = -z^T Wm z, z = (sigma(pe), ve), summed over axes.
+    ``cross`` replaces beta, the weight of V's cross term (the robust loop's)."""
+    beta = k.beta if cross is None else cross
+    k = DoubleIntegratorGains(kp=k.kp, kv=k.kv, sp=k.sp, sv=k.sv, beta=beta)
     u = -k.kp * sat(pe, k.sp) - k.kv * sat(ve, k.sv)
     V = ca.sum1(
         k.kp * (k.sp * ca.sqrt(pe**2 + k.sp**2) - k.sp**2)
@@ -83,7 +155,14 @@ def double_integrator(pe: ca.SX, ve: ca.SX, k: DoubleIntegratorGains):
 
 
 def sphere_backstepping(
-    flow: Flow, n: ca.SX, w: ca.SX, u: ca.SX, k: SphereGains, cascade: ca.SX | None = None
+    flow: Flow,
+    n: ca.SX,
+    w: ca.SX,
+    u: ca.SX,
+    k: SphereGains,
+    cascade: ca.SX | None = None,
+    integral: Integral | None = None,
+    direction: ca.SX | None = None,
 ) -> LawOutput:
     """n tracks n_d = u / |u| (u a function of the flow's state and jets).
 
@@ -91,7 +170,10 @@ def sphere_backstepping(
     tau = Pi(n)(tau_wc + (w_c.n) S(n) w_c - kd (w - w_c) + (kVp/kVd) S(n) n_d);
     V = kVp (1 - n.n_d) + (kVd/2)|S(n)(w - w_c)|^2,
     W = -kVp kp |S(n) n_d|^2 - kVd kd |S(n)(w - w_c)|^2 (plus the outer loop's W
-    when ``cascade`` = b = -S(n) dV_outer/dv couples the two)."""
+    when ``cascade`` = b = -S(n) dV_outer/dv couples the two). With ``integral`` z
+    (integral action on S^2, of a disturbance's coefficient along ``direction`` d):
+    tau gains -(k/kVd) sigma(z) Pi(n) d, z' = d^T Pi(n)(w - w_c) (+ leak), V gains
+    k (s sqrt(z^2 + s^2) - s^2) and W its leak term."""
     norm_u = ca.norm_2(u)
     n_d = u / norm_u
     w_c = skew(n_d) @ flow.d(u) / norm_u - k.kp * skew(n_d) @ n
@@ -106,10 +188,24 @@ def sphere_backstepping(
     rate_err = skew(n) @ e
     V = k.kVp * (1 - n.T @ n_d) + k.kVd / 2 * ca.sumsqr(rate_err)
     W = -k.kVp * k.kp * ca.sumsqr(misalign) - k.kVd * k.kd * ca.sumsqr(rate_err)
-    return LawOutput(torque=tau, V=V, W=W, goal=n_d)
+    rates = {}
+    if integral is not None:
+        tau = tau + integral.force_on(n, k.kVd, direction)
+        rates[integral.name] = integral.rate(direction.T @ proj(n) @ e)
+        V = V + integral.potential()
+        W = W + integral.leak_power()
+    return LawOutput(torque=tau, V=V, W=W, goal=n_d, rates=rates)
 
 
-def sphere_pd(flow: Flow, n: ca.SX, w: ca.SX, u: ca.SX, k: SphereGains) -> LawOutput:
+def sphere_pd(
+    flow: Flow,
+    n: ca.SX,
+    w: ca.SX,
+    u: ca.SX,
+    k: SphereGains,
+    integral: Integral | None = None,
+    direction: ca.SX | None = None,
+) -> LawOutput:
     """PD with feedforward: w_d = S(n_d) u'/|u|, tau_d = w_d' (exact),
     tau = Pi(n) tau_d + S(n) w (n.w_d) - kp S(n_d) n - kd Pi(n)(w - w_d),
     V = kp (1 - n.n_d) - beta n.S(n_d)(w - w_d) + |S(n)(w - w_d)|^2 / 2."""
@@ -120,7 +216,12 @@ def sphere_pd(flow: Flow, n: ca.SX, w: ca.SX, u: ca.SX, k: SphereGains) -> LawOu
     e = w - w_d
     tau = proj(n) @ tau_d + skew(n) @ w * (n.T @ w_d) - k.kp * skew(n_d) @ n - k.kd * proj(n) @ e
     V = k.kp * (1 - n.T @ n_d) - k.beta * n.T @ skew(n_d) @ e + ca.sumsqr(skew(n) @ e) / 2
-    return LawOutput(torque=tau, V=V, W=None, goal=n_d)
+    rates = {}
+    if integral is not None:  # as for backstepping, with the rate term's weight 1
+        tau = tau + integral.force_on(n, 1, direction)
+        rates[integral.name] = integral.rate(direction.T @ proj(n) @ e)
+        V = V + integral.potential()
+    return LawOutput(torque=tau, V=V, W=None, goal=n_d, rates=rates)
 
 
 @dataclass(frozen=True)
@@ -130,7 +231,9 @@ class ThrustPropelledOutput:
     V: ca.SX
     W: ca.SX | None
     goal: ca.SX  # n_d
-    flow: Flow  # the flow with p', v', n' known (w' still open)
+    flow: Flow  # the flow with p', v', n' and the loop's own states known (w' still open)
+    thrust_vector: ca.SX  # u, the desired thrust acceleration
+    rates: dict = field(default_factory=dict)  # of the loop's own states
 
 
 def thrust_propelled(
@@ -142,28 +245,55 @@ def thrust_propelled(
     attitude: SphereGains,
     law: str,
     cascade: bool,
-    rates: Callable[[ca.SX], dict[str, ca.SX]],
+    rates: Callable[[ca.SX, ca.SX | None], dict[str, ca.SX]],
+    integral: Integral | None = None,
+    estimator: Estimator | None = None,
+    cross: ca.SX | None = None,
 ) -> ThrustPropelledOutput:
     """VTOL tracking of (p_d, p_d', p_d'') on the flow's blocks ``names`` =
     (position, velocity, thrust direction, its angular velocity):
-    u = u_DI(p - p_d, v - p_d') + p_d'' + g e3, U = u.n, n -> u/|u|.
-    ``rates(U)`` gives the problem's transformed-field rows known once the
-    thrust is (those of position, velocity and thrust direction)."""
+    u = u_DI(p - p_d, v - p_d') [- k sigma(z)] + p_d'' + g e3, U = u.n, n -> u/|u|.
+    ``rates(U, a')`` gives the problem's transformed-field rows known once the
+    thrust is (those of position, velocity and thrust direction; a' the rate of the
+    thrust-scale estimate, which moves the controller's coordinates). ``integral``
+    (block ``z_p``) and ``estimator`` (block ``a``): the robust loop
+    (``rodlift_drake.model.robust``), with V's cross weight ``cross``."""
     p, v, n, w = (flow.blocks[k] for k in names)
     pd0, pd1, pd2 = desired
-    u_di, V_di, W_di, dV_dve = double_integrator(p - pd0, v - pd1, di)
+    u_di, V_di, W_di, dV_dve = double_integrator(p - pd0, v - pd1, di, cross)
     u = u_di + pd2 + g * E3
+    own: dict[str, ca.SX] = {}
+    if integral is not None:
+        # With the estimate owning the thrust scale, the integral works across the
+        # thrust only (along it the two would be redundant and drift): force and
+        # integrand projected on the plane orthogonal to u0 = u without the integral.
+        P = proj(u / ca.norm_2(u)) if estimator is not None else ca.DM.eye(3)
+        along = (ca.DM.eye(3) - P) @ integral.z  # unwound, else it leaks through as u tilts
+        u = u + P @ integral.force()
+        own[integral.name] = integral.rate(P @ dV_dve) - integral.leak * along
+        V_di = V_di + integral.potential()
+        W_di = W_di + integral.leak_power()
+    if estimator is not None:
+        own["a"] = estimator.rate(dV_dve, u)
+        V_di = V_di + estimator.potential()
     U = u.T @ n
-    flow = flow.with_rates(**rates(U))
+    flow = flow.with_rates(**own, **rates(U, own.get("a")))
     if law == "backstepping":
         b = -skew(n) @ dV_dve if cascade else None
         att = sphere_backstepping(flow, n, w, u, attitude, cascade=b)
-        W = att.W + W_di if cascade else None
+        W = att.W + W_di if cascade and estimator is None else None
     elif law == "pd":
         att = sphere_pd(flow, n, w, u, attitude)
         W = None
     else:
         raise InvalidInput(f"attitude law must be 'backstepping' or 'pd', got {law!r}")
     return ThrustPropelledOutput(
-        thrust=U, torque=att.torque, V=V_di + att.V, W=W, goal=att.goal, flow=flow
+        thrust=U,
+        torque=att.torque,
+        V=V_di + att.V,
+        W=W,
+        goal=att.goal,
+        flow=flow,
+        thrust_vector=u,
+        rates=own,
     )

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 
 import casadi as ca
@@ -21,6 +22,15 @@ from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, proj, skew
 from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
 from rodlift_drake.model.plant import PhysicalConstants, StateParts
+from rodlift_drake.model.robust import (
+    OFF,
+    RobustSpec,
+    apriori_rates,
+    coordinate_motion,
+    moving_rates,
+    robust_parts,
+    stack_rates,
+)
 
 BLOCKS = ("p_cm", "v_cm", "n", "varpi", "r", "w")
 JET_ORDER = 4  # (32a): p_cm* in C^4, so p* and r* to order 4
@@ -154,18 +164,49 @@ def controller(
     pv: ca.SX,
     laws: Mapping[str, str],
     cascade: bool = True,
+    robust: RobustSpec = OFF,
+    xi: ca.SX | None = None,
+    rv: ca.SX | None = None,
 ) -> dict[str, ca.SX]:
-    """v_cl(t, y) (Assumption 12) and its Lyapunov function.
+    """v_cl(t, y) (Assumption 12) and its Lyapunov function; with ``robust``, the
+    robust loops of ``rodlift_drake.model.robust`` on the controller state ``xi``
+    (gains ``rv``).
 
-    Returns v (7), V, W (exact dV/dt along Y(y, v_cl)), W_stated (the
-    backstepping certificate where the laws state one, else NaN), n_d, r_d."""
-    c = PhysicalConstants.of(pv)
+    Returns v (7), xi_dot, V, W (exact dV/dt along the closed loop whose plant has
+    the constants ``pv``: along Y(y, v_cl), or with estimation the plant pushed
+    through f), W_stated (the backstepping certificate where the laws state one,
+    else NaN), n_d, r_d and params (the constants the controller uses now)."""
     k = GainSymbols(gv)
-    flow = Flow([p_jet, r_jet], split(y))
-    desired = tuple(desired_cm(p_jet, r_jet, pv, i) for i in range(3))
+    parts = robust_parts("manipulator", robust, xi, rv, pv)
+    ph = parts.params
+    c = PhysicalConstants.of(ph)
+    flow = Flow([p_jet, r_jet], {**split(y), **parts.blocks})
+    desired = tuple(desired_cm(p_jet, r_jet, ph, i) for i in range(3))
+    motion = (
+        coordinate_motion(sys.modules[__name__], y, pv, parts.blocks["a"], "manipulator")
+        if robust.estimation
+        else {}
+    )
 
-    def rates_given_thrust(U: ca.SX) -> dict[str, ca.SX]:
-        return transformed_rates(y, pv, U=U)
+    # The rod loop first: it needs only r' and the reference, and the position loop
+    # needs w' once the estimate moves the centre of mass (its rate involves S(w) r).
+    b = split(y)
+    rod_flow = flow.with_rates(r=skew(b["w"]) @ b["r"])
+    # the direction of the joint torque a wrong mass leaves: U S(r) n (28b)
+    coupling = skew(b["r"]) @ b["n"]
+    if laws["rod_axis"] == "backstepping":
+        rod = sphere_backstepping(
+            rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis, None, parts.rod, coupling
+        )
+    elif laws["rod_axis"] == "pd":
+        rod = sphere_pd(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis, parts.rod, coupling)
+    else:
+        raise InvalidInput(f"rod_axis law must be 'backstepping' or 'pd', got {laws['rod_axis']!r}")
+    flow = flow.with_rates(**transformed_rates(y, ph, tau_m=rod.torque), **rod.rates)
+
+    def rates_given_thrust(U: ca.SX, a_rate: ca.SX | None) -> dict[str, ca.SX]:
+        rates = transformed_rates(y, ph, U=U)
+        return rates if a_rate is None else moving_rates(rates, motion, a_rate)
 
     tp = thrust_propelled(
         flow,
@@ -177,24 +218,36 @@ def controller(
         laws["uav_attitude"],
         cascade,
         rates_given_thrust,
+        integral=parts.position,
+        estimator=parts.estimator,
+        cross=parts.cross,
     )
-    b = split(y)
-    rod_flow = tp.flow
-    if laws["rod_axis"] == "backstepping":
-        rod = sphere_backstepping(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis)
-    elif laws["rod_axis"] == "pd":
-        rod = sphere_pd(rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis)
-    else:
-        raise InvalidInput(f"rod_axis law must be 'backstepping' or 'pd', got {laws['rod_axis']!r}")
     v = ca.vertcat(tp.thrust, tp.torque, rod.torque)
-    closed = flow.with_rates(**transformed_rates(y, pv, U=v[0], tau=v[1:4], tau_m=v[4:7]))
+    own = {**tp.rates, **rod.rates}
+    if robust.estimation:
+        loop = apriori_rates(
+            sys.modules[__name__],
+            y,
+            v,
+            ph,
+            pv,
+            parts.blocks["a"],
+            own["a"],
+            "manipulator",
+            lambda x, vv, p: input_transform(x, vv, p, k.k_psi, k.k_spin),
+        )
+    else:
+        loop = transformed_rates(y, ph, U=v[0], tau=v[1:4], tau_m=v[4:7])
+    closed = flow.with_rates(**own, **loop)
     V = tp.V + rod.V
     stated = tp.W + rod.W if (tp.W is not None and rod.W is not None) else ca.SX(float("nan"))
     return {
         "v": v,
+        "xi_dot": stack_rates("manipulator", robust, own),
         "V": V,
         "W": closed.d(V),
         "W_stated": stated,
         "n_d": tp.goal,
         "r_d": rod.goal,
+        "params_used": ph,
     }

@@ -14,6 +14,7 @@ y = (p_c, v_c, r, w, n, varpi), k = jxy / (l m).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 
 import casadi as ca
@@ -24,6 +25,14 @@ from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, proj, skew
 from rodlift_drake.model.laws import sphere_backstepping, sphere_pd, thrust_propelled
 from rodlift_drake.model.plant import PhysicalConstants, StateParts
+from rodlift_drake.model.robust import (
+    OFF,
+    RobustSpec,
+    apriori_rates,
+    moving_rates,
+    robust_parts,
+    stack_rates,
+)
 
 BLOCKS = ("p_c", "v_c", "r", "w", "n", "varpi")
 JET_ORDER = 6  # (62a): p* in C^6
@@ -186,20 +195,39 @@ def feasibility_margins(p_jet: Jet, pv: ca.SX) -> ca.SX:
 
 
 def controller(
-    y: ca.SX, p_jet: Jet, gv: ca.SX, pv: ca.SX, laws: Mapping[str, str], cascade: bool = True
+    y: ca.SX,
+    p_jet: Jet,
+    gv: ca.SX,
+    pv: ca.SX,
+    laws: Mapping[str, str],
+    cascade: bool = True,
+    robust: RobustSpec = OFF,
+    xi: ca.SX | None = None,
+    rv: ca.SX | None = None,
 ) -> dict[str, ca.SX]:
-    """v_cl(t, y) (Assumption 20). Returns v = (U_tp, tau), U_3d (53) and its exact
-    first and second time derivatives along the closed loop, V, W (exact dV/dt
-    along Y(y, v_cl)), W_stated (backstepping on both loops: the layers'
-    certificates plus the interconnection term, else NaN), n_d, r_d."""
-    c = PhysicalConstants.of(pv)
-    k = GainSymbols(gv)
-    b = split(y)
-    flow = Flow([p_jet], b)
-    desired = (p_jet[0], p_jet[1], p_jet[2])
+    """v_cl(t, y) (Assumption 20); with ``robust``, the robust loops of
+    ``rodlift_drake.model.robust`` on the controller state ``xi`` (gains ``rv``).
 
-    def rates_given_thrust(U_tp: ca.SX) -> dict[str, ca.SX]:
-        return transformed_rates(y, pv, U_tp=U_tp)
+    Returns v = (U_tp, tau), xi_dot, U_3d (53) and its exact first and second time
+    derivatives along the closed loop, V, W (exact dV/dt along the closed loop whose
+    plant has the constants ``pv``: along Y(y, v_cl), or with estimation the plant
+    pushed through f), W_stated (backstepping on both loops: the layers'
+    certificates plus the interconnection term, else NaN), n_d, r_d, params."""
+    k = GainSymbols(gv)
+    parts = robust_parts("slung", robust, xi, rv, pv)
+    ph = parts.params
+    c = PhysicalConstants.of(ph)
+    b = split(y)
+    flow = Flow([p_jet], {**b, **parts.blocks})
+    desired = (p_jet[0], p_jet[1], p_jet[2])
+    # The estimate keeps k = jxy/(l m) (robust.estimated_constants), so f (46) does
+    # not move with it: no coordinate motion (its symbolic form would be zero in value
+    # only, and drag w' into the rod layer's u'').
+    motion: dict[str, ca.SX] = {}
+
+    def rates_given_thrust(U_tp: ca.SX, a_rate: ca.SX | None) -> dict[str, ca.SX]:
+        rates = transformed_rates(y, ph, U_tp=U_tp)
+        return rates if a_rate is None else moving_rates(rates, motion, a_rate)
 
     tp = thrust_propelled(
         flow,
@@ -211,9 +239,12 @@ def controller(
         laws["rod_axis"],
         cascade,
         rates_given_thrust,
+        integral=parts.position,
+        estimator=parts.estimator,
+        cross=parts.cross,
     )
     U_tp, tau_tp = tp.thrust, tp.torque
-    U3d = thrust_vector_cl(y, U_tp, tau_tp, pv)
+    U3d = thrust_vector_cl(y, U_tp, tau_tp, ph)
     if laws["uav_attitude"] == "backstepping":
         uav = sphere_backstepping(tp.flow, b["n"], b["varpi"], U3d, k.uav_attitude)
     elif laws["uav_attitude"] == "pd":
@@ -223,7 +254,22 @@ def controller(
             f"uav_attitude law must be 'backstepping' or 'pd', got {laws['uav_attitude']!r}"
         )
     v = ca.vertcat(U_tp, uav.torque)
-    closed = flow.with_rates(**transformed_rates(y, pv, U_tp=U_tp, tau=uav.torque))
+    own = dict(tp.rates)
+    if robust.estimation:
+        loop = apriori_rates(
+            sys.modules[__name__],
+            y,
+            v,
+            ph,
+            pv,
+            parts.blocks["a"],
+            own["a"],
+            "slung",
+            lambda x, vv, p: input_transform(x, vv, p, k.k_psi),
+        )
+    else:
+        loop = transformed_rates(y, ph, U_tp=U_tp, tau=uav.torque)
+    closed = flow.with_rates(**own, **loop)
     V = tp.V + uav.V
     if tp.W is not None and uav.W is not None:
         # the rod layer assumed w' = Pi(r) tau_tp; the rest of (61) couples the loops
@@ -234,12 +280,14 @@ def controller(
     U3d_dot = tp.flow.d(U3d)
     return {
         "v": v,
+        "xi_dot": stack_rates("slung", robust, own),
         "U3d": U3d,
         "V": V,
         "W": closed.d(V),
         "W_stated": stated,
         "n_d": uav.goal,
         "r_d": tp.goal,
+        "params_used": ph,
         "U3d_dot": U3d_dot,
         "U3d_ddot": tp.flow.d(U3d_dot),  # for diagnostics
     }

@@ -1,0 +1,246 @@
+"""Robust tracking under a rod-mass error: bounded integral action and an online
+estimate of the thrust scale (the paper's conclusions name integral action as the
+remedy for the mismatch of its Figs. 8 and 9).
+
+The controller gains a continuous state xi (``state_layout``):
+
+- ``z_p`` (3): the bounded integral of the position loop (both problems). The
+  thrust vector gains -k sigma(z_p; s); z_p' = dV_c/dv_e - leak psi(z_p; bound),
+  where V_c is the bounded double integrator's Lyapunov function with cross
+  weight c and dV_c/dv_e its gradient in the velocity error, so that
+  V = V_c + k sum(s sqrt(z^2 + s^2) - s^2) has V' = W_c - leak k sigma(z)^T psi(z)
+  along the nominal loop: the integrand cancels the cross term (the structure of
+  Goodarzi, Lee and Lee's geometric PID).
+- ``z_r`` (1, problem 1): the integral of the rod axis's disturbance along its
+  known direction. A wrong rod mass leaves part of the thrust-induced joint torque
+  m l U S(e3) r^T R e3 of (28b) uncancelled, and that torque is U S(r) n in the
+  inertial frame: it turns with the rod and the UAV, so an integral in a fixed
+  frame cannot hold it. The integral is of its coefficient instead: the rod torque
+  gains -(k_r/kVd) sigma(z_r; s_r) Pi(r) S(r) n and z_r' = (S(r) n)^T Pi(r)(w - w_c)
+  - leak_r psi(z_r; bound_r), which cancels against the backstepping's rate term
+  kVd |S(r)(w - w_c)|^2 / 2 (with U ~ g absorbed in the coefficient).
+- ``a`` (1): the thrust scale a = (m + M) / (m_c + M), estimated with
+  a' = -gamma (dV_c/dv_e)^T u - leak_a psi_[a_min, a_max](a), u the desired thrust
+  acceleration. Certainty equivalence: the controller's rod mass becomes
+  m_hat = a (m_c + M) - M wherever it used m (the tracked point, f, ubar, the
+  flatness maps); problem 2 keeps its prior k = jxy/(l m) (jxy_hat = k l m_hat).
+  With V_a = (a - a_true)^2 / (2 gamma) the cross term (dV_c/dv_e)^T (a/a_true - 1) u
+  of the design model cancels.
+
+psi is a cubic dead zone: 0 inside the band, (|z| - bound)^3 outside, twice
+continuously differentiable, so the exact derivatives the backstepping takes
+stay exact. No hard clamp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from rodlift_drake.model.laws import Estimator, Integral
+
+#: Layout of the robust gain vector (its own input of the robust controller).
+ROBUST_FIELDS = (
+    "cross_weight",
+    "integral.k",
+    "integral.s",
+    "integral.leak",
+    "integral.bound",
+    "integral.rod_k",
+    "integral.rod_s",
+    "integral.rod_leak",
+    "integral.rod_bound",
+    "estimation.gamma",
+    "estimation.leak",
+    "estimation.m_min",
+    "estimation.m_max",
+)
+ROBUST_SIZE = len(ROBUST_FIELDS)
+
+
+@dataclass(frozen=True)
+class RobustSpec:
+    """Which parts are on (hashable: it selects the generated functions)."""
+
+    integral: bool = False
+    estimation: bool = False
+
+    @property
+    def any(self) -> bool:
+        return self.integral or self.estimation
+
+
+OFF = RobustSpec()
+
+
+def robust_tag(spec: RobustSpec) -> str:
+    """A suffix for the names of generated functions: ``""``, ``_i``, ``_e``, ``_ie``."""
+    tag = ("i" if spec.integral else "") + ("e" if spec.estimation else "")
+    return f"_{tag}" if tag else ""
+
+
+def state_layout(problem: str, spec: RobustSpec) -> dict[str, tuple[int, int]]:
+    """name -> (start, stop) of the controller state xi."""
+    names: list[tuple[str, int]] = []
+    if spec.integral:
+        names.append(("z_p", 3))
+        if problem == "manipulator":
+            names.append(("z_r", 1))
+    if spec.estimation:
+        names.append(("a", 1))
+    out, k = {}, 0
+    for name, size in names:
+        out[name] = (k, k + size)
+        k += size
+    return out
+
+
+def state_size(problem: str, spec: RobustSpec) -> int:
+    layout = state_layout(problem, spec)
+    return max((b for _, b in layout.values()), default=0)
+
+
+class RobustSymbols:
+    """Symbolic view of the robust gain vector."""
+
+    def __init__(self, rv: ca.SX):
+        idx = {name: i for i, name in enumerate(ROBUST_FIELDS)}
+        for name in ROBUST_FIELDS:
+            setattr(self, name.replace(".", "_"), rv[idx[name]])
+
+
+def estimated_constants(pc: ca.SX, a: ca.SX, problem: str) -> ca.SX:
+    """The controller's constants with m_hat = a (m_c + M) - M (problem 2: jxy_hat =
+    k_c l m_hat, so that its offset k = jxy/(l m) keeps its prior value)."""
+    m_c, M, jxy_c, l = pc[0], pc[1], pc[2], pc[7]  # noqa: E741
+    m_hat = a * (m_c + M) - M
+    jxy = jxy_c / (l * m_c) * l * m_hat if problem == "slung" else jxy_c
+    return ca.vertcat(m_hat, M, jxy, pc[3:])
+
+
+def estimator_of(a: ca.SX, k: RobustSymbols, pc: ca.SX) -> Estimator:
+    m_c, M = pc[0], pc[1]
+    return Estimator(
+        a=a,
+        gamma=k.estimation_gamma,
+        leak=k.estimation_leak,
+        a_min=(k.estimation_m_min + M) / (m_c + M),
+        a_max=(k.estimation_m_max + M) / (m_c + M),
+    )
+
+
+@dataclass(frozen=True)
+class RobustParts:
+    """What a problem's controller needs of the robust loops: the constants it uses
+    (``params``: m_hat with estimation), the flow blocks of its own state, and the
+    laws' pieces (None when off)."""
+
+    params: ca.SX
+    blocks: dict
+    position: Integral | None
+    rod: Integral | None
+    estimator: Estimator | None
+    cross: ca.SX | None  # the position loop's Lyapunov cross weight (robust parts on)
+
+
+def robust_parts(
+    problem: str, spec: RobustSpec, xi: ca.SX | None, rv: ca.SX | None, pc: ca.SX
+) -> RobustParts:
+    if not spec.any:
+        return RobustParts(pc, {}, None, None, None, None)
+    k = RobustSymbols(rv)
+    blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
+    position = rod = estimator = None
+    if spec.integral:
+        position = Integral(
+            "z_p", blocks["z_p"], k.integral_k, k.integral_s, k.integral_leak, k.integral_bound
+        )
+        if problem == "manipulator":
+            rod = Integral(
+                "z_r",
+                blocks["z_r"],
+                k.integral_rod_k,
+                k.integral_rod_s,
+                k.integral_rod_leak,
+                k.integral_rod_bound,
+            )
+    params = pc
+    if spec.estimation:
+        estimator = estimator_of(blocks["a"], k, pc)
+        params = estimated_constants(pc, blocks["a"], problem)
+    return RobustParts(params, blocks, position, rod, estimator, k.cross_weight)
+
+
+def coordinate_motion(module, y: ca.SX, pc: ca.SX, a: ca.SX, problem: str) -> dict:
+    """d y / d a at fixed x: how the controller's coordinates f(x; p(a)) move when
+    its estimate moves (per block of y, at x = h(y; p(a)))."""
+    xs, a_s = ca.SX.sym("x", 36), ca.SX.sym("a")
+    fx = module.state_transform(xs, estimated_constants(pc, a_s, problem))
+    dfa = ca.jacobian(fx, a_s)
+    params = estimated_constants(pc, a, problem)
+    dfa = ca.substitute(ca.substitute(dfa, a_s, a), xs, module.inverse_transform(y, params))
+    return {name: dfa[3 * i : 3 * i + 3] for i, name in enumerate(module.BLOCKS)}
+
+
+def moving_rates(rates: dict, motion: dict, a_rate: ca.SX) -> dict:
+    """``rates`` of the blocks of y plus their motion with the estimate (a' d y/d a)."""
+    return {k: v + motion[k] * a_rate if k in motion else v for k, v in rates.items()}
+
+
+def apriori_rates(
+    module,
+    y: ca.SX,
+    v: ca.SX,
+    params: ca.SX,
+    pc: ca.SX,
+    a: ca.SX,
+    a_rate: ca.SX,
+    problem: str,
+    ubar,
+) -> dict:
+    """y' along the closed loop whose plant has the a priori constants ``pc`` while
+    the controller uses ``params`` = p(a): D_x f(x; p(a)) X(x, ubar(x, v; p(a)); pc)
+    + a' d f/d a at x = h(y; p(a)) (independent of the representative: the loop is
+    equivariant under the rod's spin and the UAV's yaw)."""
+    from rodlift_drake.model.plant import vector_field
+
+    xs = ca.SX.sym("x", 36)
+    xdot = vector_field(xs, ubar(xs, v, params), pc)
+    ydot = ca.jtimes(module.state_transform(xs, params), xs, xdot)
+    ydot = ca.substitute(ydot, xs, module.inverse_transform(y, params))
+    rates = {name: ydot[3 * i : 3 * i + 3] for i, name in enumerate(module.BLOCKS)}
+    if problem == "slung":  # f (46) depends on m only through k, which the estimate keeps
+        return rates
+    return moving_rates(rates, coordinate_motion(module, y, pc, a, problem), a_rate)
+
+
+def stack_rates(problem: str, spec: RobustSpec, rates: dict) -> ca.SX:
+    """xi' in the layout of ``state_layout`` from the laws' rates by block."""
+    layout = state_layout(problem, spec)
+    return ca.vertcat(*(rates[name] for name in layout)) if layout else ca.SX(0, 1)
+
+
+def current_constants(problem: str, spec: RobustSpec, xi: ca.SX | None, pc: ca.SX) -> ca.SX:
+    """The constants the controller uses now: ``pc``, or with estimation p(a) of the
+    estimate in xi (every composition's f, ubar and flatness use these)."""
+    if not spec.estimation:
+        return pc
+    a, b = state_layout(problem, spec)["a"]
+    return estimated_constants(pc, xi[a:b], problem)
+
+
+def initial_state(problem: str, spec: RobustSpec) -> list[float]:
+    """xi(0): the integrals empty, the estimate at its prior a = 1 (m_hat = m_c)."""
+    xi = []
+    for name, (a, b) in state_layout(problem, spec).items():
+        xi += [1.0] * (b - a) if name == "a" else [0.0] * (b - a)
+    return xi
+
+
+def state_labels(problem: str, spec: RobustSpec) -> list[str]:
+    """Names of the entries of xi, for logs."""
+    out = []
+    for name, (a, b) in state_layout(problem, spec).items():
+        out += [f"{name}_{c}" for c in "xyz"[: b - a]] if b - a == 3 else [name]
+    return out
