@@ -31,9 +31,9 @@ base:
   output:
     log_period: 0.01
 set: {}
-cases: 150
+cases: 1000
 seed: 7
-engine: diagram
+engine: fused
 vary:
   controller_model.m:
     factor:
@@ -50,7 +50,7 @@ success:
     max: 0.05
   rod_attitude_error_tail_max_deg:
     max: 5.0
-total_cases: 150
+total_cases: 1000
 versions:
   python: 3.11.7
   rodlift-drake: 0.1.0

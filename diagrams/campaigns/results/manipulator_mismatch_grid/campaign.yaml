@@ -33,7 +33,7 @@ base:
 set: {}
 cases: 1
 seed: 0
-engine: diagram
+engine: fused
 vary:
   controller_model.m:
     factor:

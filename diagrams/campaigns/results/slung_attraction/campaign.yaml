@@ -34,7 +34,7 @@ set:
   guards.max_wall_s: 120
 cases: 1
 seed: 0
-engine: diagram
+engine: fused
 vary:
   initial_state.rod_tilt_deg:
     grid:
