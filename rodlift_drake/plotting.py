@@ -21,17 +21,19 @@ if TYPE_CHECKING:
 
 
 def plot_result(result: SimulationResult, path: str | Path) -> None:
-    """Write the six-panel figure of ``result`` to ``path`` (PNG)."""
+    """Write the six-panel figure of ``result`` to ``path`` (PNG); with robust parts,
+    two more panels: (g) the estimated rod mass, (h) the integrals."""
     sc, t, logs = result.scenario, result.times, result.logs
     x = logs["x"]
     problem = sc.problem
-    fig = plt.figure(figsize=(13, 14))
+    rows = 4 if sc.robust.any else 3
+    fig = plt.figure(figsize=(13, 14 * rows / 3))
     system = {
         "manipulator": "UAV-manipulator (Problem 1)",
         "slung": "UAV-slung-manipulator (Problem 2)",
     }[problem]
     fig.suptitle(f"{sc.name}: {system}")
-    ax = fig.add_subplot(3, 2, 1, projection="3d")
+    ax = fig.add_subplot(rows, 2, 1, projection="3d")
     ax.plot(*x[0:3], label="rod p", color="tab:blue")
     ax.plot(*x[12:15], label="UAV P", color="tab:red")
     ref = np.array([sc.reference.jets(tt, 0)[0][0] for tt in t]).T
@@ -52,7 +54,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.set_title("(a) trajectory (rod segments every 1/12 of the run)")
     ax.legend(fontsize=7)
 
-    ax = fig.add_subplot(3, 2, 2)
+    ax = fig.add_subplot(rows, 2, 2)
     ax.semilogy(t, np.maximum(logs["distance_x"], 1e-16), label=r"$d_{X/\sim}([x],[x]^*_{++})$")
     ax.semilogy(t, np.maximum(logs["distance_y"], 1e-16), label=r"$d_Y(y, y^*_{++})$")
     ax.set_title("(b) distance to the equilibrium trajectory")
@@ -60,7 +62,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
 
-    ax = fig.add_subplot(3, 2, 3)
+    ax = fig.add_subplot(rows, 2, 3)
     for i, c in enumerate("xyz"):
         ax.plot(t, logs["position_error"][i], label=c)
     what = (
@@ -73,7 +75,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend()
 
-    ax = fig.add_subplot(3, 2, 4)
+    ax = fig.add_subplot(rows, 2, 4)
     ax.semilogy(t, np.maximum(logs["rod_attitude_error_deg"], 1e-12), label="rod axis")
     ax.semilogy(t, np.maximum(logs["uav_attitude_error_deg"], 1e-12), label="UAV axis")
     ax.set_title("(d) attitude errors [deg]")
@@ -81,7 +83,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
 
-    ax = fig.add_subplot(3, 2, 5)
+    ax = fig.add_subplot(rows, 2, 5)
     ax.plot(t, logs["u"][0], label="thrust U [N]", color="k")
     rods = x[3:12].reshape(3, 3, -1)
     tension_rod = np.einsum("jin,jn->in", rods, logs["tension"])
@@ -92,7 +94,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
 
-    ax = fig.add_subplot(3, 2, 6)
+    ax = fig.add_subplot(rows, 2, 6)
     for i, c in enumerate("xyz"):
         ax.plot(t, logs["u"][1 + i], label=rf"$\tau_{c}$")
     if problem == "manipulator":
@@ -102,6 +104,34 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    fig.tight_layout()
+    if sc.robust.any:
+        _robust_panels(fig, result)
+    fig.tight_layout(rect=(0, 0, 1, 0.985))  # room for the title
     fig.savefig(path, dpi=90, format="png")
     plt.close(fig)
+
+
+def _robust_panels(fig, result: SimulationResult) -> None:
+    from rodlift_drake.model.robust import state_labels
+
+    sc, t, logs = result.scenario, result.times, result.logs
+    ax = fig.add_subplot(4, 2, 7)
+    if "estimated_m" in logs:
+        ax.plot(t, logs["estimated_m"][0], label=r"estimated $\hat m$", color="tab:purple")
+        ax.axhline(sc.plant_params.m, ls="--", color="k", alpha=0.6, label="true m")
+        ax.axhline(sc.controller_params.m, ls=":", color="0.4", label="prior $m_c$")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no estimation", ha="center", va="center", transform=ax.transAxes)
+    ax.set_title("(g) the rod mass the controller uses [kg]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax = fig.add_subplot(4, 2, 8)
+    for i, name in enumerate(state_labels(sc.problem, sc.robust)):
+        if name != "a":
+            ax.plot(t, logs["xi"][i], label=name)
+    ax.set_title("(h) integral states (z_p [m], z_r [rad])")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    if sc.robust.integral:
+        ax.legend(fontsize=8)

@@ -589,6 +589,8 @@ class Scenario:
             cascade=self.cascade,
             x0=self.x0,
             log_period=self.log_period,
+            robust=self.robust,
+            robust_gains=self.robust_gains,
         )
 
 

@@ -392,7 +392,7 @@ def test_a_killed_worker_does_not_stop_the_campaign(tmp_path):
         text=True,
     )
     wait_for_parts(out, 1, proc)
-    workers = [c for c in _children(proc.pid) if _cmdline(c).startswith(b"dask worker")]
+    workers = [c for c in _descendants(proc.pid) if _is_dask_worker(c)]
     assert workers, "no worker process found"
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
@@ -408,6 +408,20 @@ def _cmdline(pid: int) -> bytes:
         return Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return b""
+
+
+def _is_dask_worker(pid: int) -> bool:
+    """A worker of a LocalCluster: named "dask worker" when setproctitle is there,
+    otherwise a multiprocessing child running distributed's worker."""
+    cmd = _cmdline(pid)
+    return cmd.startswith(b"dask worker") or (b"spawn_main" in cmd or b"forkserver" in cmd)
+
+
+def _descendants(pid: int) -> list[int]:
+    out = []
+    for child in _children(pid):
+        out += [child, *_descendants(child)]
+    return out
 
 
 def _children(pid: int) -> list[int]:

@@ -28,7 +28,9 @@ from rodlift_drake.systems.fused import FusedClosedLoop
 from rodlift_drake.verify.sampling import constrained_state
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
-SHIPPED = sorted(p.stem for p in DIAGRAMS.glob("*.yaml"))
+#: paper_slung_robust's Diagram takes a minute; test_robust compares its engines on
+#: problem 1 and test_robust.test_slung_robust_engines on a short problem-2 run.
+SHIPPED = sorted(p.stem for p in DIAGRAMS.glob("*.yaml") if p.stem != "paper_slung_robust")
 METRICS = (
     "position_error_final_m",
     "position_error_tail_max_m",

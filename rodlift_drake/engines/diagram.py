@@ -23,7 +23,9 @@ from rodlift_drake.systems.diagram import build_closed_loop
 def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     """Integrate ``scenario``'s Diagram; stop at the first guard that trips."""
     sc = scenario
-    loop = build_closed_loop(sc.closed_loop_config(), logged=("x",))
+    loop = build_closed_loop(
+        sc.closed_loop_config(), logged=("x", "xi") if sc.robust.any else ("x",)
+    )
     simulator = Simulator(loop.diagram)
     scheme = sc.integrator["scheme"]
     integrator = ResetIntegratorFromFlags(simulator, scheme, sc.integrator["max_step"])
@@ -64,14 +66,19 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     context = simulator.get_context()
     log = loop.loggers["x"].FindLog(context)
     times, x = log.sample_times(), log.data()
+    xi = loop.loggers["xi"].FindLog(context).data() if sc.robust.any else None
     t_end = context.get_time()
     if times.size == 0 or t_end > times[-1] + 1e-12:  # the state at the end, always
         x_end = plant_x.Eval(loop.plant.GetMyContextFromRoot(context))
         times, x = np.append(times, t_end), np.column_stack([x, x_end])
+        if xi is not None:
+            xi_port = loop.controller.GetOutputPort("xi")
+            xi_end = xi_port.Eval(loop.controller.GetMyContextFromRoot(context))
+            xi = np.column_stack([xi, xi_end])
     stats = {
         "integrator": scheme,
         "integrator_accuracy": sc.integrator["accuracy"],
         "steps": int(integrator.get_num_steps_taken()),
         "derivative_evaluations": int(integrator.get_num_derivative_evaluations()),
     }
-    return RawRun(times, x, wall, stats, reason[0] if reason else None)
+    return RawRun(times, x, wall, stats, reason[0] if reason else None, xi)

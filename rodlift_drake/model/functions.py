@@ -251,6 +251,20 @@ def controller_function(
 
 
 @functools.cache
+def robust_constants_function(problem: str, robust: RobustSpec) -> ca.Function:
+    """(xi, controller_params) -> the constants the controller uses now (m_hat)."""
+    xi = ca.SX.sym("xi", robust_state_size(problem, robust))
+    pc = ca.SX.sym("controller_params", PARAM_SIZE)
+    return ca.Function(
+        f"robust_constants_{problem}{robust_tag(robust)}",
+        [xi, pc],
+        [current_constants(problem, robust, xi, pc)],
+        ["xi", "controller_params"],
+        ["params_used"],
+    )
+
+
+@functools.cache
 def feasibility_function(problem: str) -> ca.Function:
     """(jet, pv) -> margins: problem 1 (32b); problem 2 (62b), (62c) for s1 = +, -."""
     prob = check_system(problem)

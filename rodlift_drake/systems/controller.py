@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from rodlift_drake.errors import InvalidInput
@@ -30,8 +30,12 @@ from rodlift_drake.model.functions import (
     controller_function,
     flatness_function,
     reference_jet_function,
+    robust_constants_function,
 )
 from rodlift_drake.model.native import NumericFunction
+from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec
+from rodlift_drake.model.robust import initial_state as robust_initial_state
+from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
@@ -110,7 +114,12 @@ FlatnessReference = FlatnessReference_[None]
 @TemplateSystem.define("Controller_", T_list=[float, AutoDiffXd])
 def Controller_(T):
     class Impl(LeafSystem_[T]):
-        """v_cl(t, y) for the chosen problem, laws and gains (docs: theory/control)."""
+        """v_cl(t, y) for the chosen problem, laws and gains (docs: theory/control).
+
+        With ``robust`` parts on (``rodlift_drake.model.robust``) the block has the
+        controller's continuous state xi (integrals, the thrust-scale estimate) and
+        two more outputs: ``xi`` and ``params``, the constants it uses now (with
+        estimation, m_hat), which StateTransform and InputTransform then read."""
 
         def _construct(
             self,
@@ -119,6 +128,8 @@ def Controller_(T):
             gains: np.ndarray | None = None,
             laws: dict | None = None,
             cascade: bool = True,
+            robust: RobustSpec = OFF,
+            robust_gains: np.ndarray | None = None,
             converter=None,
         ):
             LeafSystem_[T].__init__(self, converter)
@@ -129,23 +140,36 @@ def Controller_(T):
             self.gains = np.asarray(gains, dtype=float)
             self.laws = dict(check_laws(problem, laws))
             self.cascade = cascade
+            self.robust = robust
+            self.robust_gains = (
+                np.zeros(ROBUST_SIZE) if robust_gains is None else np.asarray(robust_gains)
+            )
             key = check_laws(problem, self.laws)
             fixed = {2: self.gains, 3: params.vector()}
+            varying: tuple[int, ...] = (0, 1)
+            if robust.any:
+                fixed[5] = self.robust_gains
+                varying = (0, 1, 4)  # y, jet, xi
             # v alone on the hot path; V, W and the goals only when asked for
+            hot = ("v", "xi_dot") if robust.any else ("v",)
             self._law = CasadiEvaluator(
-                controller_function(problem, key, cascade, outputs=("v",)), (0, 1), fixed, T
+                controller_function(problem, key, cascade, hot, robust), varying, fixed, T
             ).call
-            self._diagnostics = CasadiEvaluator(
+            self._diagnostics_spec = (
                 controller_function(
-                    problem, key, cascade, outputs=("V", "W", "W_stated", "n_d", "r_d")
+                    problem, key, cascade, ("V", "W", "W_stated", "n_d", "r_d"), robust
                 ),
-                (0, 1),
+                varying,
                 fixed,
-                T,
-            ).call
+            )
+            self._diagnostics_call = None
             y = self._y_port = self.DeclareVectorInputPort("y", 18)
             jet = self._jet_port = self.DeclareVectorInputPort("jet", prob.jet_size)
             deps = {y.ticket(), jet.ticket()}
+            if robust.any:
+                xi0 = np.array(robust_initial_state(problem, robust))
+                self.DeclareContinuousState(BasicVector_[T](xi0))
+                deps.add(self.xc_ticket())
             self.DeclareVectorOutputPort(
                 "v", prob.input_size, self._calc_v, prerequisites_of_calc=deps
             )
@@ -153,6 +177,16 @@ def Controller_(T):
                 "lyapunov", 3, self._calc_lyapunov, prerequisites_of_calc=deps
             )
             self.DeclareVectorOutputPort("goals", 6, self._calc_goals, prerequisites_of_calc=deps)
+            if robust.any:
+                n = robust_state_size(problem, robust)
+                state = {self.xc_ticket()}
+                self.DeclareVectorOutputPort("xi", n, self._calc_xi, prerequisites_of_calc=state)
+                self._params = CasadiEvaluator(
+                    robust_constants_function(problem, robust), (0,), {1: params.vector()}, T
+                ).call
+                self.DeclareVectorOutputPort(
+                    "params", 9, self._calc_params, prerequisites_of_calc=state
+                )
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(
@@ -162,14 +196,35 @@ def Controller_(T):
                 other.gains,
                 other.laws,
                 other.cascade,
+                other.robust,
+                other.robust_gains,
                 converter=converter,
             )
 
+        def _xi(self, context):
+            return context.get_continuous_state_vector().CopyToVector()
+
         def _inputs(self, context):
-            return self._y_port.Eval(context), self._jet_port.Eval(context)
+            y, jet = self._y_port.Eval(context), self._jet_port.Eval(context)
+            return (y, jet, self._xi(context)) if self.robust.any else (y, jet)
 
         def _calc_v(self, context, output):
             output.SetFromVector(self._law(*self._inputs(context))[0])
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            xi_dot = self._law(*self._inputs(context))[1]
+            derivatives.get_mutable_vector().SetFromVector(xi_dot)
+
+        def _calc_xi(self, context, output):
+            output.SetFromVector(self._xi(context))
+
+        def _calc_params(self, context, output):
+            output.SetFromVector(self._params(self._xi(context))[0])
+
+        def _diagnostics(self, *args):
+            if self._diagnostics_call is None:  # built (and compiled) when first asked for
+                self._diagnostics_call = CasadiEvaluator(*self._diagnostics_spec, T).call
+            return self._diagnostics_call(*args)
 
         def _calc_lyapunov(self, context, output):
             out = self._diagnostics(*self._inputs(context))

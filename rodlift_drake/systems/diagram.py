@@ -32,6 +32,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import hover_state
+from rodlift_drake.model.robust import OFF, RobustSpec
 from rodlift_drake.outputs import output_file
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
@@ -54,6 +55,8 @@ class ClosedLoopConfig:
     cascade: bool = True
     x0: np.ndarray | None = None
     log_period: float = 0.01
+    robust: RobustSpec = OFF
+    robust_gains: np.ndarray | None = None
 
 
 @dataclass
@@ -83,14 +86,29 @@ def build_closed_loop(
     x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0))
-    f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc))
+    estimating = config.robust.estimation
+    f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc, estimating))
     ref = builder.AddNamedSystem(
         "flatness_reference", FlatnessReference(problem, config.reference, pc)
     )
     ctrl = builder.AddNamedSystem(
-        "controller", Controller(problem, pc, config.gains, config.laws, config.cascade)
+        "controller",
+        Controller(
+            problem,
+            pc,
+            config.gains,
+            config.laws,
+            config.cascade,
+            config.robust,
+            config.robust_gains,
+        ),
     )
-    ubar = builder.AddNamedSystem("input_transform", InputTransform(problem, pc, config.gains))
+    ubar = builder.AddNamedSystem(
+        "input_transform", InputTransform(problem, pc, config.gains, estimating)
+    )
+    if estimating:  # the estimate's constants feed f and ubar
+        builder.Connect(ctrl.GetOutputPort("params"), f.GetInputPort("params"))
+        builder.Connect(ctrl.GetOutputPort("params"), ubar.GetInputPort("params"))
     builder.Connect(plant.GetOutputPort("x"), f.GetInputPort("x"))
     builder.Connect(f.GetOutputPort("y"), ctrl.GetInputPort("y"))
     builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
@@ -119,6 +137,7 @@ def build_closed_loop(
             "error": error.GetOutputPort("error"),
             "lyapunov": ctrl.GetOutputPort("lyapunov"),
             "tension": plant.GetOutputPort("tension"),
+            **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
         }
         unknown = sorted(set(logged) - set(ports))
         if unknown:

@@ -32,23 +32,39 @@ def StateTransform_(T):
         """y = f([x]) of the chosen problem; input port ``x``, output port ``y``."""
 
         def _construct(
-            self, problem: str = "manipulator", params: Params | None = None, converter=None
+            self,
+            problem: str = "manipulator",
+            params: Params | None = None,
+            params_input: bool = False,
+            converter=None,
         ):
             LeafSystem_[T].__init__(self, converter)
             check_system(problem)
             if params is None:
                 raise InvalidInput("StateTransform needs params")
-            self.problem, self.params = problem, params
+            self.problem, self.params, self.params_input = problem, params, params_input
             f = transform_functions(problem)["f"]
-            self._f = CasadiEvaluator(f, (0,), {1: params.vector()}, T).call
             x = self._x_port = self.DeclareVectorInputPort("x", 36)
-            self.DeclareVectorOutputPort("y", 18, self._calc_y, prerequisites_of_calc={x.ticket()})
+            deps = {x.ticket()}
+            if params_input:  # the constants come from the controller (its estimate)
+                self._f = CasadiEvaluator(f, (0, 1), None, T).call
+                self._p_port = self.DeclareVectorInputPort("params", 9)
+                deps.add(self._p_port.ticket())
+            else:
+                self._f = CasadiEvaluator(f, (0,), {1: params.vector()}, T).call
+            self.DeclareVectorOutputPort("y", 18, self._calc_y, prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.problem, other.params, converter=converter)
+            Impl._construct(
+                self, other.problem, other.params, other.params_input, converter=converter
+            )
 
         def _calc_y(self, context, output):
-            output.SetFromVector(self._f(self._x_port.Eval(context))[0])
+            x = self._x_port.Eval(context)
+            if self.params_input:
+                output.SetFromVector(self._f(x, self._p_port.Eval(context))[0])
+            else:
+                output.SetFromVector(self._f(x)[0])
 
     return Impl
 
@@ -66,29 +82,46 @@ def InputTransform_(T):
             problem: str = "manipulator",
             params: Params | None = None,
             gains: np.ndarray | None = None,
+            params_input: bool = False,
             converter=None,
         ):
             LeafSystem_[T].__init__(self, converter)
             prob = check_system(problem)
             if params is None or gains is None:
                 raise InvalidInput("InputTransform needs params and gains")
-            self.problem, self.params = problem, params
+            self.problem, self.params, self.params_input = problem, params, params_input
             self.gains = np.asarray(gains, dtype=float)
             ubar = transform_functions(problem)["ubar"]
-            fixed = {2: params.vector(), 3: self.gains}
-            self._ubar = CasadiEvaluator(ubar, (0, 1), fixed, T).call
             x = self._x_port = self.DeclareVectorInputPort("x", 36)
             v = self._v_port = self.DeclareVectorInputPort("v", prob.input_size)
+            deps = {x.ticket(), v.ticket()}
+            if params_input:  # the constants come from the controller (its estimate)
+                self._ubar = CasadiEvaluator(ubar, (0, 1, 2), {3: self.gains}, T).call
+                self._p_port = self.DeclareVectorInputPort("params", 9)
+                deps.add(self._p_port.ticket())
+            else:
+                fixed = {2: params.vector(), 3: self.gains}
+                self._ubar = CasadiEvaluator(ubar, (0, 1), fixed, T).call
             self.DeclareVectorOutputPort(
-                "u", prob.input_size, self._calc_u, prerequisites_of_calc={x.ticket(), v.ticket()}
+                "u", prob.input_size, self._calc_u, prerequisites_of_calc=deps
             )
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.problem, other.params, other.gains, converter=converter)
+            Impl._construct(
+                self,
+                other.problem,
+                other.params,
+                other.gains,
+                other.params_input,
+                converter=converter,
+            )
 
         def _calc_u(self, context, output):
             x, v = self._x_port.Eval(context), self._v_port.Eval(context)
-            output.SetFromVector(self._ubar(x, v)[0])
+            if self.params_input:
+                output.SetFromVector(self._ubar(x, v, self._p_port.Eval(context))[0])
+            else:
+                output.SetFromVector(self._ubar(x, v)[0])
 
     return Impl
 

@@ -1,0 +1,27 @@
+# Paper Sec. 7, Fig. 9 scenario (problem 2) with the figure's parameter mismatch
+# (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on:
+# bounded integral action on the position loop (across the thrust while estimating)
+# and the online thrust-scale estimate m_hat used by every block (the prior
+# k = jxy/(l m) is kept). The paper's controller misses by 12.8 cm here
+# (paper_slung.yaml); this one by about 2.9 mm, the floor the wrong k leaves.
+name: paper_slung_robust
+problem: slung
+engine: fused                     # the whole loop as one compiled function (same results as the Diagram)
+duration: 30.0
+plant: {preset: paper}            # m 0.3, M 1.4, j diag(0.007, 0.007, 0.001), J diag(0.01, 0.01, 0.2), l 0.9
+controller_model: {m: 0.27, jxy: 0.0056, jzz: 0.0008}   # 0.9 m, 0.8 j
+laws: {uav_attitude: pd, rod_axis: pd}   # the authors' choice; backstepping is the alternative
+# gains: the authors' values (docs: theory/control); override any of them here, e.g.
+# gains: {position: {kp: 1.5}}
+reference:
+  type: paper                     # printed formula: 8 s circle, 4 s vertical oscillation
+  radius: 2.0
+  height: 0.2
+  z_amplitude: 0.2
+  period: 8.0
+  z_period: 4.0
+initial_state: {type: paper}      # x(0) = (0, I, l e3, I, 0, 0, 0, 0)
+integrator: {scheme: runge_kutta5, accuracy: 1.0e-10, max_step: 0.01}
+output: {log_period: 0.01}
+guards: {min_alignment: 0.05}    # stop if r^T n < 0.05 (U^cl of (56) undefined at 0)
+robust: {integral: true, estimation: true}   # gains: the defaults (docs: reference/scenario)
