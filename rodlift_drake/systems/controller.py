@@ -212,6 +212,8 @@ def Controller_(T):
             output.SetFromVector(self._law(*self._inputs(context))[0])
 
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if not self.robust.any:  # no state (Drake may still ask)
+                return
             xi_dot = self._law(*self._inputs(context))[1]
             derivatives.get_mutable_vector().SetFromVector(xi_dot)
 
