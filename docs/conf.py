@@ -118,7 +118,9 @@ intersphinx_mapping = {
 intersphinx_timeout = 5
 if os.environ.get("RODLIFT_DOCS_OFFLINE") == "1":
     # skip the network attempt altogether (faster on machines without network)
-    intersphinx_mapping = {k: (url, str(_INV / f"{k}.inv")) for k, (url, _) in intersphinx_mapping.items()}
+    intersphinx_mapping = {
+        k: (url, str(_INV / f"{k}.inv")) for k, (url, _) in intersphinx_mapping.items()
+    }
 
 # Objects of packages without a Sphinx inventory (CasADi), and names that appear
 # in type annotations but are not documented objects anywhere.

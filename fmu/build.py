@@ -58,12 +58,12 @@ COMPONENT_SOURCES = {"controller": "rodlift_controller.h", "plant": "rodlift_pla
 COMPONENTS = ("controller", "plant")
 FMI_VERSIONS = (2, 3)
 FMU_SUFFIXES = (".fmu",)
-#: The optimisation level of the generated derivative code: it is several times larger
+#: The optimisation level of the generated derivative code, which is several times larger
 #: than the model's values (slung controller: about 190,000 CasADi instructions against
 #: 35,000), and gcc -O1 on it takes minutes where -O0 takes seconds; derivatives are
 #: evaluated rarely (linearization, sensitivities), so speed matters less there.
 DERIVATIVE_OPT = "-O0"
-#: Fixed timestamp of every zip entry: builds are byte-for-byte reproducible.
+#: The fixed timestamp of every zip entry (builds are byte-for-byte reproducible).
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 DEFAULT_STEP = 1e-3
 DEFAULT_PLANT_MAX_STEP = 1e-3

@@ -514,7 +514,8 @@ class Variable3:
         return units.pop() if len(units) == 1 else None
 
 
-#: FMI 3.0 arrays: name -> description (the element order is that of the FMI 2.0 names).
+#: The FMI 3.0 arrays by name, with their descriptions (the element order is that of
+#: the FMI 2.0 names).
 ARRAY_DESCRIPTIONS = {
     "x": "state x (36, paper (4)): p, r (row-major), P, R (row-major), v, omega (rod body "
     "frame), V, Omega (UAV body frame)",

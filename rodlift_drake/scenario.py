@@ -34,7 +34,15 @@ from rodlift_drake.reference import (
     Reference,
     check_reference,
 )
-from rodlift_drake.schema import Field, Section, Switch, Variant, load_yaml, resolve_section
+from rodlift_drake.schema import (
+    Field,
+    Section,
+    Switch,
+    Variant,
+    load_yaml,
+    plain_data,
+    resolve_section,
+)
 
 PROBLEMS = ("manipulator", "slung")
 ENGINES = ("diagram", "fused")
@@ -739,7 +747,7 @@ def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
             f"a scenario is a YAML path, a mapping or a Scenario, got {type(scenario).__name__}"
         )
     reference = scenario.get("reference")
-    data = copy.deepcopy({k: v for k, v in scenario.items() if k != "reference"})
+    data = plain_data({k: v for k, v in scenario.items() if k != "reference"})
     if "reference" in scenario:
         data["reference"] = (
             reference if isinstance(reference, Reference) else copy.deepcopy(reference)

@@ -127,6 +127,23 @@ class Variant:
     doc: str = ""
 
 
+def plain_data(value: Any) -> Any:
+    """``value`` with numpy's scalars and arrays as Python's numbers, booleans and lists
+    (mappings given from Python often hold them), tuples as lists; anything else as it
+    is, for the checks to judge."""
+    import numpy as np
+
+    if isinstance(value, Mapping):
+        return {k: plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_data(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain_data(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def _type_name(value: Any) -> str:
     if value is None:
         return "nothing (null)"

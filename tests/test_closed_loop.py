@@ -213,7 +213,8 @@ def test_readme_results_table_is_the_shipped_summaries():
     Independent route: the README's text, parsed, against the shipped JSON files."""
     rows = readme_results()
     assert set(rows) == {
-        "paper_manipulator_nominal", "paper_manipulator", "paper_slung_nominal", "paper_slung",
+        "paper_manipulator_nominal", "paper_manipulator", "paper_manipulator_robust",
+        "paper_slung_nominal", "paper_slung", "paper_slung_robust",
     }  # fmt: skip
     for name, printed in rows.items():
         ref = shipped(name)

@@ -9,20 +9,18 @@
    - ``fmu_controller_*.md``, ``fmu_plant_*.md``: the FMU variables
      (``rodlift_fmu.variables.controller_layout`` / ``plant_layout``);
    - ``gains.md``: the authors' gains (``rodlift_drake.model.gains.paper_gains``);
-   - ``scenario_schema.md``: the scenario schema (``rodlift_drake.scenario.SCHEMA``
-     once it exists; until then the schema block of the module docstring).
+   - ``scenario_schema.md``: the scenario schema (``rodlift_drake.scenario.SCHEMA``,
+     through ``rodlift_drake.schema.reference_rows``).
 
 2. **Docstring preprocessing** (``autodoc-process-docstring``), a stop-gap until
    the docstrings are rewritten in numpydoc form. The docstrings are plain text
-   with formulas; three things in them are reStructuredText markup by accident,
-   and are neutralised here, each occurrence logged to
+   with formulas; two things in them are reStructuredText markup by accident, and
+   are neutralised here, each occurrence logged to
    ``<outdir>/../docstring_fixups.txt``:
 
    - ``|x|`` (a norm) would be a substitution reference: ``|`` is escaped;
    - a line ending in ``:`` followed by an indented formula block would be a
-     definition list: the block becomes a literal block;
-   - mentions of the project's internal working notes are replaced by links to
-     the pages of this documentation that hold the same content.
+     definition list: the block becomes a literal block.
 
 3. **Reference aliases** (``missing-reference``): ``np.X`` in an annotation that
    autodoc could not evaluate is resolved as ``numpy.X``; an annotation that
@@ -37,24 +35,6 @@ from pathlib import Path
 from sphinx.util import logging
 
 logger = logging.getLogger(__name__)
-
-#: Internal working notes some docstrings mention, and the page that holds the
-#: same content in this documentation.
-NOTE_LINKS = [
-    (re.compile(r"EQUATIONS\.md,? Sec\. 3"), ":doc:`/theory/flatness`"),
-    (re.compile(r"EQUATIONS\.md"), ":doc:`/theory/deviations`"),
-    (re.compile(r"CONTROL\.md's closed-form expressions"), "the closed form of :doc:`/theory/control`"),
-    (re.compile(r"CONTROL\.md"), ":doc:`/theory/control`"),
-    (re.compile(r"DESIGN\.md"), ":doc:`/theory/model`"),
-]
-
-#: The same inside literal blocks (no markup there): a plain pointer.
-NOTE_TEXT = [
-    (re.compile(r"EQUATIONS\.md,? Sec\. 3"), "theory/flatness"),
-    (re.compile(r"EQUATIONS\.md"), "theory/deviations"),
-    (re.compile(r"CONTROL\.md"), "theory/control"),
-    (re.compile(r"DESIGN\.md"), "theory/model"),
-]
 
 _FIXUPS: list[str] = []
 
@@ -120,26 +100,21 @@ def process_docstring(app, what, name, obj, options, lines):
         if in_literal and stripped and _indent(line) <= literal_indent:
             in_literal = False
         if not in_literal:
-            for pattern, repl in NOTE_LINKS:
-                line = pattern.sub(repl, line)
             line = _escape_bars(line)
-        else:
-            for pattern, repl in NOTE_TEXT:
-                line = pattern.sub(repl, line)
         if stripped.endswith("::"):
             in_literal = True
             literal_indent = _indent(line)
         result.append(line)
-    documented_here = what == "module" or getattr(obj, "__module__", None) == name.rsplit(".", 1)[0] \
-        or name.startswith(str(getattr(obj, "__module__", "")) + ".")
+    module = str(getattr(obj, "__module__", ""))
+    documented_here = (
+        what == "module" or module == name.rsplit(".", 1)[0] or name.startswith(module + ".")
+    )
     if result != before and documented_here:
         kinds = []
         if literal:
             kinds.append("formula block as literal block")
         if any("|" in s for s in before):
             kinds.append("'|' escaped")
-        if any(p.search(s) for s in before for p, _ in NOTE_LINKS):
-            kinds.append("mention of an internal working note replaced by a link")
         _FIXUPS.append(f"{name}: {'; '.join(kinds) or 'changed'}")
     lines[:] = result
 
@@ -219,4 +194,3 @@ def setup(app):
     app.connect("missing-reference", missing_reference, priority=400)
     app.connect("build-finished", write_fixups)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
-

@@ -9,7 +9,6 @@ variable cannot go undocumented.
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 PROBLEMS = ("manipulator", "slung")
@@ -56,8 +55,7 @@ LOG_BLOCKS = {
     ),
     "u": ("the plant input $u$ applied, (5) or its problem-2 form", "N, N m"),
     "y": (
-        "the transformed state $y = f([x])$ as the controller computes it "
-        "(controller constants)",
+        "the transformed state $y = f([x])$ as the controller computes it (controller constants)",
         "m, m/s, -, rad/s",
     ),
     "y_star": (
@@ -77,21 +75,30 @@ LOG_BLOCKS = {
         "m",
     ),
     "position_error_norm": ("its Euclidean norm", "m"),
-    "rod_attitude_error_deg": ("$\\arccos((r e_3)^T r^\\star)$ (problem 2: $r^\\star = "
-                               "a/\\lVert a\\rVert$)", "deg"),
+    "rod_attitude_error_deg": (
+        "$\\arccos((r e_3)^T r^\\star)$ (problem 2: $r^\\star = a/\\lVert a\\rVert$)",
+        "deg",
+    ),
     "uav_attitude_error_deg": ("$\\arccos((R e_3)^T n^\\star)$", "deg"),
     "distance_x": ("$d_{\\mathbb X\\setminus\\sim}([x], [x]^\\star_{+,+})$ of (14)", "-"),
     "distance_y": ("$d_{\\mathbb Y}(y, y^\\star_{+,+}) = \\lVert y - y^\\star_{+,+}\\rVert$", "-"),
     "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
+    "xi": (
+        "with robust parts on: the controller's state (the integrals `z_p`, problem 1's "
+        "`z_r`, the thrust-scale estimate `a`)",
+        "m, rad, -",
+    ),
+    "estimated_m": ("with robust.estimation: the rod mass the controller uses", "kg"),
 }
 
 
 def log_columns() -> str:
+    from rodlift_drake.model.robust import RobustSpec
     from rodlift_drake.simulation import log_labels
 
     parts = []
     for problem in PROBLEMS:
-        labels = log_labels(problem)
+        labels = log_labels(problem, RobustSpec(integral=True, estimation=True))
         rows = [["`t`", "1", "time", "s"]]
         col = 1
         for key, names in labels.items():
@@ -101,7 +108,10 @@ def log_columns() -> str:
             cols = f"{col + 1}" if len(names) == 1 else f"{col + 1}-{col + len(names)}"
             rows.append([span, cols, desc, unit])
             col += len(names)
-        parts.append(f"### {TITLE[problem]}: {col} columns\n\n")
+        parts.append(
+            f"### {TITLE[problem]}: up to {col} columns\n\n(`xi.*` and `estimated_m` only "
+            "with robust parts on.)\n\n"
+        )
         parts.append(_md_table(["columns", "position", "content", "unit"], rows))
         every = ", ".join(f"`{n}`" for n in ["t"] + [n for v in labels.values() for n in v])
         parts.append(
@@ -123,11 +133,15 @@ SUMMARY_KEYS = {
     "position_error_tail_mean_m": "its mean over the last 2 s, m",
     "rod_attitude_error_tail_max_deg": "maximum rod attitude error over the last 2 s, deg",
     "uav_attitude_error_tail_max_deg": "maximum UAV attitude error over the last 2 s, deg",
-    "distance_x_final": "$d_{\\mathbb X\\setminus\\sim}$ (14) to $[x]^\\star_{+,+}$ at the last sample",
+    "distance_x_final": (
+        "$d_{\\mathbb X\\setminus\\sim}$ (14) to $[x]^\\star_{+,+}$ at the last sample"
+    ),
     "distance_y_final": "$d_{\\mathbb Y}$ to $y^\\star_{+,+}$ at the last sample",
     "min_rTn": "problem 2 only: the smallest $r^T n$ of the run",
     "rod_spin_max": "problem 2 only: the largest $\\lvert e_3^T\\omega\\rvert$ of the run, rad/s",
     "lyapunov_final": "$V$ at the last sample",
+    "estimated_m": "with robust.estimation: the rod mass the controller uses at the end, kg",
+    "robust": "which robust parts were on (`integral`, `estimation`)",
     "wall_time_s": "wall-clock time of the simulation proper, s",
     "tracked_point": "which point the position errors refer to (text)",
     "metrics_constants": "which constants the error measures use: always the plant's (text)",
@@ -147,27 +161,29 @@ def summary_keys() -> str:
 
     keys: dict[str, set[str]] = {}
     for problem in PROBLEMS:
-        for engine in ("diagram", "fused"):
-            result = rodlift_drake.simulate({"problem": problem, "duration": 0.02}, engine=engine)
+        for engine, robust in (("diagram", {}), ("fused", {"integral": True, "estimation": True})):
+            short = {"problem": problem, "duration": 0.02, "robust": robust}
+            result = rodlift_drake.simulate(short, engine=engine)
             for k in result.summary:
                 keys.setdefault(k, set()).add(problem)
     rows = []
     for k, problems in keys.items():
         both = len(problems) == len(PROBLEMS)
         rows.append(
-            [f"`{k}`", "both" if both else ", ".join(sorted(problems)),
-             _describe(SUMMARY_KEYS, k, "summary.json")]
+            [
+                f"`{k}`",
+                "both" if both else ", ".join(sorted(problems)),
+                _describe(SUMMARY_KEYS, k, "summary.json"),
+            ]
         )
     return _md_table(["key", "problems", "meaning"], rows)
 
 
 # --- FMU variables ----------------------------------------------------------------
 
-_NOTE = re.compile(r"\s*\(CONTROL\.md\)")
-
 
 def _clean(text: str) -> str:
-    return _NOTE.sub("", text)
+    return text
 
 
 def _fmu_table(layout, show_start: set[str]) -> str:

@@ -45,7 +45,12 @@ def rest_move_rest(a, b, coefficients=SMOOTHSTEP):
     a, b = np.asarray(a, float), np.asarray(b, float)
     c = coefficients / T_MOVE ** np.arange(len(coefficients))  # sigma in seconds
     rest_a = np.array([[Polynomial(np.array([ai]))] for ai in a])
-    move = np.array([[Polynomial(np.r_[ai, np.zeros(len(c) - 1)] + (bi - ai) * c)] for ai, bi in zip(a, b)])
+    move = np.array(
+        [
+            [Polynomial(np.r_[ai, np.zeros(len(c) - 1)] + (bi - ai) * c)]
+            for ai, bi in zip(a, b, strict=True)
+        ]
+    )
     rest_b = np.array([[Polynomial(np.array([bi]))] for bi in b])
     return PiecewisePolynomial([rest_a, move, rest_b], BREAKS)
 

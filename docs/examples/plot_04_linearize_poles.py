@@ -44,7 +44,7 @@ print(report.table())
 sys_pp = report.systems["++"]
 print(sys_pp.nstates, "states,", sys_pp.ninputs, "inputs,", sys_pp.noutputs, "outputs")
 wn, zeta, poles = control.damp(sys_pp, doprint=False)
-for p, z in sorted(zip(poles, zeta), key=lambda pz: -pz[0].real)[:4]:
+for p, z in sorted(zip(poles, zeta, strict=True), key=lambda pz: -pz[0].real)[:4]:
     print(f"pole {p.real:+.4f} {p.imag:+.4f}j   damping {z:.3f}")
 
 fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")

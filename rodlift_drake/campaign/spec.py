@@ -57,6 +57,7 @@ from rodlift_drake.schema import (
     check_field,
     check_mapping,
     load_yaml,
+    plain_data,
     resolve_section,
     walk,
 )
@@ -481,7 +482,7 @@ def load_campaign(
         data = load_yaml(path)
         folder, name = path.parent, path.stem
     else:
-        data = campaign
+        data = plain_data(campaign)
     data = check_mapping("", data)
     data = {k: v for k, v in data.items() if k not in RECORD_KEYS}
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
