@@ -26,8 +26,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 import rodlift_drake
+from rodlift_drake.metrics import summary_metrics
+from rodlift_drake.scenario import load_scenario
 from rodlift_fmu import export_fmu
-from rodlift_fmu.cosim import error_metrics
 from rodlift_fmu.variables import input_names, state_names
 
 scenario = {"problem": "manipulator", "duration": 6.0}
@@ -91,11 +92,14 @@ for s in (plant, ctrl):
 # %%
 # Against the Drake closed loop
 # -----------------------------
-# :func:`rodlift_fmu.cosim.error_metrics` computes the paper's error measures
-# from a logged x; the difference from the continuous-time Drake loop is the
-# sampling (first order in the step, see :doc:`/guides/cosimulation`).
+# :func:`rodlift_drake.metrics.summary_metrics` computes the paper's error
+# measures from a logged x (``rodlift cosim`` does this for you); the difference
+# from the continuous-time Drake loop is the sampling (first order in the step, see
+# :doc:`/guides/cosimulation`).
 times, x_log = np.array(times), np.array(x_log).T
-fmu_err = error_metrics(scenario, times, x_log)["position_error_norm"]
+sc = load_scenario(scenario)
+jets = sc.reference.jet_matrix(sc.problem, times)
+fmu_err = summary_metrics(sc.problem, sc.plant_params, times, x_log, jets)[0]["position_error_norm"]
 drake = rodlift_drake.simulate(scenario)
 gap = np.max(np.abs(fmu_err - drake.logs["position_error_norm"]))
 print(f"largest difference of the centre-of-mass error, FMU loop vs Drake: {gap * 100:.2f} cm")
