@@ -100,12 +100,23 @@ def hover_poles(problem: str, branch: str) -> list[tuple[complex, int]]:
     return [(p, 3) for p in position] + [(p, 2) for p in (*rod, *uav)]
 
 
+def worst_of(*values) -> float:
+    """The largest of ``values`` (numbers, arrays or one iterable of them), failing on
+    NaN: Python's ``max`` silently drops a NaN that is not its first argument, which
+    would let a broken formula pass an error bound."""
+    if len(values) == 1 and not np.isscalar(values[0]) and not isinstance(values[0], np.ndarray):
+        values = tuple(values[0])
+    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])
+    assert not np.isnan(flat).any(), "a compared error is NaN"
+    return float(flat.max())
+
+
 def has_poles(poles: np.ndarray, expected: list[tuple[complex, int]], tol: float) -> float:
     """Each expected pole appears in ``poles`` at least its multiplicity times, to
     ``tol``; asserts it and returns the worst distance."""
     poles = np.asarray(poles, dtype=complex)
     worst = 0.0
     for target, mult in expected:
-        worst = max(worst, float(np.sort(np.abs(poles - target))[mult - 1]))
+        worst = worst_of(worst, float(np.sort(np.abs(poles - target))[mult - 1]))
     assert worst < tol, (expected, np.sort_complex(poles))
     return worst

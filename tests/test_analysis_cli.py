@@ -12,7 +12,7 @@ import control
 import numpy as np
 import pytest
 
-from helpers import has_poles, hover_poles
+from helpers import has_poles, hover_poles, worst_of
 from rodlift_drake.cli import main as cli_main
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
@@ -53,7 +53,7 @@ def test_hover_scenario_files_and_table(tmp_path, capsys):
     for e in summary["equilibria"]:
         assert ENTRY_KEYS <= set(e) and not FLOQUET_KEYS & set(e)
         assert e["stable"] == (e["branch"] == "++")
-        worst = max(
+        worst = worst_of(
             worst, has_poles(json_poles(e), hover_poles("manipulator", e["branch"]), POLE_TOL)
         )
     assert (tmp_path / "poles.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -63,7 +63,9 @@ def test_hover_scenario_files_and_table(tmp_path, capsys):
             assert key in model
         sys = control.ss(model["A"], model["B"], model["C"], model["D"])
         assert sys.nstates == 14 and sys.ninputs == 7 and sys.noutputs == 18
-        worst = max(worst, has_poles(sys.poles(), hover_poles("manipulator", branch), POLE_TOL))
+        worst = worst_of(
+            worst, has_poles(sys.poles(), hover_poles("manipulator", branch), POLE_TOL)
+        )
         assert np.abs(model["P"] @ model["Q"] - np.eye(14)).max() < 1e-12
         assert np.abs(model["P"] @ model["E"]).max() < 1e-12
     print(f"\n[hover poles] max distance of the hand-derived poles: {worst:.3g}")

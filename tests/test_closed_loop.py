@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import worst_of
 from rodlift_drake.cli import main as cli_main
 from rodlift_drake.errors import SimulationAborted
 from rodlift_drake.params import paper
@@ -336,7 +337,7 @@ def test_rod_spin_outside_assumption_18(capsys):
     errors, drift = {}, 0.0
     for spin in (0.0, 1.0, 4.0):
         res = simulate(short("slung", initial_state={"type": "equilibrium", "rod_spin": spin}))
-        drift = max(drift, np.max(np.abs(res.logs["x"][29] - spin)))
+        drift = worst_of(drift, np.max(np.abs(res.logs["x"][29] - spin)))
         errors[spin] = res.summary["position_error_tail_max_m"]
     with capsys.disabled():
         print(f"\nslung, tracked-point error over 1-3 s vs rod spin [rad/s]: {errors}; "

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from helpers import random_state
+from helpers import random_state, worst_of
 from rodlift_drake.model import laws
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.functions import (
@@ -47,7 +47,10 @@ def test_double_integrator_W_is_dV_dt():
     for _ in range(200):
         a, b = rng.normal(size=3) * 3, rng.normal(size=3) * 3
         d_w, d_grad, u_val = (np.asarray(z).reshape(-1) for z in fn(a, b))
-        worst_w, worst_grad = max(worst_w, np.abs(d_w).max()), max(worst_grad, np.abs(d_grad).max())
+        worst_w, worst_grad = (
+            worst_of(worst_w, np.abs(d_w).max()),
+            worst_of(worst_grad, np.abs(d_grad).max()),
+        )
         assert np.all(np.abs(u_val) <= 1.5 * 0.6 + 1.7 * 0.4)  # bounded input
     print(f"\n[double integrator] |W - dV/dt| {worst_w:.3g}, |dV/dv - grad V| {worst_grad:.3g}")
     assert worst_w < 1.5e-14 and worst_grad < 8e-15  # measured 3.6e-15, 1.8e-15
@@ -90,8 +93,8 @@ def test_sphere_backstepping_matches_its_closed_form():
         ww = rng.normal(size=3)
         ww -= nn * (nn @ ww)
         d_tau, d_w = fn(nn, ww, rng.normal(size=12))
-        worst_tau = max(worst_tau, np.abs(np.asarray(d_tau)).max())
-        worst_w = max(worst_w, abs(float(d_w)))
+        worst_tau = worst_of(worst_tau, np.abs(np.asarray(d_tau)).max())
+        worst_w = worst_of(worst_w, abs(float(d_w)))
     print(f"\n[sphere backstepping] |tau - closed form| {worst_tau:.3g}, |W - dV/dt| {worst_w:.3g}")
     assert worst_tau < SPHERE_TOL["tau"] and worst_w < SPHERE_TOL["W"]
 
@@ -134,9 +137,9 @@ def test_W_is_the_derivative_of_V_through_the_plant(problem, law_choice):
     for i in range(60):
         x = random_state(problem, params, rng)
         V, W, W_stated, dV = (float(a) for a in fn(0.37 * i, x, rp, gv, params.vector()))
-        worst = max(worst, abs(W - dV) / max(1.0, abs(dV)))
+        worst = worst_of(worst, abs(W - dV) / max(1.0, abs(dV)))
         if backstepping:
-            worst_stated = max(worst_stated, abs(W_stated - dV) / max(1.0, abs(dV)))
+            worst_stated = worst_of(worst_stated, abs(W_stated - dV) / max(1.0, abs(dV)))
         else:
             assert np.isnan(W_stated)
     print(f"\n[W = dV/dt] {problem} {law_choice}: W {worst:.3g}, W_stated {worst_stated:.3g}")
@@ -157,6 +160,6 @@ def test_backstepping_certificate_is_negative_for_problem_1():
     for i in range(100):
         x = random_state("manipulator", params, rng)
         _, W, _, _ = (float(a) for a in fn(0.1 * i, x, rp, gv, params.vector()))
-        largest = max(largest, W)
+        largest = worst_of(largest, W)
     print(f"\n[W <= 0] largest W over 100 states {largest:.3g}")
     assert largest <= 0.0  # measured -297

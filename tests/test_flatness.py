@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from helpers import AXES
+from helpers import AXES, worst_of
 from rodlift_drake.model import plant
 from rodlift_drake.model.functions import (
     flatness_function,
@@ -91,13 +91,13 @@ def test_equilibria_solve_Y_and_the_plant(problem, s1, s2):
         y0, dy, Y, dfx = (np.asarray(a).reshape(-1) for a in fn(tt, rp_num, params.vector()))
         yp = np.asarray(fn(tt + h, rp_num, params.vector())[0]).reshape(-1)
         ym = np.asarray(fn(tt - h, rp_num, params.vector())[0]).reshape(-1)
-        worst_exact = max(worst_exact, np.abs(dy - Y).max())
-        worst_fd = max(worst_fd, np.abs((yp - ym) / (2 * h) - Y).max())
-        worst_plant = max(worst_plant, np.abs(dfx - dy).max())
+        worst_exact = worst_of(worst_exact, np.abs(dy - Y).max())
+        worst_fd = worst_of(worst_fd, np.abs((yp - ym) / (2 * h) - Y).max())
+        worst_plant = worst_of(worst_plant, np.abs(dfx - dy).max())
         ax = AXES[problem]
         for unit, tangent in (("n", "varpi"), ("r", "w")):
             a, b = y0[ax[unit] : ax[unit] + 3], y0[ax[tangent] : ax[tangent] + 3]
-            worst_unit = max(worst_unit, abs(a @ a - 1), abs(a @ b))  # y* in Y
+            worst_unit = worst_of(worst_unit, abs(a @ a - 1), abs(a @ b))  # y* in Y
     print(
         f"\n[y*] {problem} {s1:+d}{s2:+d}: exact {worst_exact:.3g}, FD {worst_fd:.3g}, "
         f"plant {worst_plant:.3g}, in Y {worst_unit:.3g}"
@@ -154,7 +154,7 @@ def test_slung_equilibria_track_the_flat_output_and_signs():
             assert (rtn > 0.99) if pair[0] == pair[1] else (rtn < -0.99)
             assert close(y[9:12], ys[(1, 1)][9:12], atol=1e-16, key="omega* across pairs")
         assert close(ys[(1, 1)][15:18], ys[(1, -1)][15:18], 1e-16, "varpi* across s2")
-        varpi_diff = max(varpi_diff, np.abs(ys[(1, 1)][15:18] - ys[(-1, 1)][15:18]).max())
+        varpi_diff = worst_of(varpi_diff, np.abs(ys[(1, 1)][15:18] - ys[(-1, 1)][15:18]).max())
     assert varpi_diff > 1e-3
 
 

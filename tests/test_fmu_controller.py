@@ -25,7 +25,7 @@ from fmpy.fmi2 import (
 )
 
 from fmu_helpers import FMI_ERROR, Logged
-from helpers import random_rotation
+from helpers import random_rotation, worst_of
 from rodlift_drake.model.functions import (
     check_laws,
     feedback_function,
@@ -171,7 +171,7 @@ def test_outputs_equal_python_controller_at_random_states(fmu):
         want = python_outputs(fb, t, x, rp, gv, pv)
         assert np.all(np.isfinite(want))
         err = relative_error(got, want)
-        worst = max(worst, err)
+        worst = worst_of(worst, err)
         assert err <= REL_TOL, (k, t, err, got, want)
         c.fmu.doStep(t, h)
         t += h

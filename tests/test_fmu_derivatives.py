@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from fmu_helpers import FMI_ERROR, Logged, built_fmu, scenario
-from helpers import random_state
+from helpers import random_state, worst_of
 from rodlift_drake.model.functions import check_laws, feedback_function, plant_functions
 from rodlift_drake.model.references import REFERENCE_FIELDS
 from rodlift_drake.params import FIELDS
@@ -118,7 +118,7 @@ def test_controller_directional_derivatives(controller):
 
         J_fd = _fd_jacobian(outputs, v0)
         _set_known(inst, CTRL_KNOWNS, v0)
-        worst_fd = max(worst_fd, _row_error(J, J_fd))
+        worst_fd = worst_of(worst_fd, _row_error(J, J_fd))
         # CasADi: columns x, reference (omega, radius, tilt), params (m, l)
         jx, jr, jp = (
             np.asarray(m)
@@ -128,7 +128,7 @@ def test_controller_directional_derivatives(controller):
         )
         refs = [REFERENCE_FIELDS.index(n) for n in REF_KNOWNS]
         J_ca = np.hstack([jx, jr[:, refs], jp[:, [FIELDS.index("m"), FIELDS.index("l")]]])
-        worst_ca = max(worst_ca, _casadi_error(J, J_ca))
+        worst_ca = worst_of(worst_ca, _casadi_error(J, J_ca))
         h = float(rng.uniform(0.01, 0.5))
         inst.do_step(t, h)
         t += h
@@ -215,10 +215,10 @@ def test_plant_directional_derivatives(plant):
         J_fd = _fd_jacobian(outputs, np.concatenate([z, u]))  # the fixed constants: no FD
         inst.set_states(z)
         inst.set("u", u)
-        worst_fd = max(worst_fd, _row_error(J[:, :27], J_fd))
+        worst_fd = worst_of(worst_fd, _row_error(J[:, :27], J_fd))
         jz, ju, jp = (np.asarray(m) for m in plant["casadi"](z, u, pv))
         J_ca = np.hstack([jz, ju, jp[:, [FIELDS.index(n) for n in ("m", "l", "g")]]])
-        worst_ca = max(worst_ca, _casadi_error(J, J_ca))
+        worst_ca = worst_of(worst_ca, _casadi_error(J, J_ca))
     print(
         f"\nplant FMI {plant['version']}: directional vs central FD {worst_fd:.2g}, "
         f"vs CasADi jacobian {worst_ca:.2g}"

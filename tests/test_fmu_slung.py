@@ -27,6 +27,7 @@ from fmpy.validation import validate_fmu
 
 from fmu_helpers import FMI_DISCARD, FMI_ERROR, Logged, built_fmu, ecos_available, require_tool
 from fmu_helpers import scenario as scenario_of
+from helpers import worst_of
 from rodlift_drake.model.functions import check_laws, feedback_function
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
@@ -120,7 +121,7 @@ def test_outputs_equal_python_controller(slung):
         )
         scale = np.maximum(np.abs(want), 1e-6 * np.max(np.abs(want)))
         err = float(np.max(np.abs(got - want) / scale))
-        worst = max(worst, err)
+        worst = worst_of(worst, err)
         assert err <= 1e-10
         h = float(rng.uniform(1e-3, 0.3))
         f.doStep(t, h)

@@ -18,6 +18,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import Linearize
 
+from helpers import worst_of
 from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.reference import TrajectoryReference
@@ -98,7 +99,7 @@ def test_the_fused_block_has_the_diagram_s_derivative(problem):
             ctx.SetContinuousState(z)
         a = loop.diagram.EvalTimeDerivatives(d_ctx).CopyToVector()
         b = block.EvalTimeDerivatives(b_ctx).CopyToVector()
-        worst = max(worst, np.abs(a - b).max() / max(1.0, np.abs(a).max()))
+        worst = worst_of(worst, np.abs(a - b).max() / max(1.0, np.abs(a).max()))
     assert worst < 1e-12, worst
 
 

@@ -13,7 +13,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from scipy.spatial.transform import Rotation
 
-from helpers import E3, constrained_state, random_input, skew
+from helpers import E3, constrained_state, random_input, skew, worst_of
 from helpers import rel as rel_err
 from rodlift_drake.model import tension, vector_field
 from rodlift_drake.model.embedding import hover_state
@@ -60,15 +60,17 @@ def test_vector_field_and_tension_match_multibody_oracle(system, J, max_errors):
         u = random_input(params, nu, rng)
         ref_acc = oracle.accelerations(x, u)
         ref_T, ref_torque = oracle.joint_reaction(x, u)
-        worst["accelerations"] = max(
+        worst["accelerations"] = worst_of(
             worst["accelerations"], rel_err(vector_field(x, u, params)[24:], ref_acc)
         )
-        worst["tension"] = max(worst["tension"], rel_err(tension(x, u, params), ref_T))
+        worst["tension"] = worst_of(worst["tension"], rel_err(tension(x, u, params), ref_T))
         # An ideal ball joint transmits no torque.
-        worst["reaction torque"] = max(worst["reaction torque"], rel_err(ref_torque, np.zeros(3)))
+        worst["reaction torque"] = worst_of(
+            worst["reaction torque"], rel_err(ref_torque, np.zeros(3))
+        )
         # Oracle self-consistency: rod's Newton law (8a), m v' = T - m g e3.
         newton = params.m * (ref_acc[0:3] + params.g * E3)
-        worst["Newton"] = max(worst["Newton"], rel_err(newton, ref_T))
+        worst["Newton"] = worst_of(worst["Newton"], rel_err(newton, ref_T))
     for name, err in worst.items():
         max_errors[(system, J, name)] = err
         assert err < TOL[name], f"{name}: {err:.3g}"
@@ -93,7 +95,7 @@ def test_oracle_proposition_1(system):
         u = random_input(params, nu, rng)
         expected = u[6] / params.jzz if nu == 7 else 0.0
         err = abs(oracle.accelerations(x, u)[5] - expected) / max(1.0, abs(expected))
-        worst = max(worst, err)
+        worst = worst_of(worst, err)
     print(f"\n[oracle Prop. 1] {system}: max rel |e3^T omega' - e3^T tau_m / jzz| = {worst:.3g}")
     assert worst < PROP1_TOL[system]
 
@@ -199,17 +201,23 @@ def test_kinematics_and_tangency(system, J):
         v, omega, V, Omega = x[24:27], x[27:30], x[30:33], x[33:36]
         dp, dr, dP, dR = xd[0:3], xd[3:12].reshape(3, 3), xd[12:15], xd[15:24].reshape(3, 3)
         dv, domega, dV = xd[24:27], xd[27:30], xd[30:33]
-        worst["rows (10)"] = max(worst["rows (10)"], np.max(np.abs(dp - v)), np.max(np.abs(dP - V)))
-        worst["exp map"] = max(
+        worst["rows (10)"] = worst_of(
+            worst["rows (10)"], np.max(np.abs(dp - v)), np.max(np.abs(dP - V))
+        )
+        worst["exp map"] = worst_of(
             worst["exp map"],
             rel_err(dr, exp_map_rate(r, omega)),
             rel_err(dR, exp_map_rate(R, Omega)),
         )
         for rot, drot in ((r, dr), (R, dR)):
-            worst["T SO(3)"] = max(worst["T SO(3)"], np.max(np.abs(rot.T @ drot + drot.T @ rot)))
-        worst["(3)'"] = max(worst["(3)'"], rel_err(dp + l * dr @ E3 - dP, np.zeros(3)))
+            worst["T SO(3)"] = worst_of(
+                worst["T SO(3)"], np.max(np.abs(rot.T @ drot + drot.T @ rot))
+            )
+        worst["(3)'"] = worst_of(worst["(3)'"], rel_err(dp + l * dr @ E3 - dP, np.zeros(3)))
         joint_acc = dv + l * dr @ skew(omega) @ E3 + l * r @ skew(domega) @ E3 - dV
-        worst["(7)"] = max(worst["(7)"], rel_err(joint_acc, 0.0) / max(1.0, np.max(np.abs(dV))))
+        worst["(7)"] = worst_of(
+            worst["(7)"], rel_err(joint_acc, 0.0) / max(1.0, np.max(np.abs(dV)))
+        )
     print(f"\n[kinematics] {system} J={J}: " + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
     for name, err in worst.items():
         assert err <= KINEMATICS_TOL[name], f"{name}: {err:.3g}"

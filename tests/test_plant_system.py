@@ -13,7 +13,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
 from scipy.spatial.transform import Rotation
 
-from helpers import E3, constrained_state, random_input, skew
+from helpers import E3, constrained_state, random_input, skew, worst_of
 from helpers import rel as rel_err
 from rodlift_drake.model import vector_field
 from rodlift_drake.params import paper
@@ -70,15 +70,15 @@ def test_output_x_at_initial_state_equals_x0(system, nu):
     for _ in range(10):
         x0 = constrained_state(params, rng)
         plant = Plant(system=system, params=params, x0=x0)
-        worst = max(worst, np.max(np.abs(output_x(plant, plant.CreateDefaultContext()) - x0)))
+        worst = worst_of(worst, np.max(np.abs(output_x(plant, plant.CreateDefaultContext()) - x0)))
         # The AutoDiffXd copy keeps x0 as its default state.
         ad = plant.ToAutoDiffXd()
         assert ad.num_continuous_states() == 20
         x_ad = ExtractValue(output_x(ad, ad.CreateDefaultContext())).reshape(-1)
-        worst_ad = max(worst_ad, np.max(np.abs(x_ad - x0)))
+        worst_ad = worst_of(worst_ad, np.max(np.abs(x_ad - x0)))
         ctx2 = default.CreateDefaultContext()
         default.SetStateFromX(ctx2, x0)
-        worst = max(worst, np.max(np.abs(output_x(default, ctx2) - x0)))
+        worst = worst_of(worst, np.max(np.abs(output_x(default, ctx2) - x0)))
     print(f"\n[x0] {system}: max |x(z(x0)) - x0| float {worst:.3g}, AutoDiffXd copy {worst_ad:.3g}")
     assert worst < 5e-15 and worst_ad < 5e-15  # measured 1.3e-15
 
@@ -105,7 +105,7 @@ def test_set_state_round_trips_half_turns_and_random_rotations():
         x[12:15] = x[0:3] + params.l * rot @ E3
         x[30:33] = x[24:27] + params.l * rot @ skew(x[27:30]) @ E3
         plant.SetStateFromX(ctx, x)
-        worst = max(worst, np.max(np.abs(output_x(plant, ctx) - x)))
+        worst = worst_of(worst, np.max(np.abs(output_x(plant, ctx) - x)))
     print(f"\n[round trip] max |x(z(x)) - x| over {len(rotations)} rotations = {worst:.3g}")
     assert worst < 5e-15  # measured 1.2e-15
 
@@ -215,10 +215,10 @@ def test_time_derivative_of_output_x_matches_vector_field(system, nu, report):
         ctx.SetContinuousState(z - h * zdot)
         x_minus = output_x(plant, ctx).copy()
         ctx.SetContinuousState(z)
-        worst_ad = max(worst_ad, rel_err(xdot_ad, ref))
-        worst_fd = max(worst_fd, rel_err((x_plus - x_minus) / (2 * h), ref))
+        worst_ad = worst_of(worst_ad, rel_err(xdot_ad, ref))
+        worst_fd = worst_of(worst_fd, rel_err((x_plus - x_minus) / (2 * h), ref))
         tension_out = plant.GetOutputPort("tension").Eval(ctx)
-        worst_T = max(worst_T, rel_err(tension_out, oracle.joint_reaction(x, u)[0]))
+        worst_T = worst_of(worst_T, rel_err(tension_out, oracle.joint_reaction(x, u)[0]))
     report.append(
         f"{system}: d/dt x(z) vs X: autodiff {worst_ad:.3g}, central FD {worst_fd:.3g}; "
         f"tension port vs oracle {worst_T:.3g}"
@@ -336,11 +336,11 @@ def test_taylor_approximation_off_equilibrium_matches_finite_differences(system,
         errors["f0"] = rel_err(taylor.f0() + taylor.A() @ z0 + taylor.B() @ u0, zdot0)
         errors["y0"] = rel_err(taylor.y0() + taylor.C() @ z0 + taylor.D() @ u0, x0)
         for k, v in errors.items():
-            worst[k] = max(worst.get(k, 0.0), v)
+            worst[k] = worst_of(worst.get(k, 0.0), v)
     report.append(
         f"{system}: FirstOrderTaylorApproximation (random state) vs central FD: "
         + ", ".join(f"{k} {v:.3g}" for k, v in worst.items())
     )
     # measured: A, B, C 7.2e-10 (slung A), D 0; f0, y0 2.8e-16
-    assert max(worst[k] for k in "ABCD") < 3e-9
-    assert max(worst["f0"], worst["y0"]) < 1e-15
+    assert worst_of(worst[k] for k in "ABCD") < 3e-9
+    assert worst_of(worst["f0"], worst["y0"]) < 1e-15

@@ -11,6 +11,7 @@ import pytest
 from pydrake.math import BsplineBasis, KnotVectorType
 from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
 
+from helpers import worst_of
 from rodlift_drake.params import paper
 from rodlift_drake.reference import (
     HoverReference,
@@ -32,7 +33,7 @@ def test_paper_jets_match_finite_differences():
         for k in range(6):
             for plus, minus, exact in ((pp, pm, p), (rp, rm, r)):
                 fd = (plus[k] - minus[k]) / (2 * h)
-                worst = max(
+                worst = worst_of(
                     worst, np.abs(fd - exact[k + 1]).max() / max(1.0, np.abs(exact[k + 1]).max())
                 )
     print(f"\n[paper jets] max rel |central FD - next derivative| = {worst:.3g}")
@@ -73,11 +74,11 @@ def test_trajectory_reference_normalises_the_axis_exactly():
     worst_norm = worst_fd = 0.0
     for t in (1.0, 4.5, 8.0):
         _, r = ref.jets(t, 4)
-        worst_norm = max(worst_norm, abs(np.linalg.norm(r[0]) - 1))
+        worst_norm = worst_of(worst_norm, abs(np.linalg.norm(r[0]) - 1))
         _, rp = ref.jets(t + h, 4)
         _, rm = ref.jets(t - h, 4)
         for k in range(3):
-            worst_fd = max(worst_fd, np.abs((rp[k] - rm[k]) / (2 * h) - r[k + 1]).max())
+            worst_fd = worst_of(worst_fd, np.abs((rp[k] - rm[k]) / (2 * h) - r[k + 1]).max())
     print(f"\n[trajectory axis] | |r| - 1 | {worst_norm:.3g}, |FD - derivative| {worst_fd:.3g}")
     assert worst_norm < 5e-16 and worst_fd < 5e-11  # measured 1.1e-16, 1.3e-11
 

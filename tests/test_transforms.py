@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from helpers import random_state, random_y, rel
+from helpers import random_state, random_y, rel, worst_of
 from rodlift_drake.model import plant, slung
 from rodlift_drake.model.functions import plant_functions, transform_functions
 from rodlift_drake.model.gains import gains_vector, paper_gains
@@ -31,8 +31,8 @@ def deviation(x1: np.ndarray, x2: np.ndarray) -> float:
         R3 = b.T @ a
         e3 = np.array([0.0, 0.0, 1.0])
         diff = x1[rate] - R3.T @ x2[rate]
-        worst = max(worst, np.abs(R3[2] - e3).max(), np.abs(R3[:, 2] - e3).max())
-        worst = max(worst, np.abs(diff[:2]).max())
+        worst = worst_of(worst, np.abs(R3[2] - e3).max(), np.abs(R3[:, 2] - e3).max())
+        worst = worst_of(worst, np.abs(diff[:2]).max())
     return worst
 
 
@@ -65,7 +65,7 @@ def test_f_of_h_is_identity_and_h_lands_in_X(problem):
             "(7)": np.abs(x[24:27] + params.l * r @ np.cross(x[27:30], [0, 0, 1]) - x[30:33]).max(),
             "spin": abs(x[29]) if problem == "slung" else 0.0,  # Assumption 18
         }
-        worst = {k: max(worst[k], float(v)) for k, v in vals.items()}
+        worst = {k: worst_of(worst[k], float(v)) for k, v in vals.items()}
     print(f"\n[f o h] {problem}: " + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
     for key, val in worst.items():
         assert val < F_OF_H_TOL[key], key
@@ -82,7 +82,7 @@ def test_h_of_f_is_identity_on_the_quotient(problem):
     for _ in range(N):
         x = random_state(problem, params, rng)
         back = np.asarray(fns["h"](fns["f"](x, params.vector()), params.vector())).reshape(-1)
-        worst = max(worst, deviation(back, x))
+        worst = worst_of(worst, deviation(back, x))
     print(f"\n[h o f] {problem}: max deviation from (12) {worst:.3g}")
     assert worst < 6e-15  # measured 1.6e-15
     # and f really sees the quotient: a representative change leaves f unchanged
@@ -126,7 +126,7 @@ def test_transformed_field_equals_Df_X(problem):
         x = random_state(problem, params, rng)
         v = rng.normal(size=nv) * np.r_[5.0, np.ones(nv - 1)]
         residual, _ = fn(x, v, params.vector(), gv)
-        worst = max(worst, float(np.max(np.abs(np.asarray(residual)))))
+        worst = worst_of(worst, float(np.max(np.abs(np.asarray(residual)))))
     print(f"\n[Df X - Y] {problem}: {worst:.3g}")
     assert worst < DF_X_TOL[problem], worst
 
@@ -171,7 +171,7 @@ def test_yaw_rate_obeys_remark_13():
             v = rng.normal(size=7 if problem == "manipulator" else 4)
             u = fns["ubar"](x, v, params.vector(), gv)
             xdot = np.asarray(X(x, u, params.vector())).reshape(-1)
-            worst = max(worst, abs(xdot[35] + 2.5 * x[35]))
+            worst = worst_of(worst, abs(xdot[35] + 2.5 * x[35]))
     print(f"\n[Remark 13] max |e3^T Omega' + k_psi e3^T Omega| = {worst:.3g}")
     assert worst < 4e-15  # measured 8.9e-16
 

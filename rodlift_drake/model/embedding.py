@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from rodlift_drake.errors import StateError
 from rodlift_drake.model.geometry import E3, flat3, quat_rate, quat_to_rotation, skew
@@ -95,45 +96,10 @@ def nearest_rotation(mat: np.ndarray, name: str) -> np.ndarray:
 
 
 def rotation_to_quat(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix (Shepperd)."""
-    t = np.trace(rot)
-    cands = np.array([t, rot[0, 0], rot[1, 1], rot[2, 2]])
-    i = int(np.argmax(cands))
-    if i == 0:
-        w = 0.5 * np.sqrt(1 + t)
-        q = [
-            w,
-            (rot[2, 1] - rot[1, 2]) / (4 * w),
-            (rot[0, 2] - rot[2, 0]) / (4 * w),
-            (rot[1, 0] - rot[0, 1]) / (4 * w),
-        ]
-    elif i == 1:
-        x = 0.5 * np.sqrt(1 + 2 * rot[0, 0] - t)
-        q = [
-            (rot[2, 1] - rot[1, 2]) / (4 * x),
-            x,
-            (rot[0, 1] + rot[1, 0]) / (4 * x),
-            (rot[0, 2] + rot[2, 0]) / (4 * x),
-        ]
-    elif i == 2:
-        y = 0.5 * np.sqrt(1 + 2 * rot[1, 1] - t)
-        q = [
-            (rot[0, 2] - rot[2, 0]) / (4 * y),
-            (rot[0, 1] + rot[1, 0]) / (4 * y),
-            y,
-            (rot[1, 2] + rot[2, 1]) / (4 * y),
-        ]
-    else:
-        z = 0.5 * np.sqrt(1 + 2 * rot[2, 2] - t)
-        q = [
-            (rot[1, 0] - rot[0, 1]) / (4 * z),
-            (rot[0, 2] + rot[2, 0]) / (4 * z),
-            (rot[1, 2] + rot[2, 1]) / (4 * z),
-            z,
-        ]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(rot).as_quat()  # scalar-last
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
 
 
 def state_to_internal(x: np.ndarray, l: float) -> np.ndarray:  # noqa: E741
