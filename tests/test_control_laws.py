@@ -99,6 +99,81 @@ def test_sphere_backstepping_matches_its_closed_form():
     assert worst_tau < SPHERE_TOL["tau"] and worst_w < SPHERE_TOL["W"]
 
 
+PD_GAINS = laws.SphereGains(kp=15.0, kd=0.8 * 15**0.5, kVp=1.0, kVd=1.0, beta=0.1)
+
+
+def _sphere_pd_functions():
+    """The PD law's torque and V minus their closed forms written out here, V, its
+    exact derivative along n' = S(w) n, w' = Pi(n) tau, and the goal n_d."""
+    n, w = ca.SX.sym("n", 3), ca.SX.sym("w", 3)
+    jet = Jet("u", 3)
+    flow = Flow([jet], {"n": n, "w": w}).with_rates(n=skew(w) @ n)
+    k = PD_GAINS
+    out = laws.sphere_pd(flow, n, w, jet[0], k)
+    u0, u1, u2 = jet[0], jet[1], jet[2]
+    nu = ca.norm_2(u0)
+    nd = u0 / nu
+    w_d = skew(nd) @ u1 / nu
+    tau_d = skew(nd) @ (u2 / nu - 2 * (u1.T @ u0) / nu**2 * u1 / nu)
+    tau = proj(n) @ tau_d + (n.T @ w_d) * skew(n) @ w - k.kp * skew(nd) @ n
+    tau = tau - k.kd * proj(n) @ (w - w_d)
+    e = w - w_d
+    V = k.kp * (1 - n.T @ nd) - k.beta * n.T @ skew(nd) @ e + ca.sumsqr(skew(n) @ e) / 2
+    dV = flow.with_rates(w=proj(n) @ out.torque).d(out.V)
+    outputs = [out.torque - tau, out.V - V, out.V, dV, out.goal, w_d]
+    return ca.Function("pd", [n, w, jet.sym], outputs)
+
+
+def test_sphere_pd_matches_its_closed_form():
+    """The PD-with-feedforward torque on the sphere and its V equal their closed
+    forms. Independent route: the closed form written out here by hand (chain rule
+    done on paper) against the model's exact Lie differentiation of w_d along the
+    flow. Measured 7.1e-15 (torque) and 0 (V)."""
+    fn = _sphere_pd_functions()
+    rng = np.random.default_rng(11)
+    worst_tau = worst_v = 0.0
+    for _ in range(200):
+        nn = rng.normal(size=3)
+        nn /= np.linalg.norm(nn)
+        ww = rng.normal(size=3)
+        ww -= nn * (nn @ ww)
+        d_tau, d_v, *_ = fn(nn, ww, rng.normal(size=12))
+        worst_tau = worst_of(worst_tau, np.abs(np.asarray(d_tau)).max())
+        worst_v = worst_of(worst_v, abs(float(d_v)))
+    print(f"\n[sphere PD] |tau - closed form| {worst_tau:.3g}, |V - closed form| {worst_v:.3g}")
+    assert worst_tau < PD_TOL["tau"] and worst_v < PD_TOL["V"]
+
+
+PD_TOL = {"tau": 2e-14, "V": 1e-15}
+
+
+def test_sphere_pd_certificate_decays_near_the_goal():
+    """V vanishes at the goal (n = n_d, w = w_d) and, within 0.1 of it, is positive
+    and decays at least exponentially, dV/dt <= -0.15 V, for random goals and goal
+    rates (the authors' gains kp = 15, kd = 0.8 sqrt(15), beta = 0.1).
+
+    Independent route: the exact derivative of V along the closed sphere dynamics
+    n' = S(w) n, w' = Pi(n) tau, sampled; a certificate, not a formula. Measured
+    largest dV/dt / V = -0.199."""
+    fn = _sphere_pd_functions()
+    rng = np.random.default_rng(12)
+    largest = -np.inf
+    for _ in range(500):
+        u = rng.normal(size=12)
+        *_, nd, wd = (np.asarray(a).reshape(-1) for a in fn(np.eye(3)[0], np.zeros(3), u))
+        _, _, v_goal, dv_goal, _, _ = (np.asarray(a).reshape(-1) for a in fn(nd, wd, u))
+        assert abs(v_goal[0]) < 1e-14 and abs(dv_goal[0]) < 1e-13  # roundoff: 15 * eps
+        nn = nd + 0.1 * rng.normal(size=3) / 3**0.5
+        nn /= np.linalg.norm(nn)
+        ww = wd + 0.1 * rng.normal(size=3) / 3**0.5
+        ww -= nn * (nn @ ww)
+        _, _, V, dV, _, _ = (float(np.asarray(a).reshape(-1)[0]) for a in fn(nn, ww, u))
+        assert V > 0
+        largest = worst_of(largest, dV / V)
+    print(f"\n[sphere PD] largest dV/dt / V within 0.1 of the goal {largest:.3g}")
+    assert largest <= -0.15
+
+
 def _plant_route_lyapunov(problem, law_choice):
     """V(t, f(x)) and its exact derivative along the plant X(x, u_cl(t, x)), time
     entering through the reference family's analytic t (not the jet shift)."""
