@@ -23,6 +23,7 @@ from rodlift_drake.analysis.linearization import (
 )
 from rodlift_drake.analysis.loops import ClosedLoopData
 from rodlift_drake.analysis.quotient import quotient_frame, reduce, retract
+from rodlift_drake.analysis.report import match
 from rodlift_drake.analysis.stability import StabilityOptions, stability
 from rodlift_drake.scenario import load_scenario
 
@@ -235,7 +236,7 @@ def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
         frame = quotient_frame(problem, eq.z, sc.plant_params.vector())
         ydot, J = data.quotient(0.0, eq.y)
         ev = np.linalg.eigvals(frame.B.T @ J @ frame.B)
-        d_ev = np.abs(np.sort_complex(ev) - np.sort_complex(np.linalg.eigvals(red.A_q))).max()
+        d_ev = match(ev, np.linalg.eigvals(red.A_q))  # optimal pairing: sorting can interleave
         print(f"\n[mismatch] {problem} {eq.branch}: flatness residual {eq.flatness_residual:.3g}, "
               f"residual {eq.residual:.3g}, shift {eq.shift:.3g}, invariance "
               f"{red.invariance_error:.3g}, max Re {max_re:.3g}, |y'| {np.abs(ydot).max():.3g}, "

@@ -12,6 +12,9 @@ a 14-dimensional manifold, the image of X/~ under f):
   too (the closed loop is equivariant under the rod's spin and the UAV's yaw, so
   G does not depend on the representative h chooses; tested).
 
+``robust_quotient_loop`` is ``quotient_loop`` with the robust controller's state
+xi appended: (y, xi)' with the controller using the constants of its estimate.
+
 ``internal_loop`` is the closed loop on the plant's internal state z (20), the
 same composition the Drake Diagram evaluates; ``quotient_map`` is
 z -> y = f_p(x(z)) with its Jacobian L (the differential of the quotient map).
@@ -36,6 +39,8 @@ from rodlift_drake.model.functions import (
 )
 from rodlift_drake.model.gains import GAIN_SIZE
 from rodlift_drake.model.plant import STATE_SIZE
+from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec, current_constants
+from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.params import PARAM_SIZE, Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.diagram import ClosedLoopConfig
@@ -98,6 +103,37 @@ def quotient_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Function
 
 
 @functools.cache
+def robust_quotient_loop(
+    problem: str, laws: Laws, cascade: bool, robust: RobustSpec
+) -> ca.Function:
+    """(y, xi, jet, gains, plant_params, controller_params, robust_gains) ->
+    ((y', xi'), d(y', xi')/d(y, xi)): ``quotient_loop`` with the robust controller,
+    whose f, v_cl and ubar use the constants of its current estimate."""
+    _, jet, gv, pp, pc = _symbols(problem)
+    xi = ca.SX.sym("xi", robust_state_size(problem, robust))
+    rv = ca.SX.sym("robust_gains", ROBUST_SIZE)
+    xs = ca.SX.sym("x", STATE_SIZE)
+    fns = transform_functions(problem)
+    ph = current_constants(problem, robust, xi, pc)
+    law = controller_function(problem, laws, cascade, ("v", "xi_dot"), robust)
+    v, xi_dot = law(fns["f"](xs, ph), jet, gv, pc, xi, rv)
+    xdot = plant_functions(problem)["X"](xs, fns["ubar"](xs, v, ph, gv), pp)
+    pushed = ca.Function(
+        "pushed", [xs, xi, jet, gv, pp, pc, rv], [ca.jtimes(fns["f"](xs, pp), xs, xdot), xi_dot]
+    )
+    y = ca.SX.sym("y", 18)
+    ydot, xidot = pushed(fns["h"](y, pp), xi, jet, gv, pp, pc, rv)
+    sdot = ca.vertcat(ydot, xidot)
+    return ca.Function(
+        f"robust_quotient_loop_{problem}",
+        [y, xi, jet, gv, pp, pc, rv],
+        [sdot, ca.jacobian(sdot, ca.vertcat(y, xi))],
+        ["y", "xi", "jet", "gains", "plant_params", "controller_params", "robust_gains"],
+        ["sdot", "jacobian"],
+    )
+
+
+@functools.cache
 def internal_loop(problem: str, laws: Laws, cascade: bool = True) -> ca.Function:
     """(z, jet, gains, plant_params, controller_params) -> (zdot, dzdot/dz): the
     composition Plant <- InputTransform <- Controller <- StateTransform of Fig. 4."""
@@ -139,7 +175,7 @@ def _value_only(fn: ca.Function) -> ca.Function:
 class ClosedLoopData:
     """What the transformed loops need from a scenario: problem, laws, gains,
     the plant's and the controller's constants, the reference (any ``Reference``;
-    its jet is evaluated numerically at each time)."""
+    its jet is evaluated numerically at each time), the robust parts and gains."""
 
     def __init__(
         self,
@@ -150,7 +186,13 @@ class ClosedLoopData:
         plant_params: Params,
         controller_params: Params,
         reference: Reference,
+        robust: RobustSpec = OFF,
+        robust_gains: np.ndarray | None = None,
     ):
+        self.robust = robust
+        self.robust_gains = (
+            np.zeros(ROBUST_SIZE) if robust_gains is None else np.asarray(robust_gains, float)
+        )
         self.problem = check_system(problem).name
         self.laws = check_laws(problem, laws)
         self.cascade = bool(cascade)
@@ -172,6 +214,8 @@ class ClosedLoopData:
             config.plant_params,
             config.controller_params,
             config.reference,
+            config.robust,
+            config.robust_gains,
         )
 
     @property
@@ -194,6 +238,13 @@ class ClosedLoopData:
         """(y', dy'/dy) of ``quotient_loop`` at time t (y' alone if not ``jacobian``)."""
         fn = quotient_loop(self.problem, self.laws, self.cascade)
         return self._call(fn, t, y, (self._pp, self._pc), jacobian)
+
+    def robust_quotient(self, t: float, y: np.ndarray, xi: np.ndarray):
+        """((y', xi'), Jacobian) of ``robust_quotient_loop`` at time t."""
+        fn = robust_quotient_loop(self.problem, self.laws, self.cascade, self.robust)
+        self.evaluations += 1
+        out = fn(y, xi, self.jet(t), self.gains, self._pp, self._pc, self.robust_gains)
+        return np.asarray(out[0]).reshape(-1), np.asarray(out[1])
 
     def transformed(self, t: float, y: np.ndarray, jacobian: bool = True):
         """(y', dy'/dy) of ``transformed_loop`` (controller's constants) at time t."""

@@ -18,13 +18,21 @@ basis of the tangent space of Y at y (``tangent_basis``: n^T n = 1, n^T varpi = 
 r^T r = 1, r^T w = 0; 14 columns). With Q = pinv(B^T L) (20 x 14, Q perp E),
 the reduced (quotient) system is A_q = B^T L A Q, provided A E = E A_n
 (``reduce`` checks it, and returns A_n, the removed block).
+
+With the robust controller the closed loop also carries the controller's state
+xi (integrals, the thrust-scale estimate). It is observed directly, so
+``with_controller_state`` appends it to the quotient coordinates unchanged:
+P = diag(B^T L, I), Q = diag(pinv(B^T L), I), E = (E, 0); xi' depends on the plant
+only through y, so the neutral directions stay neutral.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from rodlift_drake.analysis.loops import quotient_map
 from rodlift_drake.model.embedding import INTERNAL_SLICES
@@ -122,6 +130,27 @@ class QuotientFrame:
     P: np.ndarray  # 14 x 20, quotient projection
     Q: np.ndarray  # 20 x 14, right inverse of P, orthogonal to E
     E: np.ndarray  # 20 x 6, neutral directions
+    controller_state: tuple[str, ...] = ()  # labels of xi appended to z (robust controller)
+
+    @property
+    def size(self) -> int:
+        """Dimension of the quotient coordinates (14 plus the controller state)."""
+        return self.P.shape[0]
+
+
+def with_controller_state(frame: QuotientFrame, labels: tuple[str, ...]) -> QuotientFrame:
+    """The frame of the closed loop on s = (z, xi): xi appended unchanged."""
+    n = len(labels)
+    if not n:
+        return frame
+    return dataclasses.replace(
+        frame,
+        L=block_diag(frame.L, np.eye(n)),
+        P=block_diag(frame.P, np.eye(n)),
+        Q=block_diag(frame.Q, np.eye(n)),
+        E=np.vstack([frame.E, np.zeros((n, frame.E.shape[1]))]),
+        controller_state=tuple(labels),
+    )
 
 
 def quotient_frame(
@@ -141,11 +170,11 @@ def quotient_frame(
 class Reduction:
     """A = [Q E] [[A_q, 0], [C, A_n]] [Q E]^-1 in block form."""
 
-    A_q: np.ndarray  # 14 x 14, the quotient system
+    A_q: np.ndarray  # 14 x 14 (plus the controller state), the quotient system
     A_n: np.ndarray  # 6 x 6, the neutral block (A E = E A_n)
     invariance_error: float  # |A E - E A_n| / max(1, |A|)
     kernel_error: float  # |P E| (neutral directions lie in ker of the quotient map)
-    rank: int  # rank of L (14 expected)
+    rank: int  # rank of L (14 expected, plus the controller state)
     removed_eigenvalues: np.ndarray
     full_eigenvalues: np.ndarray
 
@@ -174,7 +203,8 @@ _REASONS = {
 
 
 def reduce(A: np.ndarray, frame: QuotientFrame) -> Reduction:
-    """Split A (20 x 20 at an equilibrium) into the quotient and neutral parts."""
+    """Split A (20 x 20 at an equilibrium, plus the controller state) into the
+    quotient and neutral parts."""
     E, P, Q = frame.E, frame.P, frame.Q
     A_n = np.linalg.lstsq(E, A @ E, rcond=None)[0]
     scale = max(1.0, float(np.abs(A).max()))

@@ -129,6 +129,13 @@ def table(summary: dict[str, Any]) -> str:
         "  removed (neutral) eigenvalues at (+,+): "
         + ", ".join(f"{r['direction']} {_clean(r['eigenvalue']):.3g}" for r in removed)
     )
+    plus = summary["equilibria"][0]
+    if plus.get("controller_state"):
+        values = ", ".join(f"{k} {_clean(v):.6g}" for k, v in plus["controller_state"].items())
+        estimate = f"; estimated m {plus['estimated_m']:.6g} kg" if "estimated_m" in plus else ""
+        lines.append(f"  robust controller state at (+,+): {values}{estimate}")
+    if summary.get("floquet_skipped"):
+        lines.append(f"  Floquet skipped: {summary['floquet_skipped']}")
     for e in summary["equilibria"]:
         for warning in e.get("warnings", []):
             lines.append(f"  warning ({e['branch']}): {warning}")

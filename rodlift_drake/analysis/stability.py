@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from rodlift_drake.analysis import report
 from rodlift_drake.analysis.equilibria import BRANCHES, equilibria
@@ -53,9 +54,17 @@ from rodlift_drake.analysis.linearization import (
     ported_closed_loop,
 )
 from rodlift_drake.analysis.loops import ClosedLoopData
-from rodlift_drake.analysis.quotient import NEUTRAL_LABELS, quotient_frame, reduce
+from rodlift_drake.analysis.quotient import (
+    NEUTRAL_LABELS,
+    quotient_frame,
+    reduce,
+    with_controller_state,
+)
 from rodlift_drake.errors import InvalidInput
+from rodlift_drake.model.functions import robust_constants_function
+from rodlift_drake.model.robust import state_labels
 from rodlift_drake.outputs import check_output_directory
+from rodlift_drake.params import FIELDS
 from rodlift_drake.reference import HoverReference, Reference
 from rodlift_drake.scenario import Scenario, load_scenario
 
@@ -118,10 +127,18 @@ def hover_reference(scenario: Scenario, t: float = 0.0) -> tuple[Reference, dict
 
 
 def _y_tangent_check(
-    data: ClosedLoopData, eq_y: np.ndarray, frame, A_q: np.ndarray, t: float
+    data: ClosedLoopData, eq_y: np.ndarray, frame, A_q: np.ndarray, t: float, xi: np.ndarray
 ) -> dict[str, Any]:
     """Eigenvalues of the transformed loop's linearization on T_y Y against A_q."""
-    if data.nominal:
+    B = frame.B
+    if xi.size:
+        _, J = data.robust_quotient(t, eq_y, xi)
+        loop = (
+            "plant closed loop with the robust controller's state, (y, xi)' pushed "
+            "through f_p at h_p(y) (CasADi)"
+        )
+        B = block_diag(B, np.eye(xi.size))
+    elif data.nominal:
         _, J = data.transformed(t, eq_y)
         loop = "transformed closed loop Y(y, v_cl(t, y)) (29)-(30) / (60)"
     else:
@@ -130,7 +147,6 @@ def _y_tangent_check(
             "plant closed loop pushed through f_p at h_p(y) (under mismatch Y(y, v_cl) "
             "is not the plant's)"
         )
-    B = frame.B
     A_y = B.T @ J @ B
     tangency = float(np.abs(J @ B - B @ A_y).max() / max(1.0, np.abs(J).max()))
     ev_y = np.linalg.eigvals(A_y)
@@ -147,10 +163,11 @@ def _equilibrium_entry(
     problem: str, data: ClosedLoopData, diagram, ported, eq, opts: StabilityOptions, t: float
 ):
     pv = data.plant_params.vector()
-    lin = linearize_equilibrium(diagram, eq.z, t, opts.equilibrium_check_tolerance)
-    frame = quotient_frame(problem, eq.z, pv)
+    lin = linearize_equilibrium(diagram, eq.state, t, opts.equilibrium_check_tolerance)
+    labels = tuple(state_labels(problem, data.robust)) if data.robust.any else ()
+    frame = with_controller_state(quotient_frame(problem, eq.z, pv), labels)
     red = reduce(lin.A, frame)
-    full = linearize_ported(ported, eq.z, t, opts.equilibrium_check_tolerance)
+    full = linearize_ported(ported, eq.state, t, opts.equilibrium_check_tolerance)
     B_q, C_q = frame.P @ full.B, full.C @ frame.Q
     v = report.verdict(red.A_q, B_q, C_q, full.D)
     s1, s2 = BRANCHES[eq.branch]
@@ -199,9 +216,16 @@ def _equilibrium_entry(
             np.concatenate([np.linalg.eigvals(red.A_q), red.removed_eigenvalues]),
         ),
         "ported_A_difference": float(np.abs(full.A - lin.A).max()),
-        "y_tangent_check": _y_tangent_check(data, eq.y, frame, red.A_q, t),
+        "y_tangent_check": _y_tangent_check(data, eq.y, frame, red.A_q, t, eq.xi),
         "y": eq.y.tolist(),
     }
+    if labels:
+        entry["controller_state"] = dict(zip(labels, map(float, eq.xi), strict=True))
+        if data.robust.estimation:
+            used = robust_constants_function(problem, data.robust)(
+                eq.xi, data.controller_params.vector()
+            )
+            entry["estimated_m"] = float(np.asarray(used).reshape(-1)[FIELDS.index("m")])
     model = {
         "A": red.A_q,
         "B": B_q,
@@ -212,6 +236,8 @@ def _equilibrium_entry(
         "E": frame.E,
         "tangent_basis": frame.B,
         "z": eq.z,
+        "xi": eq.xi,
+        "controller_state_labels": np.array(labels, dtype=str),
         "y": eq.y,
         "A_full": lin.A,
         "B_full": full.B,
@@ -223,7 +249,9 @@ def _equilibrium_entry(
             "reduced model d(xi)/dt = A xi + B du, dy = C xi + D du; xi = P dz (quotient "
             "coordinates, P = tangent_basis^T dy/dz), dz = Q xi (+ E c, neutral); du: additive "
             "perturbation of the plant input u; dy: the controller's transformed state y = f(x); "
-            "z: the Plant's internal state (p, q_r, q_R, v, omega, Omega)"
+            "z: the Plant's internal state (p, q_r, q_R, v, omega, Omega); with the robust "
+            "controller dz stands for (dz, dxi), xi its state (labels: "
+            "controller_state_labels), appended unchanged to xi"
         ),
     }
     return entry, model, v["system"]
@@ -336,7 +364,7 @@ def stability(
     loop_h = AutoDiffLoop(diagram_h)
     jet = ref_h.jet_vector(problem, 0.0)
     say("hover equilibria")
-    eqs = equilibria(problem, loop_h, jet, sc.plant_params, sc.controller_params)
+    eqs = equilibria(problem, loop_h, jet, sc.plant_params, sc.controller_params, xi0=sc.xi0())
     entries, models, systems = [], {}, {}
     for eq in eqs:
         entry, model, system = _equilibrium_entry(
@@ -349,7 +377,16 @@ def stability(
     period = opts.period if opts.period is not None else reference_period(sc.reference, problem)
     floquet_arrays: dict[str, dict[str, np.ndarray]] = {}
     periodic = None
-    if opts.floquet and period is not None and not is_constant(sc.reference, problem):
+    floquet_skipped = None
+    wants_floquet = opts.floquet and period is not None and not is_constant(sc.reference, problem)
+    if wants_floquet and sc.robust.any:
+        floquet_skipped = (
+            "periodic orbits of the loop with the robust controller's state are not analysed "
+            "(hover equilibria only); the same scenario without its robust section gives the "
+            "paper controller's Floquet multipliers"
+        )
+        say(f"Floquet skipped: {floquet_skipped}")
+    elif wants_floquet:
         if not (period > 0 and math.isfinite(period)):
             raise InvalidInput(f"period must be finite and > 0, got {period!r}")
         data = ClosedLoopData.of(base)
@@ -384,19 +421,25 @@ def stability(
         "controller_params": sc.controller_params.as_dict(),
         "laws": sc.laws,
         "cascade": sc.cascade,
+        "robust": {
+            "integral": sc.robust.integral,
+            "estimation": sc.robust.estimation,
+            "controller_state": state_labels(problem, sc.robust),
+        },
         "hover": hover_info,
         "equilibrium_check_tolerance": opts.equilibrium_check_tolerance,
         "reduction": {
             "state": "Plant internal z = (p, q_r, q_R, v, omega, Omega), 20",
             "removed_directions": list(NEUTRAL_LABELS),
-            "quotient_dimension": 14,
+            "quotient_dimension": 14 + int(sc.xi0().size),
             "quotient_coordinates": "xi = B(y)^T dy, dy = d f_p(x(z)) dz, B an orthonormal "
             "basis of T_y Y (n^T n = 1, n^T varpi = 0, r^T r = 1, "
-            "r^T w = 0)",
+            "r^T w = 0), followed by the robust controller's state xi, if any",
             "linear_model_input": "additive perturbation of the plant input u",
             "linear_model_output": "y = f(x) as the controller computes it",
         },
         "periodic": periodic,
+        **({"floquet_skipped": floquet_skipped} if floquet_skipped else {}),
         "paper_claim": claim,
         "equilibria": entries,
         "wall_time_s": time.perf_counter() - started,

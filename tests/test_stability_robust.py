@@ -1,0 +1,86 @@
+"""Stability of the closed loop with the robust controller's state (``rodlift stability``
+on the augmented loop s = (z, xi)), under the figures' parameter mismatch, checked by
+independent routes: the equilibrium's integral and estimate against the force balance
+of a hover written out here (the thrust carries the true weight (m + M) g), the Drake
+Diagram's reduced linearization against the CasADi composition of the plant pushed
+through f_p with the controller's state (``y_tangent_check``), and the claim of
+Theorems 14, 16, 21 (only (+,+) stable) on the augmented loop."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rodlift_drake.analysis.stability import StabilityOptions, stability
+
+DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+NO_FLOQUET = StabilityOptions(floquet=False)
+
+
+def hover_scenario(problem: str, robust: dict) -> dict:
+    data = yaml.safe_load((DIAGRAMS / f"hover_{problem}.yaml").read_text())
+    data["robust"] = robust
+    return data
+
+
+def hover_integral(summary: dict) -> float:
+    """z_p,3 of the force balance at hover: the controller's thrust acceleration
+    g - k sigma(z; s) times its mass m_c + M carries (m + M) g, so
+    sigma = -g ((m + M)/(m_c + M) - 1)/k and z = sigma s / sqrt(s^2 - sigma^2)."""
+    m, big_m, g = (summary["plant_params"][k] for k in ("m", "M", "g"))
+    m_c = summary["controller_params"]["m"]
+    k, s = 4.0, 0.6  # the schema's defaults
+    sigma = -g * ((m + big_m) / (m_c + big_m) - 1) / k
+    return sigma * s / math.sqrt(s**2 - sigma**2)
+
+
+@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+@pytest.mark.parametrize(
+    "robust", [{"integral": True}, {"integral": True, "estimation": True}], ids=["i", "ie"]
+)
+def test_augmented_equilibria_under_mismatch(problem, robust):
+    """The equilibria of the augmented loop carry the integral or the estimate that
+    cancels the model error (route: the hover force balance above; with estimation
+    the estimate is the true rod mass, 0.3 kg), (+,+) alone is stable (route: the
+    paper's Theorems), and the Diagram's reduced A has the spectrum of the CasADi
+    loop (y, xi)' on T_y Y x R^k (route: symbolic composition, not the Diagram;
+    measured at most 1.2e-13; the residuals 1.3e-13, the balance and the estimate
+    to 6e-15)."""
+    report = stability(hover_scenario(problem, robust), options=NO_FLOQUET)
+    summary = report.summary
+    n_xi = (4 if problem == "manipulator" else 3) + (1 if "estimation" in robust else 0)
+    assert summary["reduction"]["quotient_dimension"] == 14 + n_xi
+    assert summary["paper_claim"]["hover_confirmed"]
+    for entry in summary["equilibria"]:
+        state = entry["controller_state"]
+        assert len(state) == n_xi and entry["quotient_map_rank"] == 14 + n_xi
+        assert len(entry["poles"]) == 14 + n_xi
+        assert entry["residual"] < 5e-13
+        assert abs(state["z_p_x"]) + abs(state["z_p_y"]) < 1e-13
+        if "estimation" in robust:
+            assert abs(entry["estimated_m"] - summary["plant_params"]["m"]) < 3e-14
+            assert abs(state["z_p_z"]) < 1e-13
+        else:
+            assert abs(state["z_p_z"] - hover_integral(summary)) < 3e-14
+        check = entry["y_tangent_check"]
+        assert check["eigenvalue_difference"] < 5e-13 and check["tangency_error"] < 3e-15
+        assert entry["invariance_error"] < 1e-14 and entry["kernel_error"] < 1e-15
+    plus = summary["equilibria"][0]
+    assert plus["branch"] == "++" and plus["stable"] and plus["max_real_part"] < -0.1
+
+
+def test_floquet_is_skipped_with_a_reason_for_the_robust_loop(tmp_path):
+    """A periodic reference with the robust controller: the hover equilibria are
+    analysed, the orbits are not, and the output says so (route: the files written)."""
+    data = yaml.safe_load((DIAGRAMS / "paper_manipulator_robust.yaml").read_text())
+    report = stability(data, out_dir=tmp_path / "stab")
+    assert report.summary["periodic"] is None
+    assert "not analysed" in report.summary["floquet_skipped"]
+    assert "Floquet skipped" in report.table()
+    written = np.load(tmp_path / "stab" / "models" / "equilibrium_pp.npz")
+    assert list(written["controller_state_labels"]) == ["z_p_x", "z_p_y", "z_p_z", "z_r", "a"]
+    assert written["A"].shape == (19, 19) and written["B"].shape[0] == 19
