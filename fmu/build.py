@@ -141,6 +141,13 @@ def _index_sets(
 
 def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
+    if sc.robust.any:
+        parts = [k for k in ("integral", "estimation") if getattr(sc.robust, k)]
+        raise InvalidInput(
+            f"robust: the controller FMU does not carry the robust controller's state yet "
+            f"(scenario {sc.name} turns on {' and '.join(parts)}); export the scenario "
+            "without its robust section, or simulate it with rodlift (diagram or fused engine)"
+        )
     ref = sc.reference.family_vector()
     if ref is None:
         raise InvalidInput(
