@@ -127,6 +127,18 @@ def test_bad_campaigns_are_refused_naming_the_key(keys, match):
         campaign(**keys)
 
 
+def test_the_estimate_is_a_success_metric_only_with_estimation_on():
+    """``estimated_m`` (the final rod-mass estimate in summary.json) may be a success
+    criterion when the base turns estimation on, and is refused naming the key
+    otherwise (route: the schema's error format)."""
+    success = {"estimated_m": {"min": 0.294, "max": 0.306}}
+    with pytest.raises(ScenarioError, match=r"^success\.estimated_m: not a metric"):
+        campaign(success=success)
+    robust = {**BASE, "robust": {"estimation": True}}
+    camp = mut.load_campaign({"base": robust, "engine": "diagram", "success": success})
+    assert camp.success == success
+
+
 def test_base_is_required_and_files_are_found_relative_to_the_campaign(tmp_path):
     """A relative base is read beside the campaign file, not in the working folder."""
     with pytest.raises(ScenarioError, match=r"^base: missing"):
