@@ -38,6 +38,7 @@ import numpy as np
 
 from rodlift_drake.errors import InvalidInput, OutputPathError, ToolError
 from rodlift_drake.model.embedding import state_to_internal
+from rodlift_drake.model.robust import robust_tag, state_labels
 from rodlift_drake.outputs import check_output_file, output_file
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu import codegen
@@ -47,7 +48,7 @@ from rodlift_fmu.model_description import (
     model_description,
     model_description3,
 )
-from rodlift_fmu.variables import Layout, controller_layout, plant_layout
+from rodlift_fmu.variables import Layout, RobustLayout, controller_layout, plant_layout
 
 VERSION = "0.2.0"
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -141,13 +142,6 @@ def _index_sets(
 
 def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
-    if sc.robust.any:
-        parts = [k for k in ("integral", "estimation") if getattr(sc.robust, k)]
-        raise InvalidInput(
-            f"robust: the controller FMU does not carry the robust controller's state yet "
-            f"(scenario {sc.name} turns on {' and '.join(parts)}); export the scenario "
-            "without its robust section, or simulate it with rodlift (diagram or fused engine)"
-        )
     ref = sc.reference.family_vector()
     if ref is None:
         raise InvalidInput(
@@ -156,22 +150,41 @@ def controller_spec(sc: Scenario) -> FmuSpec:
             "jet.* inputs with use_external_reference = true"
         )
     jet0 = sc.reference.jet_vector(problem, 0.0)
-    layout = controller_layout(
-        problem, sc.x0, jet0, sc.controller_params.vector(), sc.gains, ref, sc.min_alignment
+    robust = (
+        RobustLayout(
+            labels=tuple(state_labels(problem, sc.robust)),
+            xi0=tuple(map(float, sc.xi0())),
+            gains=tuple(map(float, sc.robust_gains)),
+            estimation=sc.robust.estimation,
+        )
+        if sc.robust.any
+        else None
     )
-    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade)
-    outputs = layout.names("output")
+    layout = controller_layout(
+        problem,
+        sc.x0,
+        jet0,
+        sc.controller_params.vector(),
+        sc.gains,
+        ref,
+        sc.min_alignment,
+        robust,
+    )
+    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust)
+    outputs, derivatives = layout.names("output"), layout.names("derivative")
     x_names = layout.names("input")[:36]
     jet_names = layout.names("input")[36:]
     params = [v.name for v in layout.variables if v.role == "parameter"]
     consts, gains, refs = params[:9], params[9:26], params[26:35]
-    out_deps = _index_sets(layout, rows, outputs, {"x": x_names, "jet": jet_names})
-    init_deps = _index_sets(
-        layout,
-        rows,
-        outputs,
-        {"x": x_names, "jet": jet_names, "gains": gains, "params": consts, "reference": refs},
-    )
+    knowns = {"x": x_names, "jet": jet_names}
+    every = {**knowns, "gains": gains, "params": consts, "reference": refs}
+    if robust is not None:
+        knowns["xi"] = layout.names("state")
+        every["xi"] = knowns["xi"]
+        every["robust_gains"] = [p for p in params if p.startswith("robust.")]
+    row_names = outputs + derivatives
+    known_deps = _index_sets(layout, rows, row_names, knowns)
+    init_deps = _index_sets(layout, rows, row_names, every)
     by_name = layout.by_name()
     always = [by_name["use_external_reference"].index]
     if problem == "slung":
@@ -179,8 +192,10 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     for deps in init_deps.values():
         deps.update(always)
     laws = ", ".join(f"{k} {v}" for k, v in sorted(sc.laws.items()))
+    parts = [k for k in ("integral", "estimation") if getattr(sc.robust, k)]
+    robust_text = f"; robust: {' and '.join(parts)} (states xi.*)" if parts else ""
     desc = (
-        f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}): "
+        f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}{robust_text}): "
         "u = ubar_x(v_cl(t, f(x))) (Pereira & Dimarogonas, (20), (37), (66)); scenario "
         f"{sc.name}"
     )
@@ -189,8 +204,12 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         sc,
         layout,
         f"rodlift_controller_{problem}",
-        codegen.model_functions("controller", problem, sc.laws, sc.cascade),
-        {"outputs": out_deps, "initial": init_deps},
+        codegen.model_functions("controller", problem, sc.laws, sc.cascade, sc.robust),
+        {
+            "outputs": {k: known_deps[k] for k in outputs},
+            "derivatives": {k: known_deps[k] for k in derivatives},
+            "initial": init_deps,
+        },
         desc,
     )
 
@@ -246,6 +265,7 @@ def _tag(spec: FmuSpec) -> str:
         "problem": spec.scenario.problem,
         "laws": spec.scenario.laws,
         "cascade": spec.scenario.cascade,
+        **({"robust": robust_tag(spec.scenario.robust)} if spec.scenario.robust.any else {}),
         "version": VERSION,
         "casadi": ca.__version__,
     }
@@ -267,6 +287,13 @@ def _documentation(spec: FmuSpec, guid: str, fmi_version: int) -> str:
         "communication step, in max(1, ceil(h / integrator.max_step - 1e-6)) equal "
         "substeps; quaternions renormalised after each substep.</p>"
         if spec.component == "plant"
+        else "<p>Direct feedthrough with the robust controller's state xi: after setting "
+        "the inputs at a communication point, the outputs are u for those inputs, that time "
+        "and that xi. Model Exchange: xi are continuous states with derivatives der(xi.*). "
+        "Co-Simulation: DoStep integrates xi by classical Runge-Kutta 4 with the measured "
+        "state x held over the step and the reference at the substeps' times, in "
+        "max(1, ceil(h / integrator.max_step - 1e-6)) equal substeps.</p>"
+        if spec.scenario.robust.any
         else "<p>Stateless and direct feedthrough: after setting the inputs at a "
         "communication point, the outputs are u for those inputs at that time. "
         "DoStep only advances time.</p>"

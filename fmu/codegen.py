@@ -26,7 +26,10 @@ from rodlift_drake.model.functions import (
     feedback_function,
     plant_functions,
     reference_jet_function,
+    robust_feedback_function,
 )
+from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.params import FIELDS
 
 
 def renamed(function: ca.Function, name: str) -> ca.Function:
@@ -82,21 +85,47 @@ def reverse_function(function: ca.Function, name: str, wrt: list[int]) -> ca.Fun
     )
 
 
+def controller_feedback(
+    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
+) -> ca.Function:
+    """The feedback the controller FMU compiles: ``feedback_function`` with an external
+    jet, (x, jet, gains, params) -> (u, V, W, position_error, rTn); with ``robust``
+    ``robust_feedback_function`` with (xi, robust_gains) appended to the inputs and
+    xi_dot (and, with estimation, estimated_m: the rod mass the controller uses now)
+    to the outputs."""
+    key = check_laws(problem, laws)
+    if not robust.any:
+        return feedback_function(problem, key, cascade, jet_input=True)
+    fb = robust_feedback_function(problem, key, cascade, robust)
+    sym = fb.sx_in()
+    *head, used = fb.call(sym)
+    estimate = [used[FIELDS.index("m")]] if robust.estimation else []
+    return ca.Function(
+        f"{fb.name()}_fmu",
+        sym,
+        [*head, *estimate],
+        fb.name_in(),
+        [*fb.name_out()[:-1], *(["estimated_m"] if estimate else [])],
+        OPTIONS,
+    )
+
+
 def controller_functions(
-    problem: str, laws: dict[str, str], cascade: bool
+    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
 ) -> dict[str, ca.Function]:
     """The controller's generated functions: reference jet and feedback, and their
-    forward/reverse products (reference w.r.t. its parameters only: time is no known)."""
-    key = check_laws(problem, laws)
+    forward/reverse products (reference w.r.t. its parameters only: time is no known;
+    the feedback w.r.t. every input)."""
     ref = reference_jet_function(problem)
-    fb = feedback_function(problem, key, cascade, jet_input=True)
+    fb = controller_feedback(problem, laws, cascade, robust)
+    wrt = list(range(fb.n_in()))
     return {
         "reference": ref,
         "feedback": fb,
         "reference_fwd": forward_function(ref, "reference_fwd", [1]),
         "reference_adj": reverse_function(ref, "reference_adj", [1]),
-        "feedback_fwd": forward_function(fb, "feedback_fwd", [0, 1, 2, 3]),
-        "feedback_adj": reverse_function(fb, "feedback_adj", [0, 1, 2, 3]),
+        "feedback_fwd": forward_function(fb, "feedback_fwd", wrt),
+        "feedback_adj": reverse_function(fb, "feedback_adj", wrt),
     }
 
 
@@ -131,11 +160,15 @@ def plant_model_functions(problem: str) -> dict[str, ca.Function]:
 
 
 def model_functions(
-    component: str, problem: str, laws: dict[str, str] | None = None, cascade: bool = True
+    component: str,
+    problem: str,
+    laws: dict[str, str] | None = None,
+    cascade: bool = True,
+    robust: RobustSpec = OFF,
 ) -> dict[str, ca.Function]:
     """The CasADi functions an FMU of ``component`` compiles, by their short names."""
     if component == "controller":
-        return controller_functions(problem, laws or {}, cascade)
+        return controller_functions(problem, laws or {}, cascade, robust)
     return plant_model_functions(problem)
 
 
@@ -179,28 +212,38 @@ def jacobian_rows(outputs: ca.SX, wrt: ca.SX) -> list[set[int]]:
 
 
 def controller_dependencies(
-    problem: str, laws: dict[str, str], cascade: bool
+    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
 ) -> dict[str, list[set[int]]]:
-    """Rows: the controller outputs in order (u, V, W, position_error, [rTn]); for
-    each, the entries of x, jet, gains, params and reference it depends on."""
-    key = check_laws(problem, laws)
+    """Rows: the controller outputs in order (u, V, W, position_error, [rTn],
+    [estimated_m]), then, with ``robust``, the derivatives xi'; for each, the entries
+    of x, jet, gains, params, reference (and xi, robust_gains) it depends on."""
     ref = reference_jet_function(problem)
-    fb = feedback_function(problem, key, cascade, jet_input=True)
-    x, jet, gv, pv = fb.sx_in()
-    outs = fb.call([x, jet, gv, pv])
-    if problem != "slung":
-        outs = outs[:-1]  # rTn is not an output of the manipulator controller
-    out = ca.vertcat(*outs)
+    fb = controller_feedback(problem, laws, cascade, robust)
+    sym = fb.sx_in()
+    x, jet, gv, pv = sym[:4]
     t = ca.SX.sym("t")
     rp = ca.SX.sym("rp", ref.size1_in(1))
-    composed = ca.vertcat(*fb.call([x, ref(t, rp), gv, pv])[: len(outs)])
-    return {
+
+    def rows(outs: list[ca.SX]) -> list[ca.SX]:
+        if problem != "slung":  # rTn is not an output of the manipulator controller
+            outs = outs[:4] + outs[5:]
+        if robust.estimation:  # outputs first, then the derivatives (the variables' order)
+            outs = [*outs[:-2], outs[-1], outs[-2]]
+        return outs
+
+    out = ca.vertcat(*rows(fb.call(sym)))
+    composed = ca.vertcat(*rows(fb.call([x, ref(t, rp), gv, pv, *sym[4:]])))
+    deps = {
         "x": jacobian_rows(out, x),
         "jet": jacobian_rows(out, jet),
         "gains": jacobian_rows(out, gv),
         "params": jacobian_rows(out, pv),
         "reference": jacobian_rows(composed, rp),
     }
+    if robust.any:
+        deps["xi"] = jacobian_rows(out, sym[4])
+        deps["robust_gains"] = jacobian_rows(out, sym[5])
+    return deps
 
 
 def plant_dependencies(problem: str) -> dict[str, list[set[int]]]:

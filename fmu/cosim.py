@@ -30,6 +30,7 @@ command ``rodlift cosim LOOP.ssp --master ... --out DIR`` does all of it.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import shutil
@@ -198,6 +199,14 @@ class _NoInput:
         pass
 
 
+def _shifted(ptr: Any, offset: int) -> Any:
+    """The C array ``ptr`` (a ctypes pointer to double) from entry ``offset`` on."""
+    if offset == 0:
+        return ptr
+    address = ctypes.addressof(ptr.contents) + offset * ctypes.sizeof(ctypes.c_double)
+    return ctypes.cast(address, ctypes.POINTER(ctypes.c_double))
+
+
 def _run_fmpy_me(
     plant_fmu: Path, controller_fmu: Path, loop: LoopInfo, n: int, step: float, log_every: int
 ) -> CosimResult:
@@ -214,9 +223,16 @@ def _run_fmpy_me(
         start = time.perf_counter()
         plant.start(0.0, duration)
         ctrl.start(0.0, duration)
-        p, nx = plant.fmu, plant.n_states
-        derivatives = p.getContinuousStateDerivatives if plant.version == 3 else p.getDerivatives
+        # one state vector: the plant's z, then the controller's (robust) state xi
+        p = plant.fmu
+        parts = [(plant, 0), (ctrl, plant.n_states)]
+        nx = plant.n_states + ctrl.n_states
         evaluations = 0
+
+        def each(ptr: Any, call: str) -> None:
+            for inst, offset in parts:
+                if inst.n_states:
+                    getattr(inst.fmu, call)(_shifted(ptr, offset), inst.n_states)
 
         def feed() -> tuple[np.ndarray, np.ndarray]:
             x = plant.get("x")
@@ -232,17 +248,18 @@ def _run_fmpy_me(
         def get_dx(dx: Any, size: int) -> None:
             nonlocal evaluations
             feed()
-            derivatives(dx, size)
+            each(dx, "getContinuousStateDerivatives" if plant.version == 3 else "getDerivatives")
             evaluations += 1
 
+        nominals = "getNominalsOfContinuousStates"
         solver = CVodeSolver(
             nx=nx,
             nz=0,
-            get_x=p.getContinuousStates,
-            set_x=p.setContinuousStates,
+            get_x=lambda x, size: each(x, "getContinuousStates"),
+            set_x=lambda x, size: each(x, "setContinuousStates"),
             get_dx=get_dx,
             get_z=lambda z, size: None,
-            get_nominals=p.getNominalsOfContinuousStates,
+            get_nominals=lambda x, size: each(x, nominals),
             set_time=set_time,
             input=_NoInput(),
             startTime=0.0,
@@ -256,6 +273,8 @@ def _run_fmpy_me(
             _, _, t = solver.step(t, t_next)
             set_time(t)
             p.completedIntegratorStep()
+            if ctrl.n_states:
+                ctrl.fmu.completedIntegratorStep()
             samples.append((t, *feed()))
         wall = time.perf_counter() - start
         for f in (plant, ctrl):

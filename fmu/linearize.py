@@ -12,6 +12,12 @@ and the closed loop's Jacobian is
 
     A = A_p + B_p (I - D_c D_p)^-1 D_c C_p          (D_p = 0 for the rodlift plant).
 
+A controller with states (the robust controller's xi, xi' = G(t, x, xi), u = K(t, x, xi))
+adds A_c = dG/dxi, B_c = dG/dx, C_c = dK/dxi, and the loop's state is (z, xi):
+
+    du = M (D_c C_p dz + C_c dxi),  M = (I - D_c D_p)^-1,  dx = C_p dz + D_p du,
+    dz' = A_p dz + B_p du,  dxi' = B_c dx + A_c dxi.
+
 ``closed_loop_jacobian(plant, controller)`` returns it at the plant's start state (the
 scenario's x0; use ``initial_state: {type: equilibrium}`` for the (+,+) hover
 equilibrium) or at a given z. Its eigenvalues include the directions the loop does not
@@ -31,7 +37,7 @@ Example::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -56,10 +62,15 @@ class ClosedLoopJacobian:
     u: np.ndarray  # the controller's output u = K(t, x)
     zdot: np.ndarray  # F(z, u): zero at an equilibrium
     fmi_version: int
+    xi: np.ndarray = field(default_factory=lambda: np.zeros(0))  # controller states
+    xidot: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    A_c: np.ndarray | None = None  # dG/dxi, B_c = dG/dx, C_c = dK/dxi (stateful controller)
+    B_c: np.ndarray | None = None
+    C_c: np.ndarray | None = None
 
     @property
     def equilibrium_residual(self) -> float:
-        return float(np.max(np.abs(self.zdot)))
+        return float(np.max(np.abs(np.concatenate([self.zdot, self.xidot]))))
 
 
 def closed_loop_jacobian(
@@ -68,13 +79,16 @@ def closed_loop_jacobian(
     *,
     time: float = 0.0,
     z: np.ndarray | None = None,
+    xi: np.ndarray | None = None,
     state: str = "z",
     plant_output: str = "x",
     plant_input: str = "u",
+    controller_state: str = "xi",
 ) -> ClosedLoopJacobian:
     """The closed loop's Jacobian from the two FMUs' directional derivatives (see the
-    module docstring). ``z``: the plant's states (default: its start values). The
-    variable names are those of ``rodlift_fmu.access`` (the FMI 3.0 names)."""
+    module docstring). ``z``: the plant's states, ``xi`` the controller's, if it has
+    any (default: their start values). The variable names are those of
+    ``rodlift_fmu.access`` (the FMI 3.0 names)."""
     with (
         FmuInstance(plant_fmu, "me", "plant") as plant,
         FmuInstance(controller_fmu, "me", "controller") as ctrl,
@@ -85,6 +99,10 @@ def closed_loop_jacobian(
         ctrl.start(time)
         if z is not None:
             plant.set_states(np.asarray(z, dtype=float))
+        if xi is not None:
+            if not ctrl.n_states:
+                raise InvalidInput("xi given, but the controller FMU has no states")
+            ctrl.set_states(np.asarray(xi, dtype=float))
         z0 = plant.states()
         der = f"der({state})"
         # the operating point: x = H(z, u) does not depend on u for the rodlift plant, but
@@ -106,9 +124,24 @@ def closed_loop_jacobian(
         D_p = plant.jacobian([plant_output], [plant_input])
         D_c = ctrl.jacobian(["u"], ["x"])
         version = plant.version
+        stateful = {}
+        if ctrl.n_states:
+            der_c = f"der({controller_state})"
+            stateful = {
+                "xi": ctrl.states(),
+                "xidot": ctrl.derivatives(),
+                "A_c": ctrl.jacobian([der_c], [controller_state]),
+                "B_c": ctrl.jacobian([der_c], ["x"]),
+                "C_c": ctrl.jacobian(["u"], [controller_state]),
+            }
     loop = np.eye(D_c.shape[0]) - D_c @ D_p
     A = A_p + B_p @ np.linalg.solve(loop, D_c @ C_p)
-    return ClosedLoopJacobian(A, A_p, B_p, C_p, D_p, D_c, time, z0, x, u, zdot, version)
+    if stateful:
+        M = np.linalg.inv(loop)
+        A_c, B_c, C_c = stateful["A_c"], stateful["B_c"], stateful["C_c"]
+        dx_dz = C_p + D_p @ M @ D_c @ C_p
+        A = np.block([[A, B_p @ M @ C_c], [B_c @ dx_dz, A_c + B_c @ D_p @ M @ C_c]])
+    return ClosedLoopJacobian(A, A_p, B_p, C_p, D_p, D_c, time, z0, x, u, zdot, version, **stateful)
 
 
 @dataclass
@@ -150,7 +183,7 @@ class FmuLinearization:
     """``linearize``'s result: the closed-loop Jacobian and its quotient spectrum."""
 
     jacobian: ClosedLoopJacobian
-    neutral_directions: np.ndarray  # E, 20 x 6 (``NEUTRAL_LABELS``)
+    neutral_directions: np.ndarray  # E, 20 x 6 (``NEUTRAL_LABELS``; zero rows for xi)
     spectrum: QuotientSpectrum
 
     @property
@@ -173,14 +206,18 @@ def linearize(
     *,
     time: float = 0.0,
     z: np.ndarray | None = None,
+    xi: np.ndarray | None = None,
 ) -> FmuLinearization:
     """The closed-loop Jacobian of a rodlift plant + controller FMU pair at the plant's
-    start state (or ``z``), reduced by the six neutral directions of the rodlift state
-    (quaternion norms, rod spin, UAV yaw: ``neutral_basis`` of the operating point)."""
+    start state (or ``z``; the robust controller's state: its start values or ``xi``),
+    reduced by the six neutral directions of the rodlift state (quaternion norms, rod
+    spin, UAV yaw: ``neutral_basis`` of the operating point; the controller state is
+    not neutral)."""
     from rodlift_drake.analysis.quotient import neutral_basis
 
-    jac = closed_loop_jacobian(plant_fmu, controller_fmu, time=time, z=z)
+    jac = closed_loop_jacobian(plant_fmu, controller_fmu, time=time, z=z, xi=xi)
     if jac.z.size != 20:
         raise InvalidInput(f"not a rodlift plant FMU: {jac.z.size} states instead of 20")
     E = neutral_basis(jac.z)
+    E = np.vstack([E, np.zeros((jac.xi.size, E.shape[1]))])
     return FmuLinearization(jac, E, quotient_spectrum(jac.A, E))

@@ -246,6 +246,92 @@ def _jet_units(block: str, k: int) -> str | None:
     return None if k == 0 else ("1/s" if k == 1 else f"1/s{k}")
 
 
+#: Checks of the robust gains (``rodlift_drake.model.robust.ROBUST_FIELDS``).
+ROBUST_CHECKS = {"leak": "nonneg", "rod_leak": "nonneg"}
+ROBUST_DESCRIPTIONS = {
+    "cross_weight": "weight c of the position loop's cross term (sets how fast the error "
+    "drives the integral and the estimate)",
+    "integral.k": "gain of the position integral's force",
+    "integral.s": "saturation of the position integral",
+    "integral.leak": "leak of the position integral beyond its bound",
+    "integral.bound": "where the position integral's leak starts",
+    "integral.rod_k": "problem 1: gain of the rod axis's integral",
+    "integral.rod_s": "problem 1: saturation of the rod axis's integral",
+    "integral.rod_leak": "problem 1: leak of the rod axis's integral",
+    "integral.rod_bound": "problem 1: where the rod axis's leak starts",
+    "estimation.gamma": "adaptation gain of the thrust scale",
+    "estimation.leak": "projection of the estimate back into its bounds",
+    "estimation.m_min": "lower bound of the estimated rod mass",
+    "estimation.m_max": "upper bound of the estimated rod mass",
+}
+
+
+@dataclass(frozen=True)
+class RobustLayout:
+    """The robust controller's part of the controller FMU: the state xi (labels and
+    start values), the gain vector and whether the estimate is on (an output)."""
+
+    labels: tuple[str, ...]
+    xi0: tuple[float, ...]
+    gains: tuple[float, ...]
+    estimation: bool
+    max_step: float = 1e-3
+
+
+def _robust_variables(lay: Layout, robust: RobustLayout) -> None:
+    states = []
+    for i, (label, start) in enumerate(zip(robust.labels, robust.xi0, strict=True)):
+        meaning = "thrust-scale estimate a" if label == "a" else f"integral {label}"
+        states.append(
+            lay.add(
+                Variable(f"xi.{label}", "state", f"robust controller state: {meaning}", start),
+                "RL_VR_STATES" if i == 0 else None,
+            )
+        )
+    for i, st in enumerate(states):
+        lay.add(
+            Variable(
+                f"der({st.name})", "derivative", f"time derivative of {st.name}",
+                derivative_of=st.name,
+            ),
+            "RL_VR_DERIVATIVES" if i == 0 else None,
+        )  # fmt: skip
+    lay.offsets["RL_N_STATES"] = len(states)
+
+
+def _robust_gain_variables(lay: Layout, robust: RobustLayout) -> None:
+    from rodlift_drake.model.robust import ROBUST_FIELDS
+
+    for i, name in enumerate(ROBUST_FIELDS):
+        short = name.split(".")[-1]
+        lay.add(
+            Variable(
+                f"robust.{name}",
+                "parameter",
+                f"robust controller: {ROBUST_DESCRIPTIONS[name]}",
+                float(robust.gains[i]),
+                "kg" if short in ("m_min", "m_max") else None,
+                "tunable",
+                ROBUST_CHECKS.get(short, "positive"),
+            ),
+            "RL_VR_ROBUST_GAINS" if i == 0 else None,
+        )
+    lay.add(
+        Variable(
+            "integrator.max_step",
+            "parameter",
+            "Co-Simulation: largest RK4 substep of the robust controller's state; a "
+            "communication step h is integrated in max(1, ceil(h/max_step - 1e-6)) equal "
+            "substeps (unused in Model Exchange)",
+            float(robust.max_step),
+            "s",
+            "tunable",
+            "positive",
+        ),
+        "RL_VR_MAX_STEP",
+    )
+
+
 def controller_layout(
     problem: str,
     x0: np.ndarray,
@@ -254,10 +340,12 @@ def controller_layout(
     gains: np.ndarray,
     reference: np.ndarray,
     min_alignment: float,
+    robust: RobustLayout | None = None,
 ) -> Layout:
     """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
-    rTn; parameters: constants, gains, reference family, (problem 2) min_alignment;
-    Boolean parameter use_external_reference."""
+    rTn (and with the estimate, estimated_m); with ``robust`` the states xi and their
+    derivatives; parameters: constants, gains, reference family, (problem 2)
+    min_alignment, the robust gains; Boolean parameter use_external_reference."""
     prob = check_system(problem)
     lay = Layout("controller", problem)
     for i, v in enumerate(_state_variables("input", x0)):
@@ -311,7 +399,24 @@ def controller_layout(
         )
     else:
         lay.offsets["RL_VR_RTN"] = -1
+    if robust is not None and robust.estimation:
+        lay.add(
+            Variable(
+                "estimated_m",
+                "output",
+                "the rod mass the controller uses now, m_hat = a (m + M) - M (its estimate)",
+                unit="kg",
+            ),
+            "RL_VR_ESTIMATED_M",
+        )
+    else:
+        lay.offsets["RL_VR_ESTIMATED_M"] = -1
     lay.offsets["RL_N_OUTPUTS"] = len(lay.reals) - lay.offsets["RL_VR_OUTPUTS"]
+    lay.offsets["RL_N_STATES"] = 0
+    lay.offsets["RL_VR_STATES"] = 0
+    lay.offsets["RL_VR_DERIVATIVES"] = 0
+    if robust is not None:
+        _robust_variables(lay, robust)
     for i, v in enumerate(
         _param_variables(controller_params, "tunable", "believed by the controller")
     ):
@@ -371,6 +476,10 @@ def controller_layout(
         )
     else:
         lay.offsets["RL_VR_MIN_ALIGNMENT"] = -1
+    if robust is not None:
+        _robust_gain_variables(lay, robust)
+    else:
+        lay.offsets["RL_VR_ROBUST_GAINS"] = -1
     lay.add(
         Variable(
             "use_external_reference",
@@ -387,9 +496,6 @@ def controller_layout(
     )
     lay.offsets["RL_N_JET"] = prob.jet_size
     lay.offsets["RL_N_U"] = prob.input_size
-    lay.offsets["RL_N_STATES"] = 0
-    lay.offsets["RL_VR_STATES"] = 0
-    lay.offsets["RL_VR_DERIVATIVES"] = 0
     return lay.finish()
 
 
@@ -527,14 +633,18 @@ ARRAY_DESCRIPTIONS = {
     "T": "internal force T of (6a) at the joint, inertial",
     "z": "internal state z (20): p, unit quaternions q_r, q_R (w, x, y, z), v, omega, Omega",
     "der(z)": "time derivative of z",
+    "xi": "robust controller state xi: the integrals z_p (3) and, problem 1, z_r, then the "
+    "thrust-scale estimate a (those of the parts that are on)",
+    "der(xi)": "time derivative of xi",
 }
 
 
 def fmi3_name(name: str) -> str:
     """The FMI 3.0 variable an FMI 2.0 variable belongs to (arrays by prefix)."""
-    if name.startswith("der(z."):
-        return "der(z)"
-    for prefix in ("x.", "jet.", "u.", "z."):
+    for state in ("z", "xi"):
+        if name.startswith(f"der({state}."):
+            return f"der({state})"
+    for prefix in ("x.", "jet.", "u.", "z.", "xi."):
         if name.startswith(prefix):
             return prefix[:-1]
     if name.startswith("position_error_"):

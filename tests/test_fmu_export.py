@@ -325,24 +325,6 @@ def test_infeasible_reference_is_refused_like_simulate(tmp_path, capsys, command
 
 
 @pytest.mark.parametrize("command,suffix", [("export-fmu", ".fmu"), ("export-ssp", ".ssp")])
-def test_a_robust_controller_is_refused_not_exported_without_its_state(
-    tmp_path, capsys, command, suffix
-):
-    """The controller FMU has no robust controller state: a scenario with a robust
-    section gets one line naming it, exit 2, no file (route: the files written); the
-    plant FMU of the same scenario, which has no controller, is exported."""
-    robust = NOMINAL.parent / "paper_manipulator_robust.yaml"
-    out = tmp_path / f"x{suffix}"
-    assert main([command, str(robust), "--out", str(out)]) == 2
-    line = _one_line(capsys.readouterr().err)
-    assert "robust: the controller FMU does not carry the robust controller's state" in line
-    assert "integral and estimation" in line
-    assert list(tmp_path.iterdir()) == []
-    export_fmu(robust, tmp_path / "plant.fmu", "plant")
-    assert (tmp_path / "plant.fmu").is_file()
-
-
-@pytest.mark.parametrize("command,suffix", [("export-fmu", ".fmu"), ("export-ssp", ".ssp")])
 def test_a_failed_build_leaves_nothing_and_keeps_the_old_file(
     tmp_path, capsys, monkeypatch, command, suffix
 ):

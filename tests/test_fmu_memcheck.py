@@ -25,7 +25,10 @@ from fmpy import read_model_description
 from fmu_helpers import have, require_tool
 from rodlift_fmu.build import export_fmu, fmi_include_dir
 
-SCENARIO = Path(__file__).resolve().parents[1] / "diagrams" / "paper_manipulator_nominal.yaml"
+DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+SCENARIO = DIAGRAMS / "paper_manipulator_nominal.yaml"
+#: the controller with the robust controller's state (continuous states, RK4 in doStep)
+ROBUST = DIAGRAMS / "paper_manipulator_robust.yaml"
 
 DRIVER = r"""
 #include <dlfcn.h>
@@ -741,8 +744,9 @@ def built(tmp_path_factory):
     }
     out = {}
     for version in (2, 3):
-        for comp in ("controller", "plant"):
-            fmu = export_fmu(SCENARIO, root / f"{comp}{version}.fmu", comp, fmi_version=version)
+        for comp in ("controller", "plant", "robust"):
+            source, kind = (ROBUST, "controller") if comp == "robust" else (SCENARIO, comp)
+            fmu = export_fmu(source, root / f"{comp}{version}.fmu", kind, fmi_version=version)
             md = read_model_description(str(fmu))
             unzip = root / f"{comp}{version}"
             with zipfile.ZipFile(fmu) as zf:
@@ -777,8 +781,8 @@ def _check_output(stdout: str, version: int) -> None:
         assert int(words[words.index("adjoints") + 1]) > 20
 
 
-CASES = [(2, "controller"), (2, "plant"), (3, "controller"), (3, "plant")]
-IDS = ["fmi2-controller", "fmi2-plant", "fmi3-controller", "fmi3-plant"]
+CASES = [(v, c) for v in (2, 3) for c in ("controller", "plant", "robust")]
+IDS = [f"fmi{v}-{c}" for v, c in CASES]
 
 
 @pytest.mark.parametrize("key", CASES, ids=IDS)

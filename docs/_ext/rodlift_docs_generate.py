@@ -186,9 +186,11 @@ def _clean(text: str) -> str:
     return text
 
 
-def _fmu_table(layout, show_start: set[str]) -> str:
+def _fmu_table(layout, show_start: set[str], only: set[str] | None = None) -> str:
     rows = []
     for v in layout.variables:
+        if only is not None and v.name not in only:
+            continue
         start = _fmt(v.start) if v.role in show_start and v.start is not None else ""
         rows.append(
             [
@@ -212,7 +214,8 @@ def fmu_variables() -> dict[str, str]:
     import numpy as np
 
     from rodlift_drake.scenario import load_scenario
-    from rodlift_fmu.variables import controller_layout, plant_layout
+    from rodlift_drake.model.robust import state_labels
+    from rodlift_fmu.variables import RobustLayout, controller_layout, plant_layout
 
     out = {}
     for problem in PROBLEMS:
@@ -228,6 +231,30 @@ def fmu_variables() -> dict[str, str]:
             sc.min_alignment,
         )
         out[f"fmu_controller_{problem}.md"] = _fmu_table(lay, {"parameter"})
+        plain = {v.name for v in lay.variables}
+        sr = load_scenario(
+            {"problem": problem, "duration": 20.0, "robust": {"integral": True, "estimation": True}}
+        )
+        robust = RobustLayout(
+            labels=tuple(state_labels(problem, sr.robust)),
+            xi0=tuple(map(float, sr.xi0())),
+            gains=tuple(map(float, sr.robust_gains)),
+            estimation=True,
+        )
+        lay_r = controller_layout(
+            problem,
+            sr.x0,
+            jet0,
+            sr.controller_params.vector(),
+            sr.gains,
+            sr.reference.family_vector(),
+            sr.min_alignment,
+            robust,
+        )
+        added = {v.name for v in lay_r.variables} - plain
+        out[f"fmu_controller_robust_{problem}.md"] = _fmu_table(
+            lay_r, {"parameter", "state"}, added
+        )
         nu = 7 if problem == "manipulator" else 4
         lay = plant_layout(problem, np.zeros(20), np.zeros(nu), sc.plant_params.vector(), 1e-3)
         out[f"fmu_plant_{problem}.md"] = _fmu_table(lay, {"parameter"})

@@ -10,14 +10,32 @@
  *   RL_FN_FB_FWD(x, jet, gains, params, dx, d jet, d gains, d params) -> d outputs
  *   RL_FN_FB_ADJ(x, jet, gains, params, output adjoints) -> adjoints of x, jet, gains, params
  * With use_external_reference = true the jet comes from the jet.* inputs instead.
- * Stateless: doStep only advances time; outputs are recomputed when an input, a
- * parameter or the time changed (direct feedthrough).
+ * Without the robust controller it is stateless: doStep only advances time; outputs
+ * are recomputed when an input, a parameter or the time changed (direct feedthrough).
+ *
+ * With the robust controller (RL_N_STATES > 0) the feedback is
+ * robust_feedback_function with the state xi and the robust gains as two more
+ * inputs and xi' (and, with the estimate, estimated_m) as more outputs:
+ *   RL_FN_FB(x, jet, gains, params, xi, robust_gains) -> (u, V, W, position_error, rTn,
+ *                                                       xi'[, estimated_m])
+ * Model Exchange: xi are continuous states, xi' their derivatives. Co-Simulation:
+ * doStep integrates xi by classical Runge-Kutta 4 with x held over the step and the
+ * reference at each stage's time, in n = max(1, ceil(h / max_step - 1e-6)) substeps.
  *
  * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
+#if RL_N_STATES > 0
+#define RL_ROBUST 1
+#define RL_N_FB_OUT (RL_N_U + 7) /* u, V, W, position_error, rTn, estimated_m */
+#define RL_MAX_SUBSTEPS 100000000.0
+#else
+#define RL_ROBUST 0
+#define RL_N_FB_OUT 0
+#endif
+
 static int rl_model_setup(RLInstance *c) {
-    RLWork need = {9, 5, 0, 0};
+    RLWork need = {14, 8, 0, 0};
     casadi_int a = 0, r = 0, iw = 0, w = 0;
     RL_FN_REF_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
@@ -31,8 +49,8 @@ static int rl_model_setup(RLInstance *c) {
     rl_work_need(&need, a, r, iw, w);
     RL_FN_FB_ADJ_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
-    /* the jet and a jet derivative/adjoint */
-    return rl_work_alloc(c, &need, 2 * RL_N_JET);
+    /* the jet, a jet derivative/adjoint; robust: the outputs of a substep, xi, xt, k1..k4 */
+    return rl_work_alloc(c, &need, 2 * RL_N_JET + RL_N_FB_OUT + 6 * RL_N_STATES);
 }
 
 static void rl_controller_fail_outputs(RLInstance *c) {
@@ -40,46 +58,78 @@ static void rl_controller_fail_outputs(RLInstance *c) {
     for (i = RL_VR_OUTPUTS; i < RL_VR_OUTPUTS + RL_N_OUTPUTS; ++i) c->d.r[i] = NAN;
 }
 
-/* 0 on success; logs and returns 1 on failure */
-static int rl_model_compute(RLInstance *c) {
-    double *r = c->d.r;
-    double *jet_buf = c->scratch;
-    double rtn_local = 0.0;
-    const double *jet;
-    double t = c->d.time;
-    int i;
-    if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) {
-        jet = r + RL_VR_JET;
-    } else {
-        c->arg[0] = &t;
-        c->arg[1] = r + RL_VR_REFERENCE;
-        c->res[0] = jet_buf;
-        if (RL_FN_REF((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
-            rl_error(c, "the reference jet could not be evaluated at t = %g", t);
-            rl_controller_fail_outputs(c);
-            return 1;
-        }
-        jet = jet_buf;
+/* The built-in reference's jet at t into buf, or the jet.* inputs; NULL (logged) if
+ * the reference cannot be evaluated. */
+static const double *rl_controller_jet_at(RLInstance *c, double t, double *buf) {
+    if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) return c->d.r + RL_VR_JET;
+    c->arg[0] = &t;
+    c->arg[1] = c->d.r + RL_VR_REFERENCE;
+    c->res[0] = buf;
+    if (RL_FN_REF((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+        rl_error(c, "the reference jet could not be evaluated at t = %g", t);
+        return NULL;
     }
+    return buf;
+}
+
+/* The feedback at time t with controller state xi (robust; ignored otherwise):
+ * out = (u, V, W, position_error, rTn, estimated_m) at the offsets of the variable
+ * table when out is the value array, xidot the state's rate; 0 on success. */
+static int rl_controller_call(RLInstance *c, double t, const double *xi, double *u, double *V,
+                              double *W, double *pe, double *rtn, double *xidot, double *m_hat) {
+    double *r = c->d.r;
+    const double *jet = rl_controller_jet_at(c, t, c->scratch);
+    if (jet == NULL) return 1;
     c->arg[0] = r + RL_VR_X;
     c->arg[1] = jet;
     c->arg[2] = r + RL_VR_GAINS;
     c->arg[3] = r + RL_VR_PARAMS;
-    c->res[0] = r + RL_VR_U;
-    c->res[1] = r + RL_VR_LYAPUNOV;
-    c->res[2] = r + RL_VR_LYAPUNOV_RATE;
-    c->res[3] = r + RL_VR_POSITION_ERROR;
-#if RL_VR_RTN >= 0
-    c->res[4] = r + RL_VR_RTN;
+    c->res[0] = u;
+    c->res[1] = V;
+    c->res[2] = W;
+    c->res[3] = pe;
+    c->res[4] = rtn;
+#if RL_ROBUST
+    c->arg[4] = xi;
+    c->arg[5] = r + RL_VR_ROBUST_GAINS;
+    c->res[5] = xidot;
+    c->res[6] = m_hat;
 #else
-    c->res[4] = &rtn_local;
+    (void)xi;
+    (void)xidot;
+    (void)m_hat;
 #endif
     if (RL_FN_FB((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
         rl_error(c, "the controller could not be evaluated at t = %g", t);
+        return 1;
+    }
+    return 0;
+}
+
+/* 0 on success; logs and returns 1 on failure */
+static int rl_model_compute(RLInstance *c) {
+    double *r = c->d.r;
+    double rtn_local = 0.0, m_local = 0.0;
+    double t = c->d.time;
+    int i;
+#if RL_VR_RTN >= 0
+    double *rtn = r + RL_VR_RTN;
+#else
+    double *rtn = &rtn_local;
+#endif
+#if RL_VR_ESTIMATED_M >= 0
+    double *m_hat = r + RL_VR_ESTIMATED_M;
+#else
+    double *m_hat = &m_local;
+#endif
+    (void)rtn_local;
+    (void)m_local;
+    if (rl_controller_call(c, t, r + RL_VR_STATES, r + RL_VR_U, r + RL_VR_LYAPUNOV,
+                           r + RL_VR_LYAPUNOV_RATE, r + RL_VR_POSITION_ERROR, rtn,
+                           r + RL_VR_DERIVATIVES, m_hat) != 0) {
         rl_controller_fail_outputs(c);
         return 1;
     }
-    (void)rtn_local;
 #if RL_VR_RTN >= 0
     /* problem 2: the domain of U^cl (56) is r^T n > 0 */
     if (!(r[RL_VR_RTN] > r[RL_VR_MIN_ALIGNMENT])) {
@@ -98,6 +148,14 @@ static int rl_model_compute(RLInstance *c) {
             return 1;
         }
     }
+    for (i = 0; i < RL_N_STATES; ++i) {
+        if (!rl_finite(r[RL_VR_DERIVATIVES + i])) {
+            rl_error(c, "the derivative %s is not finite (%g) at t = %g",
+                     RL_REALS[RL_VR_DERIVATIVES + i].name, r[RL_VR_DERIVATIVES + i], t);
+            rl_controller_fail_outputs(c);
+            return 1;
+        }
+    }
     return 0;
 }
 
@@ -106,12 +164,64 @@ static int rl_model_check(RLInstance *c) {
     return 0; /* every parameter was checked when it was set */
 }
 
+#if RL_ROBUST
+/* xi' at (t, xi) with x held; 0 on success */
+static int rl_controller_rate(RLInstance *c, double t, const double *xi, double *xidot) {
+    double *o = c->scratch + 2 * RL_N_JET; /* the substep's outputs, discarded */
+    return rl_controller_call(c, t, xi, o, o + RL_N_U, o + RL_N_U + 1, o + RL_N_U + 2,
+                              o + RL_N_U + 5, xidot, o + RL_N_U + 6);
+}
+
+static int rl_model_step(RLInstance *c, double t, double h) {
+    double *xi = c->scratch + 2 * RL_N_JET + RL_N_FB_OUT, *xt = xi + RL_N_STATES,
+           *k1 = xt + RL_N_STATES, *k2 = k1 + RL_N_STATES, *k3 = k2 + RL_N_STATES,
+           *k4 = k3 + RL_N_STATES;
+    double ratio = h / c->d.r[RL_VR_MAX_STEP], dt, ts;
+    long n, s;
+    int i;
+    if (!(ratio < RL_MAX_SUBSTEPS)) {
+        rl_error(c, "doStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
+                 h, c->d.r[RL_VR_MAX_STEP]);
+        return 1;
+    }
+    n = (long)ceil(ratio - 1e-6);
+    if (n < 1) n = 1;
+    dt = h / (double)n;
+    memcpy(xi, c->d.r + RL_VR_STATES, RL_N_STATES * sizeof(double));
+    for (s = 0; s < n; ++s) {
+        ts = t + (double)s * dt;
+        if (rl_controller_rate(c, ts, xi, k1) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + 0.5 * dt * k1[i];
+        if (rl_controller_rate(c, ts + 0.5 * dt, xt, k2) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + 0.5 * dt * k2[i];
+        if (rl_controller_rate(c, ts + 0.5 * dt, xt, k3) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + dt * k3[i];
+        if (rl_controller_rate(c, ts + dt, xt, k4) != 0) goto fail;
+        for (i = 0; i < RL_N_STATES; ++i) {
+            xi[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            if (!rl_finite(xi[i])) {
+                rl_error(c, "doStep: the controller state %s became non-finite in the step "
+                            "from t = %g (substep %ld of %ld)",
+                         RL_REALS[RL_VR_STATES + i].name, t, s + 1, n);
+                return 1;
+            }
+        }
+    }
+    memcpy(c->d.r + RL_VR_STATES, xi, RL_N_STATES * sizeof(double));
+    return 0;
+fail:
+    rl_error(c, "doStep: the controller state's rate could not be evaluated in the step from "
+                "t = %g", t);
+    return 1;
+}
+#else
 static int rl_model_step(RLInstance *c, double t, double h) {
     (void)c;
     (void)t;
     (void)h;
     return 0; /* stateless */
 }
+#endif
 
 /* The jet the controller used: the jet.* inputs, or the built-in reference at t
  * (into buf). NULL if the reference cannot be evaluated. */
@@ -148,10 +258,25 @@ static int rl_model_forward(RLInstance *c, const double *seed, double *sens) {
     c->arg[1] = jet;
     c->arg[2] = r + RL_VR_GAINS;
     c->arg[3] = r + RL_VR_PARAMS;
+#if RL_ROBUST
+    c->arg[4] = r + RL_VR_STATES;
+    c->arg[5] = r + RL_VR_ROBUST_GAINS;
+    c->arg[6] = seed + RL_VR_X;
+    c->arg[7] = djet;
+    c->arg[8] = seed + RL_VR_GAINS;
+    c->arg[9] = seed + RL_VR_PARAMS;
+    c->arg[10] = seed + RL_VR_STATES;
+    c->arg[11] = seed + RL_VR_ROBUST_GAINS;
+    c->res[5] = sens + RL_VR_DERIVATIVES;
+#if RL_VR_ESTIMATED_M >= 0
+    c->res[6] = sens + RL_VR_ESTIMATED_M;
+#endif
+#else
     c->arg[4] = seed + RL_VR_X;
     c->arg[5] = djet;
     c->arg[6] = seed + RL_VR_GAINS;
     c->arg[7] = seed + RL_VR_PARAMS;
+#endif
     c->res[0] = sens + RL_VR_U;
     c->res[1] = sens + RL_VR_LYAPUNOV;
     c->res[2] = sens + RL_VR_LYAPUNOV_RATE;
@@ -177,14 +302,27 @@ static int rl_model_reverse(RLInstance *c, const double *adj, double *sens) {
     c->arg[1] = jet;
     c->arg[2] = r + RL_VR_GAINS;
     c->arg[3] = r + RL_VR_PARAMS;
-    c->arg[4] = adj + RL_VR_U;
-    c->arg[5] = adj + RL_VR_LYAPUNOV;
-    c->arg[6] = adj + RL_VR_LYAPUNOV_RATE;
-    c->arg[7] = adj + RL_VR_POSITION_ERROR;
-#if RL_VR_RTN >= 0
-    c->arg[8] = adj + RL_VR_RTN;
+#if RL_ROBUST
+#define RL_ADJ 6 /* the output adjoints follow the six inputs */
+    c->arg[4] = r + RL_VR_STATES;
+    c->arg[5] = r + RL_VR_ROBUST_GAINS;
+    c->arg[RL_ADJ + 5] = adj + RL_VR_DERIVATIVES;
+#if RL_VR_ESTIMATED_M >= 0
+    c->arg[RL_ADJ + 6] = adj + RL_VR_ESTIMATED_M;
+#endif
+    c->res[4] = sens + RL_VR_STATES;
+    c->res[5] = sens + RL_VR_ROBUST_GAINS;
 #else
-    c->arg[8] = &artn_zero; /* rTn is no output of problem 1 */
+#define RL_ADJ 4
+#endif
+    c->arg[RL_ADJ + 0] = adj + RL_VR_U;
+    c->arg[RL_ADJ + 1] = adj + RL_VR_LYAPUNOV;
+    c->arg[RL_ADJ + 2] = adj + RL_VR_LYAPUNOV_RATE;
+    c->arg[RL_ADJ + 3] = adj + RL_VR_POSITION_ERROR;
+#if RL_VR_RTN >= 0
+    c->arg[RL_ADJ + 4] = adj + RL_VR_RTN;
+#else
+    c->arg[RL_ADJ + 4] = &artn_zero; /* rTn is no output of problem 1 */
 #endif
     (void)artn_zero;
     c->res[0] = sens + RL_VR_X;

@@ -353,6 +353,38 @@ def feedback_function(
 
 
 @functools.cache
+def robust_feedback_function(
+    problem: str, laws: tuple[tuple[str, str], ...], cascade: bool, robust: RobustSpec
+) -> ca.Function:
+    """The robust controller as the controller FMU evaluates it, with an external
+    jet: (x, jet, gains, params, xi, robust_gains) -> (u, V, W, position_error, rTn,
+    xi_dot, params_used), ``feedback_function``'s outputs with the constants of the
+    current estimate in f, v_cl, ubar and y*, the controller state's rate and the
+    constants it uses now."""
+    prob = check_system(problem)
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    jet = ca.SX.sym("jet", prob.jet_size)
+    gv = ca.SX.sym("gains", GAIN_SIZE)
+    pc = ca.SX.sym("params", PARAM_SIZE)
+    xi, rv = _robust_symbols(problem, robust)[0]
+    ph = current_constants(problem, robust, xi, pc)
+    fns = transform_functions(problem)
+    y = fns["f"](x, ph)
+    law = controller_function(problem, laws, cascade, ("v", "V", "W", "xi_dot"), robust)
+    v, V, W, xi_dot = law(y, jet, gv, pc, xi, rv)
+    u = fns["ubar"](x, v, ph, gv)
+    y_star = flatness_function(problem, 1, 1)(jet, ph)[0]
+    return ca.Function(
+        f"robust_feedback_{problem}{robust_tag(robust)}",
+        [x, jet, gv, pc, xi, rv],
+        [u, V, W, y[0:3] - y_star[0:3], slung.alignment(x), xi_dot, ph],
+        ["x", "jet", "gains", "params", "xi", "robust_gains"],
+        ["u", "V", "W", "position_error", "rTn", "xi_dot", "params_used"],
+        OPTIONS,
+    )
+
+
+@functools.cache
 def run_outputs_function(
     problem: str, laws: tuple[tuple[str, str], ...], cascade: bool = True, robust: RobustSpec = OFF
 ) -> ca.Function:
