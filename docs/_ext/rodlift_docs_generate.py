@@ -213,8 +213,8 @@ def _fmu_table(layout, show_start: set[str], only: set[str] | None = None) -> st
 def fmu_variables() -> dict[str, str]:
     import numpy as np
 
-    from rodlift_drake.scenario import load_scenario
     from rodlift_drake.model.robust import state_labels
+    from rodlift_drake.scenario import load_scenario
     from rodlift_fmu.variables import RobustLayout, controller_layout, plant_layout
 
     out = {}
