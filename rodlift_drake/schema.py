@@ -316,8 +316,10 @@ class Dotted:
         node = self.data
         for part in parts[:-1]:
             nxt = node.get(part)
-            if nxt is None:
+            if nxt is None or nxt is True:  # a switch given as true: on, with defaults
                 nxt = node[part] = {}
+            elif nxt is False:
+                raise ScenarioError(f"{path}: {part} is off (false); turn it on to set its keys")
             elif not isinstance(nxt, dict):
                 raise ScenarioError(f"{path}: {part} is not a section")
             node = nxt

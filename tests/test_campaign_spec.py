@@ -14,6 +14,7 @@ import yaml
 from rodlift_drake.campaign import report as report_mod
 from rodlift_drake.campaign import spec as mut
 from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.robust import ROBUST_FIELDS
 from rodlift_drake.scenario import load_scenario
 
 BASE = {"problem": "manipulator", "duration": 1.0, "reference": {"type": "hover"}}
@@ -137,6 +138,28 @@ def test_the_estimate_is_a_success_metric_only_with_estimation_on():
     robust = {**BASE, "robust": {"estimation": True}}
     camp = mut.load_campaign({"base": robust, "engine": "diagram", "success": success})
     assert camp.success == success
+
+
+def test_keys_of_a_switch_given_as_true_can_be_varied():
+    """A base with ``robust: {estimation: true}`` (on, defaults) lets a campaign vary
+    ``robust.estimation.gamma``, each case carrying its value (route: the cases'
+    scenarios); a switch that is off is refused naming it."""
+    base = {**BASE, "robust": {"estimation": True}}
+    camp = mut.load_campaign(
+        {
+            "base": base,
+            "engine": "diagram",
+            "vary": {"robust.estimation.gamma": {"grid": [0.01, 0.1]}},
+        }
+    )
+    gammas = [load_scenario(c.scenario).robust_gains for c in camp.cases()]
+    index = ROBUST_FIELDS.index("estimation.gamma")
+    assert [g[index] for g in gammas] == [0.01, 0.1]
+    off = {**BASE, "robust": {"estimation": False}}
+    with pytest.raises(ScenarioError, match=r"robust\.estimation\.gamma: estimation is off"):
+        mut.load_campaign(
+            {"base": off, "engine": "diagram", "set": {"robust.estimation.gamma": 0.1}}
+        )
 
 
 def test_base_is_required_and_files_are_found_relative_to_the_campaign(tmp_path):
