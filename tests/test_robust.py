@@ -13,10 +13,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from pydrake.systems.primitives import Linearize
 
+from helpers import worst_of
+from rodlift_drake.model import laws
 from rodlift_drake.model.robust import RobustSpec
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
@@ -46,6 +49,71 @@ def test_W_is_dV_dt_along_the_nominal_closed_loop(problem, robust):
     # the differences' own O(h^2) error: measured up to 1.1e-3 (it falls 16-fold from
     # h = 2 ms to 0.5 ms at the sharpest turn of W, t = 0.97 s in problem 2)
     assert err.max() < 3e-3, err.max()
+
+
+def test_the_rod_integral_works_with_the_pd_law():
+    """Problem 1 with the PD law on the rod axis (its integral form of the S^2 integral)
+    under the figures' mismatch: W = dV/dt along the nominal loop (central differences
+    of V, measured 2.9e-6), and the integral removes the rod axis's error, 31.8 deg
+    without it, 0.32 deg with it (route: the plant's true constants, which the
+    controller never sees)."""
+    laws = {"uav_attitude": "pd", "rod_axis": "pd"}
+    res = simulate(
+        nominal("manipulator", laws=laws, robust={"integral": True}, output={"log_period": 5e-4})
+    )
+    t, V, W = res.times, res.logs["lyapunov"][0], res.logs["lyapunov"][1]
+    dV = (V[2:] - V[:-2]) / (t[2:] - t[:-2])
+    assert np.max(np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))) < 1e-5
+    data = load_scenario(DIAGRAMS / "paper_manipulator.yaml").resolved
+    data.update(engine="fused", laws={**data["laws"], "rod_axis": "pd"})
+    plain = simulate(data).summary["rod_attitude_error_tail_max_deg"]
+    held = simulate({**data, "robust": {"integral": True}}).summary
+    assert plain > 20.0 and held["rod_attitude_error_tail_max_deg"] < 1.0
+    assert held["position_error_tail_max_m"] < 0.01
+
+
+def test_saturation_dead_zone_and_potential_against_closed_forms():
+    """The robust parts' scalar functions against numpy closed forms written out here:
+    sigma(x; s) = s x / sqrt(s^2 + x^2), its slope, the potential whose gradient is
+    k sigma (by central differences), and the cubic dead zone psi on [low, high]
+    (0 inside, the cube of the distance outside, twice continuously differentiable at
+    the band's edges). Measured: 2.2e-16 against the closed forms, 9.5e-11 against
+    the differences."""
+    x, s, low, high = ca.SX.sym("x"), ca.SX.sym("s"), ca.SX.sym("lo"), ca.SX.sym("hi")
+    fn = ca.Function(
+        "scalars",
+        [x, s, low, high],
+        [
+            laws.sat(x, s),
+            laws.sat_slope(x, s),
+            laws.integral_potential(x, 3.0, s),
+            laws.dead_zone(x, low, high),
+            ca.jacobian(ca.jacobian(laws.dead_zone(x, low, high), x), x),
+        ],
+    )
+    worst = {"closed": 0.0, "fd": 0.0}
+    for xv in np.linspace(-3.0, 3.0, 61):
+        sv, lo, hi = 0.6, -1.0, 1.5
+        sig, slope, pot, psi, psi2 = (float(v) for v in fn(xv, sv, lo, hi))
+        zone = (xv - hi) ** 3 if xv > hi else ((xv - lo) ** 3 if xv < lo else 0.0)
+        worst["closed"] = worst_of(
+            worst["closed"],
+            abs(sig - sv * xv / np.sqrt(sv**2 + xv**2)),
+            abs(slope - sv**3 / (sv**2 + xv**2) ** 1.5),
+            abs(psi - zone),
+        )
+        h = 1e-5
+        grad = (float(fn(xv + h, sv, lo, hi)[2]) - float(fn(xv - h, sv, lo, hi)[2])) / (2 * h)
+        worst["fd"] = worst_of(worst["fd"], abs(grad - 3.0 * sig))
+        assert pot >= 0.0  # the potential is a Lyapunov term
+        if lo <= xv <= hi:
+            assert psi == 0.0 and psi2 == 0.0
+    for edge in (-1.0, 1.5):  # C^2 at the edges: value, slope and curvature vanish
+        for side in (edge - 1e-7, edge + 1e-7):
+            _, _, _, psi, psi2 = (float(v) for v in fn(side, 0.6, -1.0, 1.5))
+            assert abs(psi) < 1e-20 and abs(psi2) < 1e-6
+    print(f"\n[robust scalars] closed forms {worst['closed']:.3g}, differences {worst['fd']:.3g}")
+    assert worst["closed"] < 1e-15 and worst["fd"] < 4e-10
 
 
 def test_the_integral_certificate_is_exact():
