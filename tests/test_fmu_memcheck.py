@@ -734,6 +734,28 @@ def _driver_args(md, version: int) -> list[str]:
     return head, csv
 
 
+class _Fmus(dict):
+    """The FMUs of the cases, exported and unpacked when a test first asks for one."""
+
+    def __init__(self, root: Path):
+        super().__init__()
+        self.root = root
+
+    def __missing__(self, key):
+        version, comp = key
+        source, kind = (ROBUST, "controller") if comp == "robust" else (SCENARIO, comp)
+        fmu = export_fmu(source, self.root / f"{comp}{version}.fmu", kind, fmi_version=version)
+        md = read_model_description(str(fmu))
+        unzip = self.root / f"{comp}{version}"
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(unzip)
+        plat = "linux64" if version == 2 else "x86_64-linux"
+        so = unzip / "binaries" / plat / f"{md.coSimulation.modelIdentifier}.so"
+        head, csv = _driver_args(md, version)
+        self[key] = {"so": so, "head": head, "csv": csv, "sources": unzip / "sources", "md": md}
+        return self[key]
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     require_tool(have("gcc"), "gcc")
@@ -742,26 +764,7 @@ def built(tmp_path_factory):
         2: _compile_driver(root, "driver2", DRIVER, ["-g", "-O1"]),
         3: _compile_driver(root, "driver3", DRIVER3, ["-g", "-O1"]),
     }
-    out = {}
-    for version in (2, 3):
-        for comp in ("controller", "plant", "robust"):
-            source, kind = (ROBUST, "controller") if comp == "robust" else (SCENARIO, comp)
-            fmu = export_fmu(source, root / f"{comp}{version}.fmu", kind, fmi_version=version)
-            md = read_model_description(str(fmu))
-            unzip = root / f"{comp}{version}"
-            with zipfile.ZipFile(fmu) as zf:
-                zf.extractall(unzip)
-            plat = "linux64" if version == 2 else "x86_64-linux"
-            so = unzip / "binaries" / plat / f"{md.coSimulation.modelIdentifier}.so"
-            head, csv = _driver_args(md, version)
-            out[(version, comp)] = {
-                "so": so,
-                "head": head,
-                "csv": csv,
-                "sources": unzip / "sources",
-                "md": md,
-            }
-    return {"root": root, "drivers": drivers, "fmus": out}
+    return {"root": root, "drivers": drivers, "fmus": _Fmus(root)}
 
 
 def _argv(built, key, driver: Path, so: Path, seed: str, iters: str) -> list[str]:
@@ -781,8 +784,13 @@ def _check_output(stdout: str, version: int) -> None:
         assert int(words[words.index("adjoints") + 1]) > 20
 
 
-CASES = [(v, c) for v in (2, 3) for c in ("controller", "plant", "robust")]
-IDS = [f"fmi{v}-{c}" for v, c in CASES]
+#: the robust controller's cases are slow (valgrind on its larger model code)
+CASES = [
+    pytest.param((v, c), marks=pytest.mark.slow) if c == "robust" else (v, c)
+    for v in (2, 3)
+    for c in ("controller", "plant", "robust")
+]
+IDS = [f"fmi{v}-{c}" for v in (2, 3) for c in ("controller", "plant", "robust")]
 
 
 @pytest.mark.parametrize("key", CASES, ids=IDS)

@@ -38,9 +38,19 @@ def hover_integral(summary: dict) -> float:
     return sigma * s / math.sqrt(s**2 - sigma**2)
 
 
-@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+BOTH = {"integral": True, "estimation": True}
+SLOW = pytest.mark.slow
+
+
 @pytest.mark.parametrize(
-    "robust", [{"integral": True}, {"integral": True, "estimation": True}], ids=["i", "ie"]
+    "problem,robust",
+    [
+        ("manipulator", BOTH),
+        pytest.param("manipulator", {"integral": True}, marks=SLOW),
+        pytest.param("slung", BOTH, marks=SLOW),
+        pytest.param("slung", {"integral": True}, marks=SLOW),
+    ],
+    ids=["manipulator-ie", "manipulator-i", "slung-ie", "slung-i"],
 )
 def test_augmented_equilibria_under_mismatch(problem, robust):
     """The equilibria of the augmented loop carry the integral or the estimate that
