@@ -41,6 +41,10 @@ from rodlift_fmu import cosim
 from rodlift_fmu.access import FmuInstance
 from rodlift_fmu.linearize import linearize
 
+#: every test here compiles the robust controller FMU (about a minute on a cold cache):
+#: slow tests, run by .ci/run after the fast suite
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 STEP = 1e-3
 CS_DURATION = 5.0
@@ -72,7 +76,7 @@ def test_controller_variables_carry_the_robust_state():
     assert float(names["robust.integral.k"].start) == 4.0
 
 
-@pytest.mark.parametrize("fmi_version", [2, pytest.param(3, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("fmi_version", [2, 3])
 def test_model_exchange_loop_matches_the_drake_run(drake_manipulator, fmi_version):
     """20 s of the paper's reference: the FMUs integrated by CVode reproduce the Drake
     run's state to 6.1e-8 (measured; fmpy's CVode at rtol 1e-10 against CVODES) and its
@@ -234,7 +238,6 @@ def test_fmu_state_round_trip_carries_the_controller_state():
         assert np.array_equal(a.get("u"), b.get("u"))
 
 
-@pytest.mark.slow
 def test_slung_model_exchange_loop_matches_the_drake_run():
     """Problem 2 (30 s, integral and estimate): as for problem 1, the FMUs integrated
     by CVode against the Drake run (measured 2.9e-6 in x; the tail error agrees to 5.7e-10)."""

@@ -83,6 +83,7 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
     assert plus["branch"] == "++" and plus["stable"] and plus["max_real_part"] < -0.1
 
 
+@pytest.mark.slow
 def test_floquet_is_skipped_with_a_reason_for_the_robust_loop(tmp_path):
     """A periodic reference with the robust controller: the hover equilibria are
     analysed, the orbits are not, and the output says so (route: the files written)."""
