@@ -34,7 +34,11 @@ def nominal(problem: str, **extra) -> dict:
     return {"problem": problem, "duration": 2.0, "engine": "fused", **extra}
 
 
-@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+#: problem 2's robust runs take 10-30 s each: slow tests, run by .ci/run after the fast suite
+SLUNG = pytest.param("slung", marks=pytest.mark.slow)
+
+
+@pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 @pytest.mark.parametrize(
     "robust", [{"integral": True}, {"estimation": True}, BOTH], ids=["integral", "estimate", "both"]
 )
@@ -125,7 +129,7 @@ def test_the_integral_certificate_is_exact():
     assert np.all(stated <= 1e-9)  # a certificate: V never grows
 
 
-@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+@pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 def test_shipped_robust_scenarios_reproduce_their_results(problem):
     """The paper's mismatch with both parts on, against the shipped summary (the
     README's table); the estimate ends within 2 % of the plant's true rod mass."""
@@ -152,6 +156,7 @@ def test_the_diagram_carries_the_controller_state_like_the_fused_engine():
     assert np.abs(d["x"] - f["x"]).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_slung_robust_engines():
     """Problem 2, both parts, 2 s of the paper's mismatch: Diagram and fused engine."""
     sc = load_scenario(DIAGRAMS / "paper_slung_robust.yaml").resolved
