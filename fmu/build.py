@@ -140,6 +140,31 @@ def _index_sets(
     return out
 
 
+def controller_layout_for(sc: Scenario) -> Layout:
+    """The controller FMU's variables for a scenario: its x0, reference jet at t = 0,
+    believed constants, gains, reference family, min_alignment and robust parts."""
+    robust = (
+        RobustLayout(
+            labels=tuple(state_labels(sc.problem, sc.robust)),
+            xi0=tuple(map(float, sc.xi0())),
+            gains=tuple(map(float, sc.robust_gains)),
+            estimation=sc.robust.estimation,
+        )
+        if sc.robust.any
+        else None
+    )
+    return controller_layout(
+        sc.problem,
+        sc.x0,
+        sc.reference.jet_vector(sc.problem, 0.0),
+        sc.controller_params.vector(),
+        sc.gains,
+        sc.reference.family_vector(),
+        sc.min_alignment,
+        robust,
+    )
+
+
 def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
     ref = sc.reference.family_vector()
@@ -149,27 +174,8 @@ def controller_spec(sc: Scenario) -> FmuSpec:
             "(reference type paper or hover); feed other references through the "
             "jet.* inputs with use_external_reference = true"
         )
-    jet0 = sc.reference.jet_vector(problem, 0.0)
-    robust = (
-        RobustLayout(
-            labels=tuple(state_labels(problem, sc.robust)),
-            xi0=tuple(map(float, sc.xi0())),
-            gains=tuple(map(float, sc.robust_gains)),
-            estimation=sc.robust.estimation,
-        )
-        if sc.robust.any
-        else None
-    )
-    layout = controller_layout(
-        problem,
-        sc.x0,
-        jet0,
-        sc.controller_params.vector(),
-        sc.gains,
-        ref,
-        sc.min_alignment,
-        robust,
-    )
+    layout = controller_layout_for(sc)
+    robust = sc.robust.any
     rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust)
     outputs, derivatives = layout.names("output"), layout.names("derivative")
     x_names = layout.names("input")[:36]
@@ -178,7 +184,7 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     consts, gains, refs = params[:9], params[9:26], params[26:35]
     knowns = {"x": x_names, "jet": jet_names}
     every = {**knowns, "gains": gains, "params": consts, "reference": refs}
-    if robust is not None:
+    if robust:
         knowns["xi"] = layout.names("state")
         every["xi"] = knowns["xi"]
         every["robust_gains"] = [p for p in params if p.startswith("robust.")]

@@ -213,45 +213,20 @@ def _fmu_table(layout, show_start: set[str], only: set[str] | None = None) -> st
 def fmu_variables() -> dict[str, str]:
     import numpy as np
 
-    from rodlift_drake.model.robust import state_labels
     from rodlift_drake.scenario import load_scenario
-    from rodlift_fmu.variables import RobustLayout, controller_layout, plant_layout
+    from rodlift_fmu.build import controller_layout_for
+    from rodlift_fmu.variables import plant_layout
 
     out = {}
     for problem in PROBLEMS:
         sc = load_scenario({"problem": problem, "duration": 20.0})
-        jet0 = sc.reference.jet_vector(problem, 0.0)
-        lay = controller_layout(
-            problem,
-            sc.x0,
-            jet0,
-            sc.controller_params.vector(),
-            sc.gains,
-            sc.reference.family_vector(),
-            sc.min_alignment,
-        )
+        lay = controller_layout_for(sc)
         out[f"fmu_controller_{problem}.md"] = _fmu_table(lay, {"parameter"})
-        plain = {v.name for v in lay.variables}
-        sr = load_scenario(
-            {"problem": problem, "duration": 20.0, "robust": {"integral": True, "estimation": True}}
+        both = {"integral": True, "estimation": True}
+        lay_r = controller_layout_for(
+            load_scenario({"problem": problem, "duration": 20.0, "robust": both})
         )
-        robust = RobustLayout(
-            labels=tuple(state_labels(problem, sr.robust)),
-            xi0=tuple(map(float, sr.xi0())),
-            gains=tuple(map(float, sr.robust_gains)),
-            estimation=True,
-        )
-        lay_r = controller_layout(
-            problem,
-            sr.x0,
-            jet0,
-            sr.controller_params.vector(),
-            sr.gains,
-            sr.reference.family_vector(),
-            sr.min_alignment,
-            robust,
-        )
-        added = {v.name for v in lay_r.variables} - plain
+        added = {v.name for v in lay_r.variables} - {v.name for v in lay.variables}
         out[f"fmu_controller_robust_{problem}.md"] = _fmu_table(
             lay_r, {"parameter", "state"}, added
         )
