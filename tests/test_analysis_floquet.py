@@ -23,6 +23,10 @@ from rodlift_drake.analysis.report import match
 from rodlift_drake.reference import HoverReference, PaperReference
 from rodlift_drake.scenario import load_scenario
 
+#: slow tests (periodic orbits by shooting, 5-12 s each), run by .ci/run after the fast
+#: suite
+pytestmark = pytest.mark.slow
+
 MISMATCH = {"m": 0.27, "jxy": 0.0056, "jzz": 0.0008}
 
 

@@ -37,7 +37,13 @@ def _baseline():
 
 
 @pytest.mark.parametrize(
-    "name", ["paper_manipulator_nominal", "paper_manipulator", "paper_slung_nominal", "paper_slung"]
+    "name",
+    [
+        "paper_manipulator_nominal",
+        "paper_manipulator",
+        pytest.param("paper_slung_nominal", marks=pytest.mark.slow),  # 12 s
+        "paper_slung",
+    ],
 )
 def test_baseline_gives_the_simulate_metrics(name):
     path = ROOT / "diagrams" / f"{name}.yaml"

@@ -134,6 +134,7 @@ def test_serial_run_writes_the_report_set(serial):
     assert spec["versions"]["drake"] and spec["total_cases"] == 4
 
 
+@pytest.mark.slow
 def test_local_cluster_gives_the_serial_results(serial, tmp_path):
     """A 2-worker LocalCluster (other processes, batches of 1) gives the same rows,
     bit for bit apart from the measured wall times."""

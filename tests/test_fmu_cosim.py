@@ -53,6 +53,10 @@ from rodlift_fmu.build import export_fmu
 from rodlift_fmu.ssp import export_ssp
 from rodlift_fmu.variables import state_names
 
+#: slow tests (each master runs the FMUs for the full paper scenario), run by .ci/run
+#: after the fast suite
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "diagrams" / "paper_manipulator_nominal.yaml"
 DURATION = 10.0

@@ -373,6 +373,7 @@ def test_build_dir_is_never_deleted_or_overwritten(tmp_path):
         assert z.read("modelDescription.xml") == (fresh / "modelDescription.xml").read_bytes()
 
 
+@pytest.mark.slow
 def test_fmi3_export_and_ssp(tmp_path):
     """`--fmi-version 3`: FMI 3.0 FMUs that fmpy validates; the SSP connects the arrays."""
     from pyssp_standard.ssd import SSD

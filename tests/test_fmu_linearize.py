@@ -25,6 +25,10 @@ from rodlift_drake.analysis.report import match
 from rodlift_drake.analysis.stability import stability
 from rodlift_fmu.linearize import closed_loop_jacobian, linearize, quotient_spectrum
 
+#: slow tests (an FMU per case, linearized by directional derivatives), run by .ci/run
+#: after the fast suite
+pytestmark = pytest.mark.slow
+
 EIG_TOL = 1e-8  # the task's bound (measured 3e-14 for problem 1)
 
 

@@ -25,6 +25,10 @@ from fmpy import read_model_description
 from fmu_helpers import have, require_tool
 from rodlift_fmu.build import export_fmu, fmi_include_dir
 
+#: slow tests (valgrind and AddressSanitizer on every FMU, 5-40 s each), run by
+#: .ci/run after the fast suite
+pytestmark = pytest.mark.slow
+
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SCENARIO = DIAGRAMS / "paper_manipulator_nominal.yaml"
 #: the controller with the robust controller's state (continuous states, RK4 in doStep)
@@ -784,12 +788,7 @@ def _check_output(stdout: str, version: int) -> None:
         assert int(words[words.index("adjoints") + 1]) > 20
 
 
-#: the robust controller's cases are slow (valgrind on its larger model code)
-CASES = [
-    pytest.param((v, c), marks=pytest.mark.slow) if c == "robust" else (v, c)
-    for v in (2, 3)
-    for c in ("controller", "plant", "robust")
-]
+CASES = [(v, c) for v in (2, 3) for c in ("controller", "plant", "robust")]
 IDS = [f"fmi{v}-{c}" for v in (2, 3) for c in ("controller", "plant", "robust")]
 
 

@@ -22,6 +22,10 @@ from fmu_helpers import built_fmu, have, require_tool, scenario
 from rodlift_drake.scenario import load_scenario
 from rodlift_fmu.access import FmuInstance
 
+#: slow tests (the fmpy/CMake rebuild of every FMU takes about a minute), run by
+#: .ci/run after the fast suite
+pytestmark = pytest.mark.slow
+
 NOMINAL = scenario("paper_manipulator_nominal")
 TOL = 1e-12
 

@@ -15,6 +15,7 @@ import json
 import math
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -22,6 +23,9 @@ from rodlift_drake.cli import main as cli_main
 from rodlift_drake.errors import RodliftError
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.schema import load_yaml
+
+#: slow tests (2,300 examples, about 45 s), run by .ci/run after the fast suite
+pytestmark = pytest.mark.slow
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SHIPPED = [load_yaml(p) for p in sorted(DIAGRAMS.glob("*.yaml"))]
