@@ -247,7 +247,7 @@ def _jet_units(block: str, k: int) -> str | None:
 
 
 #: Checks of the robust gains (``rodlift_drake.model.robust.ROBUST_FIELDS``).
-ROBUST_CHECKS = {"leak": "nonneg", "rod_leak": "nonneg"}
+ROBUST_CHECKS = {"leak": "nonneg", "rod_leak": "nonneg", "offset_sigma": "nonneg"}
 ROBUST_DESCRIPTIONS = {
     "cross_weight": "weight c of the position loop's cross term (sets how fast the error "
     "drives the integral and the estimate)",
@@ -263,6 +263,11 @@ ROBUST_DESCRIPTIONS = {
     "estimation.leak": "projection of the estimate back into its bounds",
     "estimation.m_min": "lower bound of the estimated rod mass",
     "estimation.m_max": "upper bound of the estimated rod mass",
+    "estimation.offset_gamma": "problem 2: adaptation gain of the offset jxy/(l m)",
+    "estimation.offset_sigma": "problem 2: pull of the offset's estimate to its prior",
+    "estimation.offset_filter": "problem 2: bandwidth of the offset's regressor filter",
+    "estimation.offset_min": "problem 2: lower bound of the estimated offset",
+    "estimation.offset_max": "problem 2: upper bound of the estimated offset",
 }
 
 
@@ -278,10 +283,20 @@ class RobustLayout:
     max_step: float = 1e-3
 
 
+def _state_meaning(label: str) -> str:
+    if label == "a":
+        return "thrust-scale estimate a"
+    if label == "kappa":
+        return "problem 2: offset estimate kappa = k_hat / k_c"
+    if label.startswith("zeta"):
+        return f"problem 2: filter state {label} of the offset estimate"
+    return f"integral {label}"
+
+
 def _robust_variables(lay: Layout, robust: RobustLayout) -> None:
     states = []
     for i, (label, start) in enumerate(zip(robust.labels, robust.xi0, strict=True)):
-        meaning = "thrust-scale estimate a" if label == "a" else f"integral {label}"
+        meaning = _state_meaning(label)
         states.append(
             lay.add(
                 Variable(f"xi.{label}", "state", f"robust controller state: {meaning}", start),
@@ -310,7 +325,7 @@ def _robust_gain_variables(lay: Layout, robust: RobustLayout) -> None:
                 "parameter",
                 f"robust controller: {ROBUST_DESCRIPTIONS[name]}",
                 float(robust.gains[i]),
-                "kg" if short in ("m_min", "m_max") else None,
+                {"m_min": "kg", "m_max": "kg", "offset_min": "m", "offset_max": "m"}.get(short),
                 "tunable",
                 ROBUST_CHECKS.get(short, "positive"),
             ),

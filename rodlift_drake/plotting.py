@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
 def plot_result(result: SimulationResult, path: str | Path) -> None:
     """Write the six-panel figure of ``result`` to ``path`` (PNG); with robust parts,
-    two more panels: (g) the estimated rod mass, (h) the integrals."""
+    two more panels: (g) the estimates over their true values, (h) the integrals."""
     sc, t, logs = result.scenario, result.times, result.logs
     x = logs["x"]
     problem = sc.problem
@@ -117,18 +117,23 @@ def _robust_panels(fig, result: SimulationResult) -> None:
     sc, t, logs = result.scenario, result.times, result.logs
     ax = fig.add_subplot(4, 2, 7)
     if "estimated_m" in logs:
-        ax.plot(t, logs["estimated_m"][0], label=r"estimated $\hat m$", color="tab:purple")
-        ax.axhline(sc.plant_params.m, ls="--", color="k", alpha=0.6, label="true m")
-        ax.axhline(sc.controller_params.m, ls=":", color="0.4", label="prior $m_c$")
-        ax.legend(fontsize=8)
+        true, prior = sc.plant_params, sc.controller_params
+        ax.plot(t, logs["estimated_m"][0] / true.m, label=r"$\hat m / m$", color="tab:purple")
+        ax.axhline(prior.m / true.m, ls=":", color="tab:purple", alpha=0.6, label="prior $m_c/m$")
+        if "estimated_k" in logs:  # problem 2's offset k = jxy/(l m)
+            k, k_c = (c.jxy / (c.l * c.m) for c in (true, prior))
+            ax.plot(t, logs["estimated_k"][0] / k, label=r"$\hat k / k$", color="tab:cyan")
+            ax.axhline(k_c / k, ls=":", color="tab:cyan", alpha=0.6, label="prior $k_c/k$")
+        ax.axhline(1.0, ls="--", color="k", alpha=0.6, label="truth")
+        ax.legend(fontsize=8, ncol=2)
     else:
         ax.text(0.5, 0.5, "no estimation", ha="center", va="center", transform=ax.transAxes)
-    ax.set_title("(g) the rod mass the controller uses [kg]")
+    ax.set_title("(g) the estimates the controller uses, over the true values")
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax = fig.add_subplot(4, 2, 8)
     for i, name in enumerate(state_labels(sc.problem, sc.robust)):
-        if name != "a":
+        if name.startswith("z_"):  # not the estimates and their filters
             ax.plot(t, logs["xi"][i], label=name)
     ax.set_title("(h) integral states (z_p [m], z_r [rad])")
     ax.set_xlabel("t [s]")

@@ -101,6 +101,12 @@ def _mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
     return [0.25 * m, 4.0 * m]
 
 
+def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
+    c = ctx["controller_model"]
+    k = c["jxy"] / (c["l"] * c["m"])
+    return [0.25 * k, 4.0 * k]
+
+
 def _accuracy_default(_ctx: dict, siblings: dict) -> float | None:
     return None if siblings["scheme"] in FIXED_STEP_SCHEMES else 1e-10
 
@@ -469,6 +475,38 @@ SCHEMA = Section(
                             size=2,
                             default_doc="0.25 and 4 times controller_model.m",
                         ),
+                        "offset_gamma": Field(
+                            "number",
+                            200.0,
+                            "problem 2: adaptation gain of the tracked point's offset "
+                            "k = jxy/(l m), estimated from the rod's Euler equation",
+                            "s3",
+                            above=0.0,
+                        ),
+                        "offset_sigma": Field(
+                            "number",
+                            0.001,
+                            "problem 2: pull of the offset's estimate back to its prior "
+                            "where nothing excites it (hover)",
+                            "1/s",
+                            minimum=0.0,
+                        ),
+                        "offset_filter": Field(
+                            "number",
+                            2.0,
+                            "problem 2: bandwidth of the filter that spares the offset's "
+                            "estimate the accelerations",
+                            "1/s",
+                            above=0.0,
+                        ),
+                        "offset_bounds": Field(
+                            "vector",
+                            _offset_bounds,
+                            "problem 2: the offset's bounds [k_min, k_max] (projection)",
+                            "m",
+                            size=2,
+                            default_doc="0.25 and 4 times the controller's jxy/(l m)",
+                        ),
                     },  # fmt: skip
                     "online estimate of the thrust scale, hence of the rod mass, used by every "
                     "block (certainty equivalence)",
@@ -721,6 +759,13 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
             f"robust.estimation.bounds = [{m_min:g}, {m_max:g}] kg must satisfy "
             f"0 < m_min < controller_model.m = {controller.m:g} < m_max"
         )
+    k_min, k_max = estimation["offset_bounds"]
+    k_c = controller.jxy / (controller.l * controller.m)
+    if estimation["enabled"] and not 0 < k_min < k_c < k_max:
+        raise ScenarioError(
+            f"robust.estimation.offset_bounds = [{k_min:g}, {k_max:g}] m must satisfy "
+            f"0 < k_min < jxy/(l m) = {k_c:g} m of controller_model < k_max"
+        )
     values = {
         "cross_weight": data["cross_weight"],
         **{f"integral.{k}": integral[k] for k in integral if k != "enabled"},
@@ -728,6 +773,12 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
         "estimation.leak": estimation["leak"],
         "estimation.m_min": m_min,
         "estimation.m_max": m_max,
+        **{
+            f"estimation.offset_{k}": estimation[f"offset_{k}"]
+            for k in ("gamma", "sigma", "filter")
+        },
+        "estimation.offset_min": k_min,
+        "estimation.offset_max": k_max,
     }
     gains = np.array([float(values[name]) for name in ROBUST_FIELDS])
     return RobustSpec(integral["enabled"], estimation["enabled"]), gains

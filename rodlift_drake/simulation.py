@@ -59,6 +59,15 @@ def _mat(prefix: str) -> list[str]:
     return [f"{prefix}_{i}{j}" for i in range(1, 4) for j in range(1, 4)]
 
 
+def estimate_names(problem: str, robust: RobustSpec) -> list[str]:
+    """The estimates a run logs and summarizes: with estimation, the rod mass
+    (``estimated_m``) and in problem 2 the tracked point's offset jxy/(l m)
+    (``estimated_k``)."""
+    if not robust.estimation:
+        return []
+    return ["estimated_m", "estimated_k"] if problem == "slung" else ["estimated_m"]
+
+
 def log_labels(problem: str, robust: RobustSpec = OFF) -> dict[str, list[str]]:
     """Column names of every logged quantity, in the public layouts (with ``robust``,
     the controller's state xi and the rod mass it estimates)."""
@@ -95,7 +104,7 @@ def log_labels(problem: str, robust: RobustSpec = OFF) -> dict[str, list[str]]:
         "distance_y": ["distance_y"],
         **({"alignment": ["rTn"]} if problem == "slung" else {}),
         **({"xi": [f"xi.{n}" for n in robust_state_labels(problem, robust)]} if robust.any else {}),
-        **({"estimated_m": ["estimated_m"]} if robust.estimation else {}),
+        **{name: [name] for name in estimate_names(problem, robust)},
     }
 
 
@@ -104,7 +113,8 @@ def derived_logs(
 ) -> dict[str, np.ndarray]:
     """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x (and of the
     controller state xi), from the model's functions (what the Diagram's blocks
-    compute at the same state); with estimation also the estimated rod mass."""
+    compute at the same state); with estimation also the estimates
+    (``estimate_names``), from the constants the controller uses."""
     laws = check_laws(sc.problem, sc.laws)
     fn = run_outputs_function(sc.problem, laws, sc.cascade, sc.robust)
     outputs = compiled(fn, force=True)
@@ -122,6 +132,8 @@ def derived_logs(
         logs["xi"] = xi
     if sc.robust.estimation:
         logs["estimated_m"] = used[0:1]
+    if "estimated_k" in estimate_names(sc.problem, sc.robust):
+        logs["estimated_k"] = used[2:3] / (used[7:8] * used[0:1])  # jxy / (l m)
     return logs
 
 
@@ -137,7 +149,7 @@ def _summary(
         "requested_duration_s": sc.duration,
         **metrics,
         "lyapunov_final": float(lyapunov[0, -1]),
-        **({"estimated_m": float(logs["estimated_m"][0, -1])} if "estimated_m" in logs else {}),
+        **{k: float(logs[k][0, -1]) for k in estimate_names(sc.problem, sc.robust)},
         "wall_time_s": raw.wall_s,
         "tracked_point": (
             "centre of mass (m p + M P)/(m + M)"
@@ -201,7 +213,8 @@ def simulate(
     if summary_only:  # the derived logs at the last sample only
         last_xi = None if raw.xi is None else raw.xi[:, -1:]
         last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:], last_xi)
-        logs = {"x": raw.x, **{k: last[k] for k in ("lyapunov", "estimated_m") if k in last}}
+        kept = ("lyapunov", *estimate_names(sc.problem, sc.robust))
+        logs = {"x": raw.x, **{k: last[k] for k in kept}}
     else:
         logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x, raw.xi)}
     jets = sc.reference.jet_matrix(sc.problem, raw.times)

@@ -132,12 +132,16 @@ def test_the_integral_certificate_is_exact():
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 def test_shipped_robust_scenarios_reproduce_their_results(problem):
     """The paper's mismatch with both parts on, against the shipped summary (the
-    README's table); the estimate ends within 2 % of the plant's true rod mass."""
+    README's table); the estimate ends within 2 % of the plant's true rod mass, and
+    problem 2's offset within 3e-4 of the plant's (the bias of its pull to the prior)."""
     res = simulate(DIAGRAMS / f"paper_{problem}_robust.yaml").summary
     shipped = json.loads((RESULTS / f"paper_{problem}_robust" / "summary.json").read_text())
     for key in ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m"):
         assert res[key] == pytest.approx(shipped[key], rel=1e-6), key
     assert abs(res["estimated_m"] - 0.3) < 0.02 * 0.3
+    if problem == "slung":  # the offset k = jxy/(l m): 0.007 / (0.9 * 0.3) for the plant
+        assert res["estimated_k"] == pytest.approx(shipped["estimated_k"], rel=1e-6)
+        assert abs(res["estimated_k"] / (0.007 / 0.27) - 1.0) < 3e-4  # measured 1.1e-4
     target = {"manipulator": (2e-3, 0.2), "slung": (3.5e-3, None)}[problem]
     assert res["position_error_tail_max_m"] <= target[0]
     if target[1] is not None:

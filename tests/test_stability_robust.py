@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from rodlift_drake.analysis.stability import StabilityOptions, stability
+from rodlift_drake.model.robust import RobustSpec, state_size
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 NO_FLOQUET = StabilityOptions(floquet=False)
@@ -59,10 +60,16 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
     paper's Theorems), and the Diagram's reduced A has the spectrum of the CasADi
     loop (y, xi)' on T_y Y x R^k (route: symbolic composition, not the Diagram;
     measured at most 1.2e-13; the residuals 1.3e-13, the balance and the estimate
-    to 6e-15)."""
+    to 6e-15). Problem 2's offset estimate is not excited at hover (the rod does not
+    turn): it rests at its prior, its filters at zero, and its pole is -sigma, the
+    pull back to the prior (route: its law with Phi = 0)."""
     report = stability(hover_scenario(problem, robust), options=NO_FLOQUET)
     summary = report.summary
-    n_xi = (4 if problem == "manipulator" else 3) + (1 if "estimation" in robust else 0)
+    spec = RobustSpec(robust.get("integral", False), robust.get("estimation", False))
+    n_xi = state_size(problem, spec)
+    assert n_xi == {"manipulator": 4, "slung": 3}[problem] + (
+        {"manipulator": 1, "slung": 8}[problem] if spec.estimation else 0
+    )
     assert summary["reduction"]["quotient_dimension"] == 14 + n_xi
     assert summary["paper_claim"]["hover_confirmed"]
     for entry in summary["equilibria"]:
@@ -74,13 +81,22 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
         if "estimation" in robust:
             assert abs(entry["estimated_m"] - summary["plant_params"]["m"]) < 3e-14
             assert abs(state["z_p_z"]) < 1e-13
+        if problem == "slung" and "estimation" in robust:
+            assert abs(state["kappa"] - 1.0) < 1e-13
+            assert max(abs(state[f"zeta_{c}"]) + abs(state[f"zeta_w_{c}"]) for c in "xyz") < 1e-13
         else:
             assert abs(state["z_p_z"] - hover_integral(summary)) < 3e-14
         check = entry["y_tangent_check"]
         assert check["eigenvalue_difference"] < 5e-13 and check["tangency_error"] < 3e-15
         assert entry["invariance_error"] < 1e-14 and entry["kernel_error"] < 1e-15
     plus = summary["equilibria"][0]
-    assert plus["branch"] == "++" and plus["stable"] and plus["max_real_part"] < -0.1
+    assert plus["branch"] == "++" and plus["stable"]
+    real = sorted(pole[0] for pole in plus["poles"])
+    if problem == "slung" and "estimation" in robust:
+        sigma = 0.001  # the schema's default offset_sigma
+        assert abs(real[-1] + sigma) < 1e-9
+        real = real[:-1]
+    assert real[-1] < -0.1
 
 
 @pytest.mark.slow

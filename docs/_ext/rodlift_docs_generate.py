@@ -85,10 +85,15 @@ LOG_BLOCKS = {
     "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
     "xi": (
         "with robust parts on: the controller's state (the integrals `z_p`, problem 1's "
-        "`z_r`, the thrust-scale estimate `a`)",
-        "m, rad, -",
+        "`z_r`, the thrust-scale estimate `a`; problem 2's offset estimate `kappa` = "
+        "k_hat / k_c and its filter states `zeta`, `zeta_w`)",
+        "m, rad, -, m/s, rad/s",
     ),
     "estimated_m": ("with robust.estimation: the rod mass the controller uses", "kg"),
+    "estimated_k": (
+        "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses",
+        "m",
+    ),
 }
 
 
@@ -109,7 +114,7 @@ def log_columns() -> str:
             rows.append([span, cols, desc, unit])
             col += len(names)
         parts.append(
-            f"### {TITLE[problem]}: up to {col} columns\n\n(`xi.*` and `estimated_m` only "
+            f"### {TITLE[problem]}: up to {col} columns\n\n(`xi.*` and the estimates only "
             "with robust parts on.)\n\n"
         )
         parts.append(_md_table(["columns", "position", "content", "unit"], rows))
@@ -141,6 +146,9 @@ SUMMARY_KEYS = {
     "rod_spin_max": "problem 2 only: the largest $\\lvert e_3^T\\omega\\rvert$ of the run, rad/s",
     "lyapunov_final": "$V$ at the last sample",
     "estimated_m": "with robust.estimation: the rod mass the controller uses at the end, kg",
+    "estimated_k": (
+        "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses at the end, m"
+    ),
     "robust": "which robust parts were on (`integral`, `estimation`)",
     "wall_time_s": "wall-clock time of the simulation proper, s",
     "tracked_point": "which point the position errors refer to (text)",

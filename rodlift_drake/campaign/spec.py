@@ -425,16 +425,17 @@ def _read_base(value: Any, folder: Path | None) -> tuple[dict[str, Any], str]:
 def _summary_metric_names(base_resolved: dict[str, Any]) -> list[str]:
     """The numeric metrics every run summary carries, by asking ``summary_metrics``
     on two samples of the base's initial state (no run); with the robust estimate
-    on, also ``estimated_m`` (its final value)."""
+    on, also the estimates' final values (``estimated_m``, ``estimated_k``)."""
     from rodlift_drake.metrics import summary_metrics
     from rodlift_drake.scenario import load_scenario
+    from rodlift_drake.simulation import estimate_names
 
     sc = load_scenario(base_resolved)
     times = np.array([0.0, sc.duration])
     x = np.column_stack([sc.x0, sc.x0])
     jets = np.column_stack([sc.reference.jet_vector(sc.problem, float(t)) for t in times])
     _, metrics = summary_metrics(sc.problem, sc.plant_params, times, x, jets)
-    return [*metrics, "lyapunov_final", *(["estimated_m"] if sc.robust.estimation else [])]
+    return [*metrics, "lyapunov_final", *estimate_names(sc.problem, sc.robust)]
 
 
 def load_campaign(

@@ -5,8 +5,9 @@ derivatives.
 - ``double_integrator``: bounded double integrator with its Lyapunov function.
 - ``sphere_backstepping``: two-step backstepping on S^2 (``TorqueBacksteppingController``).
 - ``sphere_pd``: PD with feedforward on S^2 (``TorqueAttitudeControlPD``).
-- ``Integral``, ``Estimator``: bounded integral action and a projected thrust-scale
-  estimate for the robust loops (``rodlift_drake.model.robust``).
+- ``Integral``, ``Estimator``, ``OffsetEstimator``: bounded integral action, a
+  projected thrust-scale estimate and problem 2's offset estimate for the robust
+  loops (``rodlift_drake.model.robust``).
 - ``thrust_propelled``: VTOL tracking p'' = U n - g e3, n' = S(w) n, w' = Pi(n) tau
   (the form of Y1 in (30a) and of the (p_c, v_c, r, w) part of (61)).
 
@@ -100,6 +101,47 @@ class Estimator:
     def potential(self) -> ca.SX:
         """(a - 1)^2 / (2 gamma): the estimator's part of V, about the prior a = 1."""
         return (self.a - 1) ** 2 / (2 * self.gamma)
+
+
+@dataclass(frozen=True)
+class OffsetEstimator:
+    """Problem 2's offset d = jxy/(l m) (the flat output p - d r), estimated from the
+    rod's Euler equation without joint torque, S(r)(p'' - d r'' + g e3) = 0 (p the
+    rod's centre of mass). With v = p' and w = S(r) r' it reads
+    d/dt (S(r) v - d w) = S(r') v - g S(r) e3, so the filter lambda/(s + lambda) needs
+    no acceleration: zeta' = lambda (S(r) v - zeta) + S(r') v - g S(r) e3 and
+    zeta_w' = lambda (w - zeta_w) give Y = lambda (S(r) v - zeta) and
+    Phi = lambda (w - zeta_w) with Y = d Phi, up to a transient exp(-lambda t).
+    The estimate d_hat = prior kappa follows the gradient of the prediction error,
+    kappa' = gamma Phi^T (Y - d_hat Phi) / prior - sigma (kappa - 1)
+    - leak psi_[d_min, d_max](kappa) (the bounds as ratios to the prior): it
+    converges where the rod's angular acceleration excites Phi (a moving reference),
+    and the small sigma brings it back to the prior at hover."""
+
+    kappa: ca.SX
+    zeta: ca.SX
+    zeta_w: ca.SX
+    prior: ca.SX
+    gamma: ca.SX
+    sigma: ca.SX
+    filter: ca.SX
+    leak: ca.SX
+    d_min: ca.SX
+    d_max: ca.SX
+
+    def estimate(self) -> ca.SX:
+        return self.prior * self.kappa
+
+    def rates(self, Srv: ca.SX, drift: ca.SX, w: ca.SX) -> dict[str, ca.SX]:
+        """kappa', zeta', zeta_w' from S(r) v, S(r') v - g S(r) e3 and w."""
+        lam, d = self.filter, self.estimate()
+        Y, Phi = lam * (Srv - self.zeta), lam * (w - self.zeta_w)
+        kappa_rate = (
+            self.gamma * ca.dot(Phi, Y - d * Phi) / self.prior
+            - self.sigma * (self.kappa - 1)
+            - self.leak * dead_zone(self.kappa, self.d_min / self.prior, self.d_max / self.prior)
+        )
+        return {"kappa": kappa_rate, "zeta": Y + drift, "zeta_w": Phi}
 
 
 @dataclass(frozen=True)

@@ -183,7 +183,7 @@ def controller(
     flow = Flow([p_jet, r_jet], {**split(y), **parts.blocks})
     desired = tuple(desired_cm(p_jet, r_jet, ph, i) for i in range(3))
     motion = (
-        coordinate_motion(sys.modules[__name__], y, pv, parts.blocks["a"], "manipulator")
+        coordinate_motion(sys.modules[__name__], y, pv, parts.blocks, "manipulator")
         if robust.estimation
         else {}
     )
@@ -231,8 +231,8 @@ def controller(
             v,
             ph,
             pv,
-            parts.blocks["a"],
-            own["a"],
+            parts.blocks,
+            own,
             "manipulator",
             lambda x, vv, p: input_transform(x, vv, p, k.k_psi, k.k_spin),
         )

@@ -23,9 +23,16 @@ The controller gains a continuous state xi (``state_layout``):
   a' = -gamma (dV_c/dv_e)^T u - leak_a psi_[a_min, a_max](a), u the desired thrust
   acceleration. Certainty equivalence: the controller's rod mass becomes
   m_hat = a (m_c + M) - M wherever it used m (the tracked point, f, ubar, the
-  flatness maps); problem 2 keeps its prior k = jxy/(l m) (jxy_hat = k l m_hat).
-  With V_a = (a - a_true)^2 / (2 gamma) the cross term (dV_c/dv_e)^T (a/a_true - 1) u
-  of the design model cancels.
+  flatness maps). With V_a = (a - a_true)^2 / (2 gamma) the cross term
+  (dV_c/dv_e)^T (a/a_true - 1) u of the design model cancels.
+- ``kappa``, ``zeta``, ``zeta_w`` (1 + 3 + 3, problem 2): the offset k = jxy/(l m)
+  of the tracked point p - k r, estimated as k_hat = k_c kappa from the rod's Euler
+  equation through a first-order filter (``laws.OffsetEstimator``); the controller
+  uses jxy_hat = k_hat l m_hat. The thrust scale cannot see k (f (46) depends on m
+  only through k), and a wrong k moves the tracked point by (k_c - k) r, a floor no
+  integral removes. The backstepping's derivatives take k_hat as frozen: its motion
+  moves p_c along r, and r'' would bring the UAV torque into its own law; the
+  estimate is slow, and W stays the exact dV/dt of the closed loop.
 
 psi is a cubic dead zone: 0 inside the band, (|z| - bound)^3 outside, twice
 continuously differentiable, so the exact derivatives the backstepping takes
@@ -38,7 +45,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from rodlift_drake.model.laws import Estimator, Integral
+from rodlift_drake.model.laws import Estimator, Integral, OffsetEstimator
 
 #: Layout of the robust gain vector (its own input of the robust controller).
 ROBUST_FIELDS = (
@@ -55,6 +62,11 @@ ROBUST_FIELDS = (
     "estimation.leak",
     "estimation.m_min",
     "estimation.m_max",
+    "estimation.offset_gamma",
+    "estimation.offset_sigma",
+    "estimation.offset_filter",
+    "estimation.offset_min",
+    "estimation.offset_max",
 )
 ROBUST_SIZE = len(ROBUST_FIELDS)
 
@@ -89,6 +101,8 @@ def state_layout(problem: str, spec: RobustSpec) -> dict[str, tuple[int, int]]:
             names.append(("z_r", 1))
     if spec.estimation:
         names.append(("a", 1))
+        if problem == "slung":
+            names += [("kappa", 1), ("zeta", 3), ("zeta_w", 3)]
     out, k = {}, 0
     for name, size in names:
         out[name] = (k, k + size)
@@ -110,12 +124,12 @@ class RobustSymbols:
             setattr(self, name.replace(".", "_"), rv[idx[name]])
 
 
-def estimated_constants(pc: ca.SX, a: ca.SX, problem: str) -> ca.SX:
-    """The controller's constants with m_hat = a (m_c + M) - M (problem 2: jxy_hat =
-    k_c l m_hat, so that its offset k = jxy/(l m) keeps its prior value)."""
+def estimated_constants(pc: ca.SX, a: ca.SX, problem: str, kappa: ca.SX | float = 1.0) -> ca.SX:
+    """The controller's constants with m_hat = a (m_c + M) - M (problem 2 also
+    jxy_hat = k_hat l m_hat, so that its offset jxy/(l m) is k_hat = k_c kappa)."""
     m_c, M, jxy_c, l = pc[0], pc[1], pc[2], pc[7]  # noqa: E741
     m_hat = a * (m_c + M) - M
-    jxy = jxy_c / (l * m_c) * l * m_hat if problem == "slung" else jxy_c
+    jxy = jxy_c / (l * m_c) * kappa * l * m_hat if problem == "slung" else jxy_c
     return ca.vertcat(m_hat, M, jxy, pc[3:])
 
 
@@ -130,11 +144,27 @@ def estimator_of(a: ca.SX, k: RobustSymbols, pc: ca.SX) -> Estimator:
     )
 
 
+def offset_estimator_of(blocks: dict, k: RobustSymbols, pc: ca.SX) -> OffsetEstimator:
+    m_c, jxy_c, l = pc[0], pc[2], pc[7]  # noqa: E741
+    return OffsetEstimator(
+        kappa=blocks["kappa"],
+        zeta=blocks["zeta"],
+        zeta_w=blocks["zeta_w"],
+        prior=jxy_c / (l * m_c),
+        gamma=k.estimation_offset_gamma,
+        sigma=k.estimation_offset_sigma,
+        filter=k.estimation_offset_filter,
+        leak=k.estimation_leak,
+        d_min=k.estimation_offset_min,
+        d_max=k.estimation_offset_max,
+    )
+
+
 @dataclass(frozen=True)
 class RobustParts:
     """What a problem's controller needs of the robust loops: the constants it uses
-    (``params``: m_hat with estimation), the flow blocks of its own state, and the
-    laws' pieces (None when off)."""
+    (``params``: m_hat, and k_hat in problem 2, with estimation), the flow blocks of
+    its own state, and the laws' pieces (None when off)."""
 
     params: ca.SX
     blocks: dict
@@ -142,6 +172,7 @@ class RobustParts:
     rod: Integral | None
     estimator: Estimator | None
     cross: ca.SX | None  # the position loop's Lyapunov cross weight (robust parts on)
+    offset: OffsetEstimator | None = None  # problem 2's k = jxy/(l m)
 
 
 def robust_parts(
@@ -149,6 +180,7 @@ def robust_parts(
 ) -> RobustParts:
     if not spec.any:
         return RobustParts(pc, {}, None, None, None, None)
+    offset = None
     k = RobustSymbols(rv)
     blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
     position = rod = estimator = None
@@ -168,24 +200,43 @@ def robust_parts(
     params = pc
     if spec.estimation:
         estimator = estimator_of(blocks["a"], k, pc)
-        params = estimated_constants(pc, blocks["a"], problem)
-    return RobustParts(params, blocks, position, rod, estimator, k.cross_weight)
+        if problem == "slung":
+            offset = offset_estimator_of(blocks, k, pc)
+        params = estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
+    return RobustParts(params, blocks, position, rod, estimator, k.cross_weight, offset)
 
 
-def coordinate_motion(module, y: ca.SX, pc: ca.SX, a: ca.SX, problem: str) -> dict:
-    """d y / d a at fixed x: how the controller's coordinates f(x; p(a)) move when
-    its estimate moves (per block of y, at x = h(y; p(a)))."""
-    xs, a_s = ca.SX.sym("x", 36), ca.SX.sym("a")
-    fx = module.state_transform(xs, estimated_constants(pc, a_s, problem))
-    dfa = ca.jacobian(fx, a_s)
-    params = estimated_constants(pc, a, problem)
-    dfa = ca.substitute(ca.substitute(dfa, a_s, a), xs, module.inverse_transform(y, params))
-    return {name: dfa[3 * i : 3 * i + 3] for i, name in enumerate(module.BLOCKS)}
+def estimated_offset(blocks: dict) -> tuple:
+    """(kappa,) when the blocks carry problem 2's offset estimate, else ()."""
+    return (blocks["kappa"],) if "kappa" in blocks else ()
 
 
-def moving_rates(rates: dict, motion: dict, a_rate: ca.SX) -> dict:
-    """``rates`` of the blocks of y plus their motion with the estimate (a' d y/d a)."""
-    return {k: v + motion[k] * a_rate if k in motion else v for k, v in rates.items()}
+#: the estimate that moves the controller's coordinates f(x; p(.)): the centre of
+#: mass moves with m_hat (problem 1), the point p - k r with k_hat (problem 2)
+MOVES_COORDINATES = {"manipulator": "a", "slung": "kappa"}
+
+
+def coordinate_motion(module, y: ca.SX, pc: ca.SX, blocks: dict, problem: str) -> dict:
+    """d y / d e at fixed x, e the estimate of ``MOVES_COORDINATES``: how the
+    controller's coordinates f(x; p(e)) move when its estimate moves (per block of
+    y, at x = h(y; p(e)))."""
+    name = MOVES_COORDINATES[problem]
+    xs, e_s = ca.SX.sym("x", 36), ca.SX.sym(name)
+    moved = {**blocks, name: e_s}
+    fx = module.state_transform(
+        xs, estimated_constants(pc, moved["a"], problem, *estimated_offset(moved))
+    )
+    dfe = ca.jacobian(fx, e_s)
+    params = estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
+    dfe = ca.substitute(
+        ca.substitute(dfe, e_s, blocks[name]), xs, module.inverse_transform(y, params)
+    )
+    return {b: dfe[3 * i : 3 * i + 3] for i, b in enumerate(module.BLOCKS)}
+
+
+def moving_rates(rates: dict, motion: dict, e_rate: ca.SX) -> dict:
+    """``rates`` of the blocks of y plus their motion with the estimate (e' d y/d e)."""
+    return {k: v + motion[k] * e_rate if k in motion else v for k, v in rates.items()}
 
 
 def apriori_rates(
@@ -194,15 +245,16 @@ def apriori_rates(
     v: ca.SX,
     params: ca.SX,
     pc: ca.SX,
-    a: ca.SX,
-    a_rate: ca.SX,
+    blocks: dict,
+    own: dict,
     problem: str,
     ubar,
 ) -> dict:
     """y' along the closed loop whose plant has the a priori constants ``pc`` while
-    the controller uses ``params`` = p(a): D_x f(x; p(a)) X(x, ubar(x, v; p(a)); pc)
-    + a' d f/d a at x = h(y; p(a)) (independent of the representative: the loop is
-    equivariant under the rod's spin and the UAV's yaw)."""
+    the controller uses ``params`` = p(e), e its estimates (``blocks``, their rates
+    ``own``): D_x f(x; p(e)) X(x, ubar(x, v; p(e)); pc) + e' d f/d e at x = h(y; p(e))
+    (independent of the representative: the loop is equivariant under the rod's spin
+    and the UAV's yaw)."""
     from rodlift_drake.model.plant import vector_field
 
     xs = ca.SX.sym("x", 36)
@@ -210,9 +262,8 @@ def apriori_rates(
     ydot = ca.jtimes(module.state_transform(xs, params), xs, xdot)
     ydot = ca.substitute(ydot, xs, module.inverse_transform(y, params))
     rates = {name: ydot[3 * i : 3 * i + 3] for i, name in enumerate(module.BLOCKS)}
-    if problem == "slung":  # f (46) depends on m only through k, which the estimate keeps
-        return rates
-    return moving_rates(rates, coordinate_motion(module, y, pc, a, problem), a_rate)
+    motion = coordinate_motion(module, y, pc, blocks, problem)
+    return moving_rates(rates, motion, own[MOVES_COORDINATES[problem]])
 
 
 def stack_rates(problem: str, spec: RobustSpec, rates: dict) -> ca.SX:
@@ -226,15 +277,16 @@ def current_constants(problem: str, spec: RobustSpec, xi: ca.SX | None, pc: ca.S
     estimate in xi (every composition's f, ubar and flatness use these)."""
     if not spec.estimation:
         return pc
-    a, b = state_layout(problem, spec)["a"]
-    return estimated_constants(pc, xi[a:b], problem)
+    blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
+    return estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
 
 
 def initial_state(problem: str, spec: RobustSpec) -> list[float]:
-    """xi(0): the integrals empty, the estimate at its prior a = 1 (m_hat = m_c)."""
+    """xi(0): the integrals and filters empty, the estimates at their priors a = 1
+    (m_hat = m_c) and kappa = 1 (k_hat = k_c)."""
     xi = []
     for name, (a, b) in state_layout(problem, spec).items():
-        xi += [1.0] * (b - a) if name == "a" else [0.0] * (b - a)
+        xi += [1.0] * (b - a) if name in ("a", "kappa") else [0.0] * (b - a)
     return xi
 
 

@@ -220,10 +220,13 @@ def controller(
     b = split(y)
     flow = Flow([p_jet], {**b, **parts.blocks})
     desired = (p_jet[0], p_jet[1], p_jet[2])
-    # The estimate keeps k = jxy/(l m) (robust.estimated_constants), so f (46) does
-    # not move with it: no coordinate motion (its symbolic form would be zero in value
-    # only, and drag w' into the rod layer's u'').
+    # f (46) depends on m only through k: the thrust scale's estimate does not move
+    # the coordinates. k_hat does (p_c moves along r), and its motion would drag w',
+    # then the UAV torque, into the laws' own derivatives: they take k_hat as frozen
+    # (the exact closed loop below, and W, keep its rate).
     motion: dict[str, ca.SX] = {}
+    if parts.offset is not None:
+        flow = flow.with_rates(kappa=ca.SX.zeros(1))
 
     def rates_given_thrust(U_tp: ca.SX, a_rate: ca.SX | None) -> dict[str, ca.SX]:
         rates = transformed_rates(y, ph, U_tp=U_tp)
@@ -255,6 +258,11 @@ def controller(
         )
     v = ca.vertcat(U_tp, uav.torque)
     own = dict(tp.rates)
+    if parts.offset is not None:
+        rod = StateParts.of(inverse_transform(y, ph))  # v: the rod's centre of mass
+        r, r_rate = b["r"], skew(b["w"]) @ b["r"]
+        drift = skew(r_rate) @ rod.v - c.g * skew(r) @ E3
+        own.update(parts.offset.rates(skew(r) @ rod.v, drift, b["w"]))
     if robust.estimation:
         loop = apriori_rates(
             sys.modules[__name__],
@@ -262,8 +270,8 @@ def controller(
             v,
             ph,
             pv,
-            parts.blocks["a"],
-            own["a"],
+            parts.blocks,
+            own,
             "slung",
             lambda x, vv, p: input_transform(x, vv, p, k.k_psi),
         )

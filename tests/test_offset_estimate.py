@@ -1,0 +1,99 @@
+"""Problem 2's estimate of the tracked point's offset k = jxy/(l m)
+(``rodlift_drake.model.laws.OffsetEstimator``, on with ``robust.estimation``).
+
+Independent routes: the rod's Euler equation the estimate rests on, against Drake's
+MultibodyPlant of the two bodies and the ball joint (its forward dynamics, not the
+model's equations); the filtered regression Y = k Phi along a simulated run, from
+numpy formulas written out here on the logged plant state and filter states, with
+the plant's true k, which the controller never sees."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import worst_of
+from rodlift_drake.model.robust import RobustSpec, state_layout
+from rodlift_drake.scenario import load_scenario
+from rodlift_drake.simulation import simulate
+from rodlift_drake.verify.multibody import build_oracle
+from rodlift_drake.verify.sampling import constrained_state, random_input
+
+DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _euler_residual(oracle, params, x: np.ndarray, u: np.ndarray) -> float:
+    """|S(r)(p'' - k r'' + g e3)| from the MultibodyPlant's accelerations."""
+    acc = oracle.accelerations(x, u)
+    p_dd, omega_dot = acc[0:3], acc[3:6]
+    rod, omega = x[3:12].reshape(3, 3), x[27:30]
+    r_dd = rod @ (_skew(omega) @ _skew(omega) @ E3 + _skew(omega_dot) @ E3)
+    k = params.jxy / (params.l * params.m)
+    return float(np.abs(_skew(rod @ E3) @ (p_dd - k * r_dd + params.g * E3)).max())
+
+
+def test_the_rod_euler_equation_holds_in_the_multibody_plant():
+    """Without joint torque and without spin (problem 2's domain), the point p - k r
+    accelerates along the rod: S(r)(p'' - k r'' + g e3) = 0 at 40 random states and
+    inputs of the MultibodyPlant (measured 1.9e-14 against accelerations of order
+    10). With the rod spinning the identity fails (gyroscopic torque; measured
+    0.04), which is why the estimate needs e3^T omega = 0."""
+    params = load_scenario(DIAGRAMS / "paper_slung.yaml").plant_params
+    oracle = build_oracle(params)
+    rng = np.random.default_rng(7)
+    worst, spinning = 0.0, 0.0
+    for _ in range(40):
+        x = constrained_state(params, rng)
+        u = random_input(params, 4, rng)
+        spun = x.copy()
+        x[29] = 0.0  # no spin: omega's third component
+        x[30:33] = x[24:27] + params.l * x[3:12].reshape(3, 3) @ np.cross(x[27:30], E3)
+        worst = worst_of(worst, _euler_residual(oracle, params, x, u))
+        spinning = worst_of(spinning, _euler_residual(oracle, params, spun, u))
+    print(f"\n[rod Euler equation] no spin {worst:.3g}, with spin {spinning:.3g}")
+    assert worst < 1e-13
+    assert spinning > 1e-2
+
+
+@pytest.mark.slow
+def test_the_filtered_regression_holds_along_a_run_and_the_estimate_converges():
+    """The paper's mismatch with both robust parts, 6 s: along the run, with the
+    plant's true k, Y = lambda (S(r) v - zeta) equals k Phi = k lambda (w - zeta_w)
+    up to the integration error (measured 2.7e-13 against |Phi| up to 2.2 rad/s^2),
+    from the logged plant state and filter states; and k_hat, which starts 11 %
+    short at the controller's prior, ends within 2e-5 of the true k (measured 5.9e-6
+    relative at 6 s: the 2 m start excites it)."""
+    sc = load_scenario(DIAGRAMS / "paper_slung_robust.yaml")
+    res = simulate({**sc.resolved, "duration": 6.0})
+    params = sc.plant_params
+    k_true = params.jxy / (params.l * params.m)
+    lam = float(sc.resolved["robust"]["estimation"]["offset_filter"])
+    layout = state_layout("slung", RobustSpec(True, True))
+    x, xi = res.logs["x"], res.logs["xi"]
+    zeta = xi[slice(*layout["zeta"])]
+    zeta_w = xi[slice(*layout["zeta_w"])]
+    worst, excitation = 0.0, 0.0
+    for i in range(x.shape[1]):
+        rod, v, omega = x[3:12, i].reshape(3, 3), x[24:27, i], x[27:30, i]
+        r = rod @ E3
+        w = np.cross(r, rod @ np.cross(omega, E3))  # S(r) r'
+        Y = lam * (np.cross(r, v) - zeta[:, i])
+        Phi = lam * (w - zeta_w[:, i])
+        worst = worst_of(worst, float(np.abs(Y - k_true * Phi).max()))
+        excitation = max(excitation, float(np.abs(Phi).max()))
+    k_hat = res.logs["estimated_k"][0]
+    print(
+        f"\n[offset regression] |Y - k Phi| {worst:.3g} (|Phi| up to {excitation:.3g}); "
+        f"k_hat(6 s) / k = {k_hat[-1] / k_true:.9f}, k_hat(0) / k = {k_hat[0] / k_true:.4f}"
+    )
+    assert excitation > 1.0
+    assert worst < 1e-12
+    assert abs(k_hat[0] / k_true - 0.8889) < 1e-3  # the prior: jxy_c / (l m_c)
+    assert abs(k_hat[-1] / k_true - 1.0) < 2e-5
