@@ -1,9 +1,10 @@
 # Paper Sec. 7, Fig. 9 scenario (problem 2) with the figure's parameter mismatch
 # (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on:
 # bounded integral action on the position loop (across the thrust while estimating)
-# and the online thrust-scale estimate m_hat used by every block (the prior
-# k = jxy/(l m) is kept). The paper's controller misses by 12.8 cm here
-# (paper_slung.yaml); this one by about 2.9 mm, the floor the wrong k leaves.
+# and the online estimates used by every block: the thrust scale, hence m_hat, and
+# the tracked point's offset k = jxy/(l m) from the rod's Euler equation. The paper's
+# controller misses by 12.8 cm here (paper_slung.yaml); this one by 2.1e-5 m at 30 s
+# (2.9 mm with the mass estimate alone: the floor the wrong k leaves).
 name: paper_slung_robust
 problem: slung
 engine: fused                     # the whole loop as one compiled function (same results as the Diagram)

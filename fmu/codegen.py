@@ -91,21 +91,24 @@ def controller_feedback(
     """The feedback the controller FMU compiles: ``feedback_function`` with an external
     jet, (x, jet, gains, params) -> (u, V, W, position_error, rTn); with ``robust``
     ``robust_feedback_function`` with (xi, robust_gains) appended to the inputs and
-    xi_dot (and, with estimation, estimated_m: the rod mass the controller uses now)
-    to the outputs."""
+    xi_dot (and, with estimation, the estimates the controller uses now: the rod mass
+    m_hat, and in problem 2 the offset k_hat = jxy_hat / (l m_hat)) to the outputs."""
     key = check_laws(problem, laws)
     if not robust.any:
         return feedback_function(problem, key, cascade, jet_input=True)
     fb = robust_feedback_function(problem, key, cascade, robust)
     sym = fb.sx_in()
     *head, used = fb.call(sym)
-    estimate = [used[FIELDS.index("m")]] if robust.estimation else []
+    m_hat = used[FIELDS.index("m")]
+    k_hat = used[FIELDS.index("jxy")] / (used[FIELDS.index("l")] * m_hat)
+    estimate = [m_hat if problem == "manipulator" else ca.vertcat(m_hat, k_hat)]
+    estimate = estimate if robust.estimation else []
     return ca.Function(
         f"{fb.name()}_fmu",
         sym,
         [*head, *estimate],
         fb.name_in(),
-        [*fb.name_out()[:-1], *(["estimated_m"] if estimate else [])],
+        [*fb.name_out()[:-1], *(["estimates"] if estimate else [])],
         OPTIONS,
     )
 
@@ -215,7 +218,8 @@ def controller_dependencies(
     problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
 ) -> dict[str, list[set[int]]]:
     """Rows: the controller outputs in order (u, V, W, position_error, [rTn],
-    [estimated_m]), then, with ``robust``, the derivatives xi'; for each, the entries
+    [estimated_m, problem 2 estimated_k]), then, with ``robust``, the derivatives xi';
+    for each, the entries
     of x, jet, gains, params, reference (and xi, robust_gains) it depends on."""
     ref = reference_jet_function(problem)
     fb = controller_feedback(problem, laws, cascade, robust)

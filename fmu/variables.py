@@ -358,7 +358,8 @@ def controller_layout(
     robust: RobustLayout | None = None,
 ) -> Layout:
     """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
-    rTn (and with the estimate, estimated_m); with ``robust`` the states xi and their
+    rTn (and with the estimate, estimated_m, problem 2 also estimated_k); with
+    ``robust`` the states xi and their
     derivatives; parameters: constants, gains, reference family, (problem 2)
     min_alignment, the robust gains; Boolean parameter use_external_reference."""
     prob = check_system(problem)
@@ -424,6 +425,16 @@ def controller_layout(
             ),
             "RL_VR_ESTIMATED_M",
         )
+        if problem == "slung":  # the next value reference: the feedback writes both
+            lay.add(
+                Variable(
+                    "estimated_k",
+                    "output",
+                    "the offset of the tracked point p - k r the controller uses now, "
+                    "k_hat = jxy_hat / (l m_hat) (its estimate)",
+                    unit="m",
+                )
+            )
     else:
         lay.offsets["RL_VR_ESTIMATED_M"] = -1
     lay.offsets["RL_N_OUTPUTS"] = len(lay.reals) - lay.offsets["RL_VR_OUTPUTS"]

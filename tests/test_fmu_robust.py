@@ -251,3 +251,32 @@ def test_slung_model_exchange_loop_matches_the_drake_run():
     print(f"\n[robust slung ME] max |x - x_Drake| = {dev:.3g}, tail max differs by {diff:.3g}")
     assert dev < 1e-5
     assert diff < 2e-9
+
+
+def test_slung_estimates_are_outputs_with_their_derivatives():
+    """Problem 2's controller FMU outputs both estimates the controller uses: at
+    random states a, kappa, estimated_m = a (m_c + M) - M and estimated_k = kappa k_c
+    with k_c = jxy_c / (l m_c) (by hand, from the scenario's controller_model), and
+    the directional derivatives d estimated_k / d (a, kappa) = (0, k_c) (measured
+    exact to 1e-17)."""
+    data = scenario("paper_slung_robust")
+    sc = load_scenario(data)
+    controller = built_fmu(data, "controller")
+    md = read_model_description(str(controller))
+    order = [v.variable.name for v in md.derivatives]
+    i_a, i_kappa = order.index("der(xi.a)"), order.index("der(xi.kappa)")
+    c_p = sc.controller_params
+    k_c = c_p.jxy / (c_p.l * c_p.m)
+    rng = np.random.default_rng(11)
+    with _me_instance(controller) as c:
+        c.set_time(0.7)
+        c.set("x", sc.x0)
+        for _ in range(3):
+            xi = sc.xi0()
+            xi[i_a], xi[i_kappa] = rng.uniform(0.95, 1.05), rng.uniform(0.8, 1.2)
+            c.set_states(xi)
+            m_hat = xi[i_a] * (c_p.m + c_p.M) - c_p.M
+            assert abs(float(c.get("estimated_m")[0]) - m_hat) < 1e-15
+            assert abs(float(c.get("estimated_k")[0]) - xi[i_kappa] * k_c) < 1e-16
+            J = c.jacobian(["estimated_k"], ["xi"])
+            assert abs(J[0, i_kappa] - k_c) < 1e-15 and abs(J[0, i_a]) < 1e-15

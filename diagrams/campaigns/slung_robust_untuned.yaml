@@ -3,8 +3,9 @@
 # transverse inertia jxy 0.5x-1.5x (jzz kept at the figures' 0.8x) and the believed
 # UAV mass 0.95x-1.05x, crossed on a grid (6 x 5 x 3 = 90 cases). The robust gains were tuned on the
 # figures' mismatch alone (m x 0.9, j x 0.8, UAV mass right). Success: the robust
-# targets over the last 2 s, 3.5 mm for the tracked point p - jxy/(l m) r e3
-# and the estimated rod mass within 2 % of the truth (0.3 kg).
+# targets over the last 2 s, 3.5 mm for the tracked point p - jxy/(l m) r e3,
+# the estimated rod mass within 2 % of the truth (0.3 kg) and the estimated offset
+# jxy/(l m) within 2 % of the truth (0.007 / (0.9 * 0.3) = 0.025926 m).
 name: slung_robust_untuned
 description: >-
   Robust controller (problem 2, integral and estimation) with believed rod mass
@@ -19,3 +20,4 @@ vary:
 success:
   position_error_tail_max_m: {max: 0.0035}
   estimated_m: {min: 0.294, max: 0.306}
+  estimated_k: {min: 0.025407, max: 0.026444}

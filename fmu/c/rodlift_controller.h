@@ -15,9 +15,10 @@
  *
  * With the robust controller (RL_N_STATES > 0) the feedback is
  * robust_feedback_function with the state xi and the robust gains as two more
- * inputs and xi' (and, with the estimate, estimated_m) as more outputs:
+ * inputs and xi' (and, with the estimate, estimated_m and in problem 2 estimated_k,
+ * consecutive value references) as more outputs:
  *   RL_FN_FB(x, jet, gains, params, xi, robust_gains) -> (u, V, W, position_error, rTn,
- *                                                       xi'[, estimated_m])
+ *                                                       xi'[, estimated_m[, estimated_k]])
  * Model Exchange: xi are continuous states, xi' their derivatives. Co-Simulation:
  * doStep integrates xi by classical Runge-Kutta 4 with x held over the step and the
  * reference at each stage's time, in n = max(1, ceil(h / max_step - 1e-6)) substeps.
@@ -27,7 +28,7 @@
 
 #if RL_N_STATES > 0
 #define RL_ROBUST 1
-#define RL_N_FB_OUT (RL_N_U + 7) /* u, V, W, position_error, rTn, estimated_m */
+#define RL_N_FB_OUT (RL_N_U + 8) /* u, V, W, position_error, rTn, estimates (2) */
 #define RL_MAX_SUBSTEPS 100000000.0
 #else
 #define RL_ROBUST 0
@@ -73,7 +74,7 @@ static const double *rl_controller_jet_at(RLInstance *c, double t, double *buf) 
 }
 
 /* The feedback at time t with controller state xi (robust; ignored otherwise):
- * out = (u, V, W, position_error, rTn, estimated_m) at the offsets of the variable
+ * out = (u, V, W, position_error, rTn, the estimates) at the offsets of the variable
  * table when out is the value array, xidot the state's rate; 0 on success. */
 static int rl_controller_call(RLInstance *c, double t, const double *xi, double *u, double *V,
                               double *W, double *pe, double *rtn, double *xidot, double *m_hat) {

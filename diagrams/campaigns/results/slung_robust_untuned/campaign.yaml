@@ -70,6 +70,9 @@ success:
   estimated_m:
     min: 0.294
     max: 0.306
+  estimated_k:
+    min: 0.025407
+    max: 0.026444
 total_cases: 90
 versions:
   python: 3.11.7
