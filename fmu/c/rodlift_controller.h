@@ -29,7 +29,6 @@
 #if RL_N_STATES > 0
 #define RL_ROBUST 1
 #define RL_N_FB_OUT (RL_N_U + 8) /* u, V, W, position_error, rTn, estimates (2) */
-#define RL_MAX_SUBSTEPS 100000000.0
 #else
 #define RL_ROBUST 0
 #define RL_N_FB_OUT 0
@@ -174,32 +173,17 @@ static int rl_controller_rate(RLInstance *c, double t, const double *xi, double 
 }
 
 static int rl_model_step(RLInstance *c, double t, double h) {
-    double *xi = c->scratch + 2 * RL_N_JET + RL_N_FB_OUT, *xt = xi + RL_N_STATES,
-           *k1 = xt + RL_N_STATES, *k2 = k1 + RL_N_STATES, *k3 = k2 + RL_N_STATES,
-           *k4 = k3 + RL_N_STATES;
-    double ratio = h / c->d.r[RL_VR_MAX_STEP], dt, ts;
-    long n, s;
+    double *xi = c->scratch + 2 * RL_N_JET + RL_N_FB_OUT, *work = xi + RL_N_STATES, dt;
+    long n = rl_substeps(c, h, c->d.r[RL_VR_MAX_STEP]), s;
     int i;
-    if (!(ratio < RL_MAX_SUBSTEPS)) {
-        rl_error(c, "doStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
-                 h, c->d.r[RL_VR_MAX_STEP]);
-        return 1;
-    }
-    n = (long)ceil(ratio - 1e-6);
-    if (n < 1) n = 1;
+    if (n == 0) return 1;
     dt = h / (double)n;
     memcpy(xi, c->d.r + RL_VR_STATES, RL_N_STATES * sizeof(double));
     for (s = 0; s < n; ++s) {
-        ts = t + (double)s * dt;
-        if (rl_controller_rate(c, ts, xi, k1) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + 0.5 * dt * k1[i];
-        if (rl_controller_rate(c, ts + 0.5 * dt, xt, k2) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + 0.5 * dt * k2[i];
-        if (rl_controller_rate(c, ts + 0.5 * dt, xt, k3) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) xt[i] = xi[i] + dt * k3[i];
-        if (rl_controller_rate(c, ts + dt, xt, k4) != 0) goto fail;
+        if (rl_rk4_substep(c, rl_controller_rate, t + (double)s * dt, dt, xi, RL_N_STATES,
+                           work) != 0)
+            goto fail;
         for (i = 0; i < RL_N_STATES; ++i) {
-            xi[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
             if (!rl_finite(xi[i])) {
                 rl_error(c, "doStep: the controller state %s became non-finite in the step "
                             "from t = %g (substep %ld of %ld)",

@@ -242,6 +242,44 @@ static void rl_model_teardown(RLInstance *c) {
     c->sens = NULL;
 }
 
+/* ------------------------------------------------------- fixed-step integration */
+
+#define RL_MAX_SUBSTEPS 100000000.0
+
+/* the rate y' = f(t, y) of a component's integrated state */
+typedef int (*RLRate)(RLInstance *c, double t, const double *y, double *ydot);
+
+/* The number of equal substeps of doStep's step h, each at most integrator.max_step
+ * (max_step): n = max(1, ceil(h / max_step - 1e-6)); 0 (logged) if more than 1e8. */
+static long rl_substeps(RLInstance *c, double h, double max_step) {
+    double ratio = h / max_step;
+    long n;
+    if (!(ratio < RL_MAX_SUBSTEPS)) {
+        rl_error(c, "doStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
+                 h, max_step);
+        return 0;
+    }
+    n = (long)ceil(ratio - 1e-6);
+    return n < 1 ? 1 : n;
+}
+
+/* One classical Runge-Kutta 4 substep of y' = rate(t, y) from t over dt, in place on
+ * the n numbers y; work holds 5 n doubles. 0 on success, 1 if a rate failed. */
+static int rl_rk4_substep(RLInstance *c, RLRate rate, double t, double dt, double *y, int n,
+                          double *work) {
+    double *yt = work, *k1 = yt + n, *k2 = k1 + n, *k3 = k2 + n, *k4 = k3 + n;
+    int i;
+    if (rate(c, t, y, k1) != 0) return 1;
+    for (i = 0; i < n; ++i) yt[i] = y[i] + 0.5 * dt * k1[i];
+    if (rate(c, t + 0.5 * dt, yt, k2) != 0) return 1;
+    for (i = 0; i < n; ++i) yt[i] = y[i] + 0.5 * dt * k2[i];
+    if (rate(c, t + 0.5 * dt, yt, k3) != 0) return 1;
+    for (i = 0; i < n; ++i) yt[i] = y[i] + dt * k3[i];
+    if (rate(c, t + dt, yt, k4) != 0) return 1;
+    for (i = 0; i < n; ++i) y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    return 0;
+}
+
 /* ------------------------------------------------------------ the component */
 
 #if defined(RL_COMPONENT_CONTROLLER)

@@ -20,7 +20,6 @@
  * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
-#define RL_MAX_SUBSTEPS 100000000.0
 
 static int rl_model_setup(RLInstance *c) {
     RLWork need = {6, 3, 0, 0};
@@ -109,32 +108,23 @@ static void rl_plant_normalise(double *q) {
     for (k = 0; k < 4; ++k) q[k] /= n;
 }
 
+/* z' with u held over the step (the rate of rl_rk4_substep) */
+static int rl_plant_rate(RLInstance *c, double t, const double *z, double *zdot) {
+    (void)t;
+    return rl_plant_zdot(c, z, zdot);
+}
+
 static int rl_model_step(RLInstance *c, double t, double h) {
-    double *z = c->scratch, *zt = z + RL_N_STATES, *k1 = zt + RL_N_STATES, *k2 = k1 + RL_N_STATES,
-           *k3 = k2 + RL_N_STATES, *k4 = k3 + RL_N_STATES;
-    double ratio = h / c->d.r[RL_VR_MAX_STEP], dt;
-    long n, s;
+    double *z = c->scratch, *work = z + RL_N_STATES, dt;
+    long n = rl_substeps(c, h, c->d.r[RL_VR_MAX_STEP]), s;
     int i;
-    if (!(ratio < RL_MAX_SUBSTEPS)) {
-        rl_error(c, "doStep: step %g needs more than 1e8 substeps of integrator.max_step = %g",
-                 h, c->d.r[RL_VR_MAX_STEP]);
-        return 1;
-    }
-    n = (long)ceil(ratio - 1e-6);
-    if (n < 1) n = 1;
+    if (n == 0) return 1;
     dt = h / (double)n;
     memcpy(z, c->d.r + RL_VR_STATES, RL_N_STATES * sizeof(double));
     if (!rl_plant_quaternions_ok(c, z)) return 1;
     for (s = 0; s < n; ++s) {
-        if (rl_plant_zdot(c, z, k1) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + 0.5 * dt * k1[i];
-        if (rl_plant_zdot(c, zt, k2) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + 0.5 * dt * k2[i];
-        if (rl_plant_zdot(c, zt, k3) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i) zt[i] = z[i] + dt * k3[i];
-        if (rl_plant_zdot(c, zt, k4) != 0) goto fail;
-        for (i = 0; i < RL_N_STATES; ++i)
-            z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        if (rl_rk4_substep(c, rl_plant_rate, t + (double)s * dt, dt, z, RL_N_STATES, work) != 0)
+            goto fail;
         for (i = 0; i < RL_N_STATES; ++i) {
             if (!rl_finite(z[i])) {
                 rl_error(c, "doStep: the state %s became non-finite in the step from t = %g "
