@@ -97,3 +97,74 @@ def test_the_filtered_regression_holds_along_a_run_and_the_estimate_converges():
     assert worst < 1e-12
     assert abs(k_hat[0] / k_true - 0.8889) < 1e-3  # the prior: jxy_c / (l m_c)
     assert abs(k_hat[-1] / k_true - 1.0) < 2e-5
+
+
+@pytest.mark.slow
+def test_W_is_dV_dt_with_the_offset_estimate_moving():
+    """The logged W is the exact dV/dt of the closed loop whose plant has the
+    controller's a priori constants, also while the offset's estimate moves (the laws
+    take it as frozen; W keeps its rate). Here the plant is the a priori one and the
+    estimate starts 5 % off it, so kappa moves: the loop s = (z, xi) integrated by
+    SciPy (DOP853, rtol 1e-12), V and W evaluated on the samples, central differences
+    of V against W: the difference is the stencil's own O(h^2) error (measured at
+    most 4.1e-3 at h = 1 ms and 1.2e-3 at 0.5 ms, at W's sharpest turn, t = 0.97 s;
+    median 6.2e-6 and 1.6e-6), so it falls about four-fold when h halves."""
+    import casadi as ca
+    from scipy.integrate import solve_ivp
+
+    from rodlift_drake.model.embedding import state_to_internal
+    from rodlift_drake.model.functions import (
+        check_laws,
+        closed_loop_function,
+        controller_function,
+        plant_functions,
+        transform_functions,
+    )
+    from rodlift_drake.model.robust import current_constants
+
+    sc = load_scenario(DIAGRAMS / "paper_slung_robust.yaml")
+    spec, prior = sc.robust, sc.controller_params
+    laws = check_laws("slung", sc.laws)
+    loop = closed_loop_function("slung", laws, sc.cascade, jet_input=True, robust=spec)
+    law = controller_function("slung", laws, sc.cascade, ("V", "W"), spec)
+    f = transform_functions("slung")["f"]
+    x_of_z = plant_functions("slung")["x_of_z"]
+    n_xi = len(sc.xi0())
+    xi_sym = ca.SX.sym("xi", n_xi)
+    constants = current_constants("slung", spec, xi_sym, ca.DM(prior.vector()))
+    used = ca.Function("used", [xi_sym], [constants])
+    layout = state_layout("slung", spec)
+    xi0 = sc.xi0()
+    xi0[layout["kappa"][0]] = 1.05
+    s0 = np.concatenate([state_to_internal(sc.x0, prior.l), xi0])
+    nz = s0.size - n_xi
+    args = (sc.gains, prior.vector(), prior.vector(), sc.robust_gains)
+
+    def rate(t, s):
+        jet = sc.reference.jet_vector("slung", t)
+        return np.ravel(loop(s, jet, *args))
+
+    def worst_difference(h: float) -> tuple[float, float]:
+        times = np.arange(0.0, 2.0 + 1e-9, h)
+        sol = solve_ivp(rate, (0.0, 2.0), s0, t_eval=times, method="DOP853", rtol=1e-12, atol=1e-13)
+        assert sol.success
+        V, W, kappa = [], [], []
+        for t, s in zip(sol.t, sol.y.T, strict=True):
+            xi = s[nz:]
+            y = f(x_of_z(s[:nz], prior.vector()), used(xi))
+            jet = sc.reference.jet_vector("slung", t)
+            out = law(y, jet, sc.gains, prior.vector(), xi, sc.robust_gains)
+            V.append(float(out[0]))
+            W.append(float(out[1]))
+            kappa.append(xi[layout["kappa"][0]])
+        V, W = np.array(V), np.array(W)
+        dV = (V[2:] - V[:-2]) / (2 * h)
+        err = np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))
+        return float(err.max()), float(np.ptp(kappa))
+
+    coarse, moved = worst_difference(1e-3)
+    fine, _ = worst_difference(5e-4)
+    print(f"\n[W, offset estimate moving] |dV/dt - W| {coarse:.3g} (h 1 ms), {fine:.3g} (0.5 ms)")
+    assert moved > 1e-3  # kappa did move
+    assert fine < 3e-3
+    assert coarse / fine > 3.0  # the differences' O(h^2) error, not a wrong W
