@@ -29,7 +29,6 @@ from rodlift_drake.model.robust import (
     OFF,
     RobustSpec,
     apriori_rates,
-    moving_rates,
     robust_parts,
     stack_rates,
 )
@@ -224,13 +223,11 @@ def controller(
     # the coordinates. k_hat does (p_c moves along r), and its motion would drag w',
     # then the UAV torque, into the laws' own derivatives: they take k_hat as frozen
     # (the exact closed loop below, and W, keep its rate).
-    motion: dict[str, ca.SX] = {}
     if parts.offset is not None:
         flow = flow.with_rates(kappa=ca.SX.zeros(1))
 
-    def rates_given_thrust(U_tp: ca.SX, a_rate: ca.SX | None) -> dict[str, ca.SX]:
-        rates = transformed_rates(y, ph, U_tp=U_tp)
-        return rates if a_rate is None else moving_rates(rates, motion, a_rate)
+    def rates_given_thrust(U_tp: ca.SX, _a_rate: ca.SX | None) -> dict[str, ca.SX]:
+        return transformed_rates(y, ph, U_tp=U_tp)
 
     tp = thrust_propelled(
         flow,
