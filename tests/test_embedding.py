@@ -136,19 +136,39 @@ def test_reflection_is_refused(name, block):
         state_to_internal(x, L)
 
 
+def lever_state(reach: float) -> np.ndarray:
+    """A state whose rod points along -e1 and turns at omega = e2: the rod's centre
+    p = (reach, 0, 0) and velocity v = (0, 0, -reach) put the UAV at
+    P = (reach - l, 0, 0) with V = (0, 0, l - reach), so |p| > |P| and |v| > |V|."""
+    r = RotationMatrix.MakeYRotation(-np.pi / 2).matrix()
+    p, v, omega = np.array([reach, 0, 0]), np.array([0, 0, -reach]), np.array([0.0, 1.0, 0.0])
+    P, V = p + L * r @ E3, v + L * r @ skew(omega) @ E3
+    return np.concatenate([p, r.ravel(), P, np.eye(3).ravel(), v, omega, V, np.zeros(3)])
+
+
 @pytest.mark.parametrize(
     "block,what",
-    [(slice(12, 15), "joint constraint P = p"), (slice(24, 27), "joint velocity constraint V = v")],
+    [(slice(12, 15), "joint constraint P = p"), (slice(30, 33), "joint velocity constraint V = v")],
+    ids=["P", "V"],
 )
-def test_joint_constraint_thresholds(block, what):
-    """Route: P (or V) moved 10x below and above the documented tolerance."""
-    x = constrained_state(np.random.default_rng(8))
-    for scale, accepted in ((0.1, True), (10.0, False)):
+@pytest.mark.parametrize(
+    "reach,below,above",
+    [(5.0, 0.5, 1.05), (1.8, 0.8, 1.2)],
+    ids=["far", "near"],
+)
+def test_joint_constraint_thresholds(block, what, reach, below, above):
+    """Route: P (or V) moved just below and just above the documented tolerance
+    1e-6 max(1, |P|) (or |V|), with |P| = 4.5 m and |p| = 5 m (far: the threshold
+    scales with |P|, not |p|), and with |P| = 1.3 m (near: the scale is max(1, |P|),
+    not more), the constraints as built here (3), (7) (l = 0.5 m)."""
+    x = lever_state(reach)
+    assert np.isfinite(state_to_internal(x, L)).all()
+    size = max(1.0, float(np.linalg.norm(x[block])))
+    for scale, accepted in ((below, True), (above, False)):
         bad = x.copy()
-        size = max(1.0, float(np.linalg.norm(x[block])))
         bad[block.start] += scale * CONSTRAINT_TOLERANCE * size
         if accepted:
             assert np.isfinite(state_to_internal(bad, L)).all()
         else:
-            with pytest.raises(StateError, match=what):
+            with pytest.raises(StateError, match=f"^state violates the {what}"):
                 state_to_internal(bad, L)

@@ -263,3 +263,18 @@ def test_facade_accepts_lists_and_both_input_sizes():
     u4 = [(params.m + params.M) * params.g, 0.0, 0.0, 0.0]
     np.testing.assert_allclose(vector_field(x, u4, params), vector_field(x, u4 + [0.0] * 3, params))
     np.testing.assert_allclose(tension(x, u4, params), tension(x, u4 + [0.0] * 3, params))
+
+
+def test_an_input_of_the_wrong_length_is_named():
+    """The plant takes u of 7 entries (problem 1) or 4 (problem 2, tau_m = 0) (15):
+    any other length is refused with its length (route: the layouts written out here)."""
+    import casadi as ca
+
+    from rodlift_drake.model import plant
+
+    x, pv = ca.SX.sym("x", 36), ca.SX.sym("pv", 9)
+    for n in (7, 4):
+        assert plant.tension(x, ca.SX.sym("u", n), pv).shape == (3, 1)
+    wrong = r"^u must have 7 \(manipulator\) or 4 \(slung\) entries, got 5$"
+    with pytest.raises(ValueError, match=wrong):
+        plant.tension(x, ca.SX.sym("u", 5), pv)
