@@ -81,11 +81,11 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
         if "estimation" in robust:
             assert abs(entry["estimated_m"] - summary["plant_params"]["m"]) < 3e-14
             assert abs(state["z_p_z"]) < 1e-13
+        else:
+            assert abs(state["z_p_z"] - hover_integral(summary)) < 3e-14
         if problem == "slung" and "estimation" in robust:
             assert abs(state["kappa"] - 1.0) < 1e-13
             assert max(abs(state[f"zeta_{c}"]) + abs(state[f"zeta_w_{c}"]) for c in "xyz") < 1e-13
-        else:
-            assert abs(state["z_p_z"] - hover_integral(summary)) < 3e-14
         check = entry["y_tangent_check"]
         assert check["eigenvalue_difference"] < 5e-13 and check["tangency_error"] < 3e-15
         assert entry["invariance_error"] < 1e-14 and entry["kernel_error"] < 1e-15
