@@ -256,7 +256,7 @@ def test_mismatch_moves_the_equilibrium_and_keeps_the_verdict(problem):
     "problem,gains",
     [
         ("manipulator", {"position": {"kp": -1.5}}),
-        ("slung", {"rod_axis": {"kd": -1.0}}),
+        pytest.param("slung", {"rod_axis": {"kd": -1.0}}, marks=pytest.mark.slow),  # 7 s
     ],
 )
 def test_a_negative_gain_makes_plus_plus_unstable(problem, gains):

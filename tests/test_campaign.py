@@ -331,6 +331,7 @@ def check_resume(out: Path, campaign: Path, total: int) -> None:
     assert len(rows(out)) == total
 
 
+@pytest.mark.slow  # 7 s
 def test_sigkill_midway_then_resume_redoes_no_finished_case(tmp_path):
     """A serial sweep killed with SIGKILL after its second batch: the same campaign
     resumes, runs exactly the missing cases, and every case has one row."""

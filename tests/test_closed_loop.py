@@ -87,7 +87,11 @@ def compare_with_shipped(name: str, summary: dict, nominal: bool) -> dict[str, f
         ("manipulator", {}),
         ("slung", {}),
         ("manipulator", {"uav_attitude": "pd"}),
-        ("slung", {"uav_attitude": "backstepping", "rod_axis": "backstepping"}),
+        pytest.param(  # 8 s
+            "slung",
+            {"uav_attitude": "backstepping", "rod_axis": "backstepping"},
+            marks=pytest.mark.slow,
+        ),
     ],
 )
 def test_W_is_dV_dt_along_the_simulated_closed_loop(problem, laws):
@@ -121,7 +125,7 @@ W_FD_TOL = {
 
 @pytest.mark.parametrize(
     "name",
-    ["paper_manipulator_nominal", "paper_slung_nominal"],
+    ["paper_manipulator_nominal", pytest.param("paper_slung_nominal", marks=pytest.mark.slow)],
 )
 def test_nominal_paper_scenario_matches_the_shipped_results(name, capsys):
     """The nominal paper scenario converges to the round-off floor and reproduces the

@@ -230,6 +230,7 @@ def test_closed_loop_co_simulation_own_master(fmus, drake):
     assert dev <= C_TOL_GS * 1e-3
 
 
+@pytest.mark.slow  # 7 s
 def test_ecos_cannot_run_fmi3_arrays_but_runs_fmi3_scalars(fmus):
     ok, what = ecos_available()
     require_tool(ok, what)

@@ -158,6 +158,7 @@ def test_fused_guards_and_failures():
         simulate(sc)
 
 
+@pytest.mark.slow  # 7 s
 def test_native_cache_is_safe_under_two_concurrent_processes(tmp_path):
     """Two processes on an empty cache at once: one library is built, both load it
     and get the same bits."""
