@@ -28,8 +28,8 @@ from rodlift_drake.model.functions import (
     reference_jet_function,
     robust_feedback_function,
 )
+from rodlift_drake.model.plant import PhysicalConstants
 from rodlift_drake.model.robust import OFF, RobustSpec
-from rodlift_drake.params import FIELDS
 
 
 def renamed(function: ca.Function, name: str) -> ca.Function:
@@ -99,9 +99,8 @@ def controller_feedback(
     fb = robust_feedback_function(problem, key, cascade, robust)
     sym = fb.sx_in()
     *head, used = fb.call(sym)
-    m_hat = used[FIELDS.index("m")]
-    k_hat = used[FIELDS.index("jxy")] / (used[FIELDS.index("l")] * m_hat)
-    estimate = [m_hat if problem == "manipulator" else ca.vertcat(m_hat, k_hat)]
+    now = PhysicalConstants.of(used)
+    estimate = [now.m if problem == "manipulator" else ca.vertcat(now.m, now.k)]
     estimate = estimate if robust.estimation else []
     return ca.Function(
         f"{fb.name()}_fmu",

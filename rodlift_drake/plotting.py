@@ -112,6 +112,7 @@ def plot_result(result: SimulationResult, path: str | Path) -> None:
 
 
 def _robust_panels(fig, result: SimulationResult) -> None:
+    from rodlift_drake.model.plant import flat_output_offset
     from rodlift_drake.model.robust import state_labels
 
     sc, t, logs = result.scenario, result.times, result.logs
@@ -121,7 +122,7 @@ def _robust_panels(fig, result: SimulationResult) -> None:
         ax.plot(t, logs["estimated_m"][0] / true.m, label=r"$\hat m / m$", color="tab:purple")
         ax.axhline(prior.m / true.m, ls=":", color="tab:purple", alpha=0.6, label="prior $m_c/m$")
         if "estimated_k" in logs:  # problem 2's offset k = jxy/(l m)
-            k, k_c = (c.jxy / (c.l * c.m) for c in (true, prior))
+            k, k_c = (flat_output_offset(c.m, c.jxy, c.l) for c in (true, prior))
             ax.plot(t, logs["estimated_k"][0] / k, label=r"$\hat k / k$", color="tab:cyan")
             ax.axhline(k_c / k, ls=":", color="tab:cyan", alpha=0.6, label="prior $k_c/k$")
         ax.axhline(1.0, ls="--", color="k", alpha=0.6, label="truth")

@@ -24,6 +24,7 @@ from rodlift_drake.errors import RodliftError, ScenarioError
 from rodlift_drake.model.embedding import hover_state, state_to_internal
 from rodlift_drake.model.functions import flatness_function, transform_functions
 from rodlift_drake.model.gains import LAWS, LOOP_FIELDS, gains_vector, paper_gains, paper_laws
+from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.robust import OFF, ROBUST_FIELDS, ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import initial_state as robust_initial_state
 from rodlift_drake.params import UNITS, Params, paper
@@ -103,7 +104,7 @@ def _mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
 
 def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
     c = ctx["controller_model"]
-    k = c["jxy"] / (c["l"] * c["m"])
+    k = flat_output_offset(c["m"], c["jxy"], c["l"])
     return [0.25 * k, 4.0 * k]
 
 
@@ -760,7 +761,7 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
             f"0 < m_min < controller_model.m = {controller.m:g} < m_max"
         )
     k_min, k_max = estimation["offset_bounds"]
-    k_c = controller.jxy / (controller.l * controller.m)
+    k_c = flat_output_offset(controller.m, controller.jxy, controller.l)
     if estimation["enabled"] and not 0 < k_min < k_c < k_max:
         raise ScenarioError(
             f"robust.estimation.offset_bounds = [{k_min:g}, {k_max:g}] m must satisfy "

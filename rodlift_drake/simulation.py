@@ -28,6 +28,7 @@ from rodlift_drake.errors import InvalidInput, ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
 from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
 from rodlift_drake.model.native import compiled
+from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.robust import OFF, RobustSpec
 from rodlift_drake.model.robust import state_labels as robust_state_labels
 from rodlift_drake.outputs import check_output_directory, output_directory
@@ -133,7 +134,7 @@ def derived_logs(
     if sc.robust.estimation:
         logs["estimated_m"] = used[0:1]
     if "estimated_k" in estimate_names(sc.problem, sc.robust):
-        logs["estimated_k"] = used[2:3] / (used[7:8] * used[0:1])  # jxy / (l m)
+        logs["estimated_k"] = flat_output_offset(used[0:1], used[2:3], used[7:8])
     return logs
 
 

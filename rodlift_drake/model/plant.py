@@ -29,6 +29,12 @@ STATE_SLICES = {
 INPUT_SIZES = {"manipulator": 7, "slung": 4}
 
 
+def flat_output_offset(m, jxy, l):  # noqa: E741
+    """k = jxy / (l m), the offset of problem 2's flat output p - k r (Remark 7), for
+    symbols, numbers or arrays of them."""
+    return jxy / (l * m)
+
+
 @dataclass(frozen=True)
 class PhysicalConstants:
     """Symbolic view of the parameter vector (layout ``rodlift_drake.params.FIELDS``)."""
@@ -58,7 +64,7 @@ class PhysicalConstants:
     @property
     def k(self) -> ca.SX:
         """k = jxy / (l m), offset of the flat output of problem 2 (Remark 7)."""
-        return self.jxy / (self.l * self.m)
+        return flat_output_offset(self.m, self.jxy, self.l)
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from rodlift_drake.model.laws import Estimator, Integral, OffsetEstimator
+from rodlift_drake.model.plant import PhysicalConstants
 
 #: Layout of the robust gain vector (its own input of the robust controller).
 ROBUST_FIELDS = (
@@ -127,10 +128,10 @@ class RobustSymbols:
 def estimated_constants(pc: ca.SX, a: ca.SX, problem: str, kappa: ca.SX | float = 1.0) -> ca.SX:
     """The controller's constants with m_hat = a (m_c + M) - M (problem 2 also
     jxy_hat = k_hat l m_hat, so that its offset jxy/(l m) is k_hat = k_c kappa)."""
-    m_c, M, jxy_c, l = pc[0], pc[1], pc[2], pc[7]  # noqa: E741
-    m_hat = a * (m_c + M) - M
-    jxy = jxy_c / (l * m_c) * kappa * l * m_hat if problem == "slung" else jxy_c
-    return ca.vertcat(m_hat, M, jxy, pc[3:])
+    prior = PhysicalConstants.of(pc)
+    m_hat = a * (prior.m + prior.M) - prior.M
+    jxy = prior.k * kappa * prior.l * m_hat if problem == "slung" else prior.jxy
+    return ca.vertcat(m_hat, prior.M, jxy, pc[3:])
 
 
 def estimator_of(a: ca.SX, k: RobustSymbols, pc: ca.SX) -> Estimator:
@@ -145,12 +146,11 @@ def estimator_of(a: ca.SX, k: RobustSymbols, pc: ca.SX) -> Estimator:
 
 
 def offset_estimator_of(blocks: dict, k: RobustSymbols, pc: ca.SX) -> OffsetEstimator:
-    m_c, jxy_c, l = pc[0], pc[2], pc[7]  # noqa: E741
     return OffsetEstimator(
         kappa=blocks["kappa"],
         zeta=blocks["zeta"],
         zeta_w=blocks["zeta_w"],
-        prior=jxy_c / (l * m_c),
+        prior=PhysicalConstants.of(pc).k,
         gamma=k.estimation_offset_gamma,
         sigma=k.estimation_offset_sigma,
         filter=k.estimation_offset_filter,
