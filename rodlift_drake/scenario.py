@@ -40,6 +40,7 @@ from rodlift_drake.scenario_schema import (
     SCHEMA,
 )
 from rodlift_drake.schema import load_yaml, plain_data, resolve_section
+from rodlift_drake.waypoints import waypoint_reference
 
 # --- the validated scenario -------------------------------------------------------
 
@@ -162,7 +163,9 @@ def _params(section: str, values: dict[str, Any]) -> Params:
         raise ScenarioError(f"{section}: {exc}") from exc
 
 
-def _reference(data: dict[str, Any]) -> Reference:
+def _reference(data: dict[str, Any], problem: str) -> Reference:
+    if data["type"] == "waypoints":  # its errors name reference.points.<i>.<key>
+        return waypoint_reference(problem, data["points"], data["ends"], where="reference")
     args = {k: v for k, v in data.items() if k != "type"}
     try:
         if data["type"] == "hover":
@@ -345,7 +348,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         res["reference"] = reference_object
         reference = reference_object
     else:
-        reference = _reference(res["reference"])
+        reference = _reference(res["reference"], res["problem"])
     _check_consistency(raw, res, reference)
     problem = res["problem"]
     plant_params = _params("plant", res["plant"])

@@ -18,6 +18,7 @@ from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.params import UNITS, paper
 from rodlift_drake.reference import PAPER_TILT_DEG
 from rodlift_drake.schema import Field, Optional, Section, Switch, Variant
+from rodlift_drake.waypoints import ENDS as WAYPOINT_ENDS
 
 PROBLEMS = tuple(PROBLEM_OBJECTS)
 ENGINES = ("diagram", "fused")
@@ -87,6 +88,16 @@ def _accuracy_default(_ctx: dict, siblings: dict) -> float | None:
 
 
 # --- the schema -------------------------------------------------------------------
+
+#: One point of a ``waypoints`` reference.
+_WAYPOINT = Section(
+    {
+        "t": Field("number", None, "time of the point", "s", required=True),
+        "p": Field("vector", None, "p* at t", "m", size=3, required=True),
+        "r": Field("vector", None, "problem 1: r* at t (normalised; optional)", size=3),
+    },
+    "a point of the reference",
+)
 
 _PARAM_DOC = {
     "m": "rod mass",
@@ -279,6 +290,33 @@ SCHEMA = Section(
                         ),
                     },
                     "constant p*, r*",
+                ),
+                "waypoints": Section(
+                    {
+                        "points": Field(
+                            "records",
+                            None,
+                            "the points the curves pass through, at least 2, times strictly "
+                            "increasing: `t` (s) the time, `p` (m) p* there (problem 1: the "
+                            "rod's centre of mass; problem 2: the tracked point), `r` problem 1 "
+                            "only and optional at a point: the rod axis r* there (normalised; "
+                            "non-zero)",
+                            required=True,
+                            item=_WAYPOINT,
+                        ),
+                        "ends": Field(
+                            "choice",
+                            "rest",
+                            "rest: every derivative the problem needs (4; problem 2: 6) is "
+                            "zero at the first and last point and the reference holds still "
+                            "before and after them; free: no end conditions, the reference "
+                            "exists between the first and last time only",
+                            choices=WAYPOINT_ENDS,
+                        ),
+                    },
+                    "minimum-snap splines through the points: "
+                    "p* and the axis curve d (r* = d/|d|) are C^4 (problem 2: p* C^6) and "
+                    "minimise the integrated squared snap",
                 ),
             },
             "paper",

@@ -59,8 +59,9 @@ Default = Any | Callable[[dict[str, Any], dict[str, Any]], Any]
 
 @dataclass(frozen=True)
 class Field:
-    """One key: ``kind`` is "number", "integer", "boolean", "string", "choice" or
-    "vector" (``size`` numbers)."""
+    """One key: ``kind`` is "number", "integer", "boolean", "string", "choice",
+    "vector" (``size`` numbers) or "records" (a list of mappings, each validated
+    against ``item``; the entries' paths are ``key.0``, ``key.1``, ...)."""
 
     kind: str
     default: Default = None
@@ -74,9 +75,12 @@ class Field:
     allow_inf: bool = False
     required: bool = False
     default_doc: str = ""  # for defaults that depend on other keys
+    item: Section | None = None  # kind "records": the keys of each entry
 
     def type_doc(self) -> str:
         """The type as the documentation shows it."""
+        if self.kind == "records":
+            return "list of mappings with keys " + ", ".join(f"`{k}`" for k in self.item.keys)
         if self.kind == "vector":
             return f"list of {self.size} numbers"
         if self.kind == "choice":
@@ -213,6 +217,10 @@ def check_field(path: str, value: Any, spec: Field) -> Any:
             )
         item = Field("number", allow_inf=False)
         return [float(check_number(f"{path}[{i}]", v, item)) for i, v in enumerate(value)]
+    if spec.kind == "records":
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f"{path}: expected a list of mappings, got {_type_name(value)}")
+        return [resolve_section(f"{path}.{i}", v, spec.item, {}) for i, v in enumerate(value)]
     raise AssertionError(f"unknown field kind {spec.kind!r}")
 
 

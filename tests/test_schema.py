@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.problems import problem_of
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.scenario_schema import SCHEMA
 from rodlift_drake.schema import Dotted, reference_rows
@@ -42,6 +43,12 @@ def test_each_documented_key_loads_and_neighbours_are_refused(problem):
             data[section.split(".")[0]] = {"type": variant.removeprefix("type ")}
             if variant == "type full":  # its one key is required
                 data["initial_state"]["x"] = load_scenario(base).x0.tolist()
+            if variant == "type waypoints":  # its points are required
+                axis = {"r": [0.0, 0.0, 1.0]} if problem_of(problem).has_axis_reference else {}
+                data["reference"]["points"] = [
+                    {"t": 0.0, "p": [0.0, 0.0, 0.0], **axis},
+                    {"t": 1.0, "p": [0.1, 0.0, 0.0]},
+                ]
         value = Dotted(load_scenario(data).resolved if variant else base).get(key)
         Dotted(data).set(key, value)
         load_scenario(data)
