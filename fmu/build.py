@@ -50,6 +50,7 @@ from rodlift_fmu.model_description import (
     model_description3,
 )
 from rodlift_fmu.variables import Layout, RobustLayout, controller_layout, plant_layout
+from rodlift_fmu.vehicle import VehicleLayout, jet_order, vehicle_layout
 
 VERSION = "0.2.0"
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -154,16 +155,27 @@ def controller_layout_for(sc: Scenario) -> Layout:
         if sc.robust.any
         else None
     )
+    vehicle = vehicle_layout(sc)
     return controller_layout(
         sc.problem,
         sc.x0,
-        sc.reference.jet_vector(sc.problem, 0.0),
+        _jet0(sc, jet_order(sc.problem, vehicle)),
         sc.controller_params.vector(),
         sc.gains,
         sc.reference.family_vector(),
         sc.min_alignment,
         robust,
+        vehicle,
     )
+
+
+def _jet0(sc: Scenario, order: int) -> np.ndarray:
+    """The reference's jet at t = 0 to ``order`` (the jet inputs' start values)."""
+    if order == problem_of(sc.problem).jet_order:
+        return sc.reference.jet_vector(sc.problem, 0.0)
+    p_jet, r_jet = sc.reference.jets(0.0, order)
+    parts = [p_jet] + ([r_jet] if problem_of(sc.problem).has_axis_reference else [])
+    return np.concatenate([np.asarray(q).reshape(-1) for q in parts])
 
 
 def controller_spec(sc: Scenario) -> FmuSpec:
@@ -177,10 +189,12 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         )
     layout = controller_layout_for(sc)
     robust = sc.robust.any
-    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust)
+    vehicle = vehicle_layout(sc)
+    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust, vehicle)
     outputs, derivatives = layout.names("output"), layout.names("derivative")
-    x_names = layout.names("input")[:36]
-    jet_names = layout.names("input")[36:]
+    inputs = layout.names("input")
+    x_names = inputs[:36]
+    jet_names = [n for n in inputs if n.startswith("jet.")]
     params = [v.name for v in layout.variables if v.role == "parameter"]
     consts, gains, refs = params[:9], params[9:26], params[26:35]
     knowns = {"x": x_names, "jet": jet_names}
@@ -189,6 +203,11 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         knowns["xi"] = layout.names("state")
         every["xi"] = knowns["xi"]
         every["robust_gains"] = [p for p in params if p.startswith("robust.")]
+    if vehicle is not None:
+        every["vehicle"] = [p for p in params if p.startswith("vehicle.")]
+        if vehicle.compensated:
+            knowns["rotor_thrust"] = [n for n in inputs if n.startswith("rotor_thrust_")]
+            every["rotor_thrust"] = knowns["rotor_thrust"]
     row_names = outputs + derivatives
     known_deps = _index_sets(layout, rows, row_names, knowns)
     init_deps = _index_sets(layout, rows, row_names, every)
@@ -201,17 +220,23 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     laws = ", ".join(f"{k} {v}" for k, v in sorted(sc.laws.items()))
     parts = [k for k in ("integral", "estimation") if getattr(sc.robust, k)]
     robust_text = f"; robust: {' and '.join(parts)} (states xi.*)" if parts else ""
+    vehicle_text = (
+        ""
+        if vehicle is None
+        else f"; vehicle {vehicle.kind}: u allocated to rotor_command_1..4"
+        + (" (led by the motor lag's compensation)" if vehicle.compensated else "")
+    )
     desc = (
-        f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}{robust_text}): "
-        "u = ubar_x(v_cl(t, f(x))) (Pereira & Dimarogonas, (20), (37), (66)); scenario "
-        f"{sc.name}"
+        f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}{robust_text}"
+        f"{vehicle_text}): u = ubar_x(v_cl(t, f(x))) (Pereira & Dimarogonas, (20), (37), "
+        f"(66)); scenario {sc.name}"
     )
     return FmuSpec(
         "controller",
         sc,
         layout,
         f"rodlift_controller_{problem}",
-        codegen.model_functions("controller", problem, sc.laws, sc.cascade, sc.robust),
+        codegen.model_functions("controller", problem, sc.laws, sc.cascade, sc.robust, vehicle),
         {
             "outputs": {k: known_deps[k] for k in outputs},
             "derivatives": {k: known_deps[k] for k in derivatives},
@@ -227,32 +252,42 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
         raise InvalidInput(f"plant max_step must be finite and > 0, got {max_step!r}")
     z0 = state_to_internal(sc.x0, sc.plant_params.l)
     ref = sc.reference.family_vector()
-    if ref is not None:
+    vehicle = vehicle_layout(sc)
+    if vehicle is not None:
+        u0 = _vehicle_command0(sc, vehicle)
+    elif ref is not None:
         u0 = codegen.evaluate_controller_u0(
             problem, sc.laws, sc.cascade, sc.x0, ref, sc.gains, sc.controller_params.vector()
         )
     else:
         u0 = np.zeros(problem_of(problem).input_size)
-    layout = plant_layout(problem, z0, u0, sc.plant_params.vector(), max_step)
-    rows = codegen.plant_dependencies(problem)
+    layout = plant_layout(problem, z0, u0, sc.plant_params.vector(), max_step, vehicle)
+    rows = codegen.plant_dependencies(problem, vehicle)
     by_role = {r: layout.names(r) for r in ("output", "input", "state", "derivative")}
-    params = [v.name for v in layout.variables if v.role == "parameter"][:9]
+    params = [v.name for v in layout.variables if v.role == "parameter"]
+    params = [p for p in params if p != "integrator.max_step"]  # the constants (and vehicle.*)
     row_names = by_role["output"] + by_role["derivative"]
     known = _index_sets(layout, rows, row_names, {"z": by_role["state"], "u": by_role["input"]})
     init = _index_sets(
         layout, rows, row_names, {"z": by_role["state"], "u": by_role["input"], "params": params}
     )
+    vehicle_text = (
+        ""
+        if vehicle is None
+        else f"; vehicle {vehicle.kind}: driven by rotor_command_1..4 through the rotor limits"
+        + (" and the motors' first-order lag (states motor.thrust_*)" if vehicle.lagged else "")
+    )
     desc = (
         f"rodlift plant, problem '{problem}': UAV + rod on a ball joint (Pereira & "
-        "Dimarogonas (9b)-(11), (6a)) on the internal state z = (p, q_r, q_R, v, omega, Omega); "
-        f"Co-Simulation: RK4, zero-order-hold input; scenario {sc.name}"
+        "Dimarogonas (9b)-(11), (6a)) on the internal state z = (p, q_r, q_R, v, omega, Omega)"
+        f"{vehicle_text}; Co-Simulation: RK4, zero-order-hold input; scenario {sc.name}"
     )
     return FmuSpec(
         "plant",
         sc,
         layout,
         f"rodlift_plant_{problem}",
-        codegen.model_functions("plant", problem),
+        codegen.model_functions("plant", problem, vehicle=vehicle),
         {
             "outputs": {k: known[k] for k in by_role["output"]},
             "derivatives": {k: known[k] for k in by_role["derivative"]},
@@ -260,6 +295,25 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
         },
         desc,
     )
+
+
+def _vehicle_command0(sc: Scenario, vehicle: VehicleLayout) -> np.ndarray:
+    """The controller FMU's rotor commands (and joint torque) at t = 0 from x0, with the
+    motors at hover (the plant FMU's input start values)."""
+    fb = codegen.controller_feedback(sc.problem, sc.laws, sc.cascade, sc.robust, vehicle)
+    ref = sc.reference.family_vector()
+    if ref is None:
+        raise InvalidInput(
+            "the vehicle's FMUs need the controller's built-in reference (the paper's "
+            "family: reference type paper or hover)"
+        )
+    args = [sc.x0, _jet0(sc, jet_order(sc.problem, vehicle)), sc.gains]
+    args += [sc.controller_params.vector()]
+    args += [sc.xi0(), sc.robust_gains] if sc.robust.any else []
+    args += [np.array(vehicle.values)]
+    args += [np.array(vehicle.thrust0)] if vehicle.compensated else []
+    block = np.asarray(fb(*args)[-1]).reshape(-1)
+    return block[: 4 + (3 if vehicle.joint else 0)]
 
 
 def _tag(spec: FmuSpec) -> str:
@@ -273,6 +327,7 @@ def _tag(spec: FmuSpec) -> str:
         "laws": spec.scenario.laws,
         "cascade": spec.scenario.cascade,
         **({"robust": robust_tag(spec.scenario.robust)} if spec.scenario.robust.any else {}),
+        **({"vehicle": v.tag()} if (v := vehicle_layout(spec.scenario)) is not None else {}),
         "version": VERSION,
         "casadi": ca.__version__,
     }
@@ -342,16 +397,6 @@ def _compile(src: Path, sources: list[tuple[str, str, bool]], target: Path, cc: 
 
 def _object_cache() -> Path:
     return Path(os.environ.get("RODLIFT_CACHE", Path.home() / ".cache" / "rodlift")) / "fmu"
-
-
-def refuse_vehicle(sc: Scenario, command: str) -> None:
-    """The FMUs model the ideal vehicle only so far: a scenario with a ``vehicle``
-    section is refused (rather than exported without its rotors)."""
-    if sc.vehicle is not None:
-        raise InvalidInput(
-            f"{command}: the FMUs do not model the vehicle section yet (rotors, limits, motor "
-            "lag); remove it to export the paper's ideal vehicle"
-        )
 
 
 def _cached_object(command: list[str], source: Path, compiler: str) -> Path:
@@ -550,7 +595,6 @@ def export_fmu(
     if build_dir is not None:
         check_build_dir(build_dir)
     sc = load_scenario(scenario)
-    refuse_vehicle(sc, "export-fmu")
     sc.check_feasibility()
     spec = controller_spec(sc) if component == "controller" else plant_spec(sc, plant_max_step)
     return build_fmu(

@@ -30,6 +30,11 @@ from rodlift_drake.model.functions import (
 from rodlift_drake.model.plant import PhysicalConstants
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.model.vehicle_functions import VEHICLE_OUTPUTS
+from rodlift_fmu.vehicle import VehicleLayout, jet_order
+from rodlift_fmu.vehicle import controller_function as vehicle_controller_function
+from rodlift_fmu.vehicle import plant_model_functions as vehicle_plant_functions
+from rodlift_fmu.vehicle import plant_outputs_function as vehicle_plant_outputs_function
 
 
 def renamed(function: ca.Function, name: str) -> ca.Function:
@@ -86,40 +91,59 @@ def reverse_function(function: ca.Function, name: str, wrt: list[int]) -> ca.Fun
 
 
 def controller_feedback(
-    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
+    problem: str,
+    laws: dict[str, str],
+    cascade: bool,
+    robust: RobustSpec = OFF,
+    vehicle: VehicleLayout | None = None,
 ) -> ca.Function:
     """The feedback the controller FMU compiles: ``feedback_function`` with an external
     jet, (x, jet, gains, params) -> (u, V, W, position_error, rTn); with ``robust``
     ``feedback_function(..., robust=...)`` with (xi, robust_gains) appended to the inputs and
     xi_dot (and, with estimation, the estimates the controller uses now: the rod mass
-    m_hat, and in problem 2 the offset k_hat = jxy_hat / (l m_hat)) to the outputs."""
+    m_hat, and in problem 2 the offset k_hat = jxy_hat / (l m_hat)) to the outputs.
+
+    With a ``vehicle`` (``rodlift_fmu.vehicle``) the feedback is
+    ``vehicle_feedback_function``: the inputs gain the vehicle's parameters (and,
+    compensated, the rotors' thrusts; the jet is then one order higher) and the
+    outputs end with one block (rotor_command (4), tau_m (3, problem 1), saturated)."""
     key = check_laws(problem, laws)
-    if not robust.any:
+    if vehicle is not None:
+        fb = vehicle_controller_function(problem, key, cascade, robust, vehicle)
+    elif not robust.any:
         return feedback_function(problem, key, cascade, jet_input=True)
-    fb = feedback_function(problem, key, cascade, jet_input=True, robust=robust)
+    else:
+        fb = feedback_function(problem, key, cascade, jet_input=True, robust=robust)
     sym = fb.sx_in()
-    *head, used = fb.call(sym)
-    now = PhysicalConstants.of(used)
-    estimate = [ca.vertcat(now.m, now.k) if problem_of(problem).offset_estimate else now.m]
-    estimate = estimate if robust.estimation else []
-    return ca.Function(
-        f"{fb.name()}_fmu",
-        sym,
-        [*head, *estimate],
-        fb.name_in(),
-        [*fb.name_out()[:-1], *(["estimates"] if estimate else [])],
-        OPTIONS,
-    )
+    outs = dict(zip(fb.name_out(), fb.call(sym), strict=True))
+    head = [outs[k] for k in ("u", "V", "W", "position_error", "rTn")]
+    names = ["u", "V", "W", "position_error", "rTn"]
+    if robust.any:
+        head.append(outs["xi_dot"])
+        names.append("xi_dot")
+        if robust.estimation:
+            now = PhysicalConstants.of(outs["params_used"])
+            offset = problem_of(problem).offset_estimate
+            head.append(ca.vertcat(now.m, now.k) if offset else now.m)
+            names.append("estimates")
+    if vehicle is not None:
+        head.append(ca.vertcat(*(outs[k] for k in VEHICLE_OUTPUTS)))
+        names.append("vehicle_outputs")
+    return ca.Function(f"{fb.name()}_fmu", sym, head, fb.name_in(), names, OPTIONS)
 
 
 def controller_functions(
-    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
+    problem: str,
+    laws: dict[str, str],
+    cascade: bool,
+    robust: RobustSpec = OFF,
+    vehicle: VehicleLayout | None = None,
 ) -> dict[str, ca.Function]:
     """The controller's generated functions: reference jet and feedback, and their
     forward/reverse products (reference w.r.t. its parameters only: time is no known;
     the feedback w.r.t. every input)."""
-    ref = reference_jet_function(problem)
-    fb = controller_feedback(problem, laws, cascade, robust)
+    ref = reference_jet_function(problem, jet_order(problem, vehicle))
+    fb = controller_feedback(problem, laws, cascade, robust, vehicle)
     wrt = list(range(fb.n_in()))
     return {
         "reference": ref,
@@ -147,9 +171,23 @@ def plant_outputs_function(problem: str) -> ca.Function:
     )
 
 
-def plant_model_functions(problem: str) -> dict[str, ca.Function]:
+def plant_model_functions(
+    problem: str, vehicle: VehicleLayout | None = None
+) -> dict[str, ca.Function]:
     """The plant's generated functions: zdot, x_of_z, tension, and the forward/reverse
-    products of (x, T, z') w.r.t. (z, u, params)."""
+    products of (x, T, z') w.r.t. (z, u, params); with a ``vehicle``
+    (``rodlift_fmu.vehicle.plant_model_functions``) those of the plant behind the
+    rotors: the state s = (z, motors), the input the rotor commands (and the joint
+    torque), the parameters the constants and the vehicle's, and T the internal force
+    followed by the rotors' thrusts."""
+    if vehicle is not None:
+        fns = vehicle_plant_functions(problem, vehicle)
+        outputs = fns.pop("outputs")
+        return {
+            **fns,
+            "plant_fwd": forward_function(outputs, "plant_fwd", [0, 1, 2]),
+            "plant_adj": reverse_function(outputs, "plant_adj", [0, 1, 2]),
+        }
     fns = plant_functions(problem)
     outputs = plant_outputs_function(problem)
     return {
@@ -167,11 +205,12 @@ def model_functions(
     laws: dict[str, str] | None = None,
     cascade: bool = True,
     robust: RobustSpec = OFF,
+    vehicle: VehicleLayout | None = None,
 ) -> dict[str, ca.Function]:
     """The CasADi functions an FMU of ``component`` compiles, by their short names."""
     if component == "controller":
-        return controller_functions(problem, laws or {}, cascade, robust)
-    return plant_model_functions(problem)
+        return controller_functions(problem, laws or {}, cascade, robust, vehicle)
+    return plant_model_functions(problem, vehicle)
 
 
 def is_derivative(short: str) -> bool:
@@ -214,28 +253,35 @@ def jacobian_rows(outputs: ca.SX, wrt: ca.SX) -> list[set[int]]:
 
 
 def controller_dependencies(
-    problem: str, laws: dict[str, str], cascade: bool, robust: RobustSpec = OFF
+    problem: str,
+    laws: dict[str, str],
+    cascade: bool,
+    robust: RobustSpec = OFF,
+    vehicle: VehicleLayout | None = None,
 ) -> dict[str, list[set[int]]]:
     """Rows: the controller outputs in order (u, V, W, position_error, [rTn],
-    [estimated_m, problem 2 estimated_k]), then, with ``robust``, the derivatives xi';
-    for each, the entries
-    of x, jet, gains, params, reference (and xi, robust_gains) it depends on."""
-    ref = reference_jet_function(problem)
-    fb = controller_feedback(problem, laws, cascade, robust)
+    [estimated_m, problem 2 estimated_k], [rotor_command, joint_torque,
+    rotor_saturated]), then, with ``robust``, the derivatives xi'; for each, the
+    entries of x, jet, gains, params, reference (and xi, robust_gains, vehicle,
+    rotor_thrust) it depends on."""
+    ref = reference_jet_function(problem, jet_order(problem, vehicle))
+    fb = controller_feedback(problem, laws, cascade, robust, vehicle)
     sym = fb.sx_in()
+    inputs = dict(zip(fb.name_in(), sym, strict=True))
     x, jet, gv, pv = sym[:4]
     t = ca.SX.sym("t")
     rp = ca.SX.sym("rp", ref.size1_in(1))
+    domain = problem_of(problem).alignment_domain
 
-    def rows(outs: list[ca.SX]) -> list[ca.SX]:
-        if not problem_of(problem).alignment_domain:  # rTn: only where it is the domain
-            outs = outs[:4] + outs[5:]
-        if robust.estimation:  # outputs first, then the derivatives (the variables' order)
-            outs = [*outs[:-2], outs[-1], outs[-2]]
-        return outs
+    def rows(outs: list[ca.SX]) -> ca.SX:
+        """The outputs in the order of the variables: outputs, then derivatives."""
+        named = dict(zip(fb.name_out(), outs, strict=True))
+        order = ["u", "V", "W", "position_error", *(["rTn"] if domain else [])]
+        order += [k for k in ("estimates", "vehicle_outputs", "xi_dot") if k in named]
+        return ca.vertcat(*(named[k] for k in order))
 
-    out = ca.vertcat(*rows(fb.call(sym)))
-    composed = ca.vertcat(*rows(fb.call([x, ref(t, rp), gv, pv, *sym[4:]])))
+    out = rows(fb.call(sym))
+    composed = rows(fb.call([x, ref(t, rp), *sym[2:]]))
     deps = {
         "x": jacobian_rows(out, x),
         "jet": jacobian_rows(out, jet),
@@ -243,15 +289,23 @@ def controller_dependencies(
         "params": jacobian_rows(out, pv),
         "reference": jacobian_rows(composed, rp),
     }
-    if robust.any:
-        deps["xi"] = jacobian_rows(out, sym[4])
-        deps["robust_gains"] = jacobian_rows(out, sym[5])
+    for name in ("xi", "robust_gains", "vehicle", "rotor_thrust"):
+        if name in inputs:
+            deps[name] = jacobian_rows(out, inputs[name])
     return deps
 
 
-def plant_dependencies(problem: str) -> dict[str, list[set[int]]]:
-    """Rows: x (36), T (3), z' (20); for each, the entries of z, u and params."""
-    fn = plant_outputs_function(problem)
+def plant_dependencies(
+    problem: str, vehicle: VehicleLayout | None = None
+) -> dict[str, list[set[int]]]:
+    """Rows: x (36), T (3), z' (20); for each, the entries of z, u and params (with a
+    ``vehicle``: x, T, rotor_thrust (4), s' (20 + motors) on s, the commands and the
+    constants with the vehicle's parameters)."""
+    fn = (
+        plant_outputs_function(problem)
+        if vehicle is None
+        else vehicle_plant_outputs_function(problem, vehicle)
+    )
     z, u, pv = fn.sx_in()
     out = ca.vertcat(*fn.call([z, u, pv]))
     return {

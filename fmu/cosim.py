@@ -48,7 +48,7 @@ from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.problems import problem_of_input_size
 from rodlift_drake.outputs import output_directory
 from rodlift_fmu.access import FmuInstance, Port, read_ports
-from rodlift_fmu.variables import input_names, state_names
+from rodlift_fmu.variables import input_names, loop_connections, port_scalars, state_names
 
 MASTERS = ("fmpy", "fmpy-me", "libcosim", "ecos")
 #: Relative tolerance of fmpy's CVode in the Model Exchange loop.
@@ -70,6 +70,23 @@ class LoopInfo:
     x0: np.ndarray  # the plant's initial x (the controller's x start values)
     stop_time: float | None
     fmi3_arrays: bool  # FMI 3.0 with array variables (x, u as one variable each)
+    vehicle: bool = False  # the FMUs of a scenario with a vehicle section
+    joint: bool = False  # the vehicle's joint motor (problem 1)
+    compensated: bool = False  # the controller takes the rotors' thrusts (lag compensation)
+    thrust0: np.ndarray | None = None  # the rotors' thrusts at t = 0 (plant start values)
+
+    def connections(self) -> list[tuple[str, str, str]]:
+        """(from, to, variable) of the loop (``variables.loop_connections``)."""
+        return loop_connections(self.vehicle, self.joint, self.compensated)
+
+    def logged(self) -> list[tuple[str, str]]:
+        """(component, variable) logged besides x and u: with the vehicle the rotor
+        commands, the rotors' thrusts, the give-way flag and the joint torque."""
+        if not self.vehicle:
+            return []
+        out = [("controller", "rotor_command"), ("plant", "rotor_thrust")]
+        out += [("controller", "rotor_saturated")]
+        return out + ([("controller", "joint_torque")] if self.joint else [])
 
 
 @dataclass
@@ -81,6 +98,7 @@ class CosimResult:
     wall_time_s: float
     loop: LoopInfo
     info: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # LoopInfo.logged, (n, N)
 
 
 def _md(path: str | Path) -> Any:
@@ -99,15 +117,28 @@ def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
     if len(versions) != 1:
         raise InvalidInput("the plant and controller FMUs must be of the same FMI version")
     pp, cp = read_ports(pmd), read_ports(cmd)
+    vehicle = "rotor_command" in pp
     for what, ports, need in (
-        ("plant", pp, ("x", "u", "z", "m")),
+        ("plant", pp, ("x", "rotor_command" if vehicle else "u", "z", "m")),
         ("controller", cp, ("x", "u", "reference.omega")),
     ):
         if any(n not in ports for n in need):
             raise InvalidInput(f"{what} FMU: not a rodlift {what} (missing {need})")
-    problem = problem_of_input_size(pp["u"].size).name
-    if cp["u"].size != pp["u"].size:
+    problem = problem_of_input_size(cp["u"].size).name
+    if vehicle != ("rotor_command" in cp):
+        raise InvalidInput(
+            "the plant and controller FMUs must both be of a scenario with a vehicle section, "
+            "or both without"
+        )
+    if not vehicle and cp["u"].size != pp["u"].size:
         raise InvalidInput("the plant and controller FMUs are of different problems")
+    joint = vehicle and "joint_torque" in cp
+    if vehicle and joint != ("joint_torque" in pp):
+        raise InvalidInput("the plant and controller FMUs are of different problems")
+    thrust0 = None
+    if vehicle:
+        motor = pp.get("motor")
+        thrust0 = np.array(motor.start if motor else pp["rotor_command"].start, dtype=float)
     from rodlift_drake.model.references import REFERENCE_FIELDS
 
     reference = np.array([cp[f"reference.{n}"].start[0] for n in REFERENCE_FIELDS])
@@ -121,6 +152,10 @@ def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
         x0=np.array(cp["x"].start, dtype=float),
         stop_time=_stop_time(pmd),
         fmi3_arrays=len(pp["x"].vrs) == 1,
+        vehicle=vehicle,
+        joint=joint,
+        compensated=vehicle and "rotor_thrust" in cp,
+        thrust0=thrust0,
     )
 
 
@@ -139,7 +174,12 @@ def _steps(duration: float, step: float) -> int:
 
 
 def _result(master: str, loop: LoopInfo, samples: list, wall: float, info: dict) -> CosimResult:
-    times, xs, us = zip(*samples, strict=True)
+    """``samples``: (t, x, u[, the ``loop.logged()`` signals in order])."""
+    times, xs, us, *rest = zip(*samples, strict=True)
+    signals = {
+        name: np.array(values, dtype=float).T
+        for (_, name), values in zip(loop.logged(), rest, strict=True)
+    }
     return CosimResult(
         master,
         np.array(times),
@@ -148,7 +188,20 @@ def _result(master: str, loop: LoopInfo, samples: list, wall: float, info: dict)
         wall,
         loop,
         info,
+        signals,
     )
+
+
+def _exchange(loop: LoopInfo, parts: dict[str, FmuInstance]) -> None:
+    """One Gauss-Seidel exchange: plant x -> controller (and the rotors' thrusts), then
+    the controller's outputs -> plant, in the order of ``loop.connections``."""
+    for src, dst, name in loop.connections():
+        parts[dst].set(name, parts[src].get(name))
+
+
+def _sample(loop: LoopInfo, parts: dict[str, FmuInstance], t: float) -> tuple:
+    extra = [parts[comp].get(name) for comp, name in loop.logged()]
+    return (t, parts["plant"].get("x"), parts["controller"].get("u"), *extra)
 
 
 # --- fmpy: our own Gauss-Seidel master ------------------------------------------------------
@@ -169,16 +222,14 @@ def _run_fmpy(
         plant.start(0.0, duration)
         ctrl.start(0.0, duration)
         samples = []
+        parts = {"plant": plant, "controller": ctrl}
         for k in range(n + 1):
             t = k * step
-            x = plant.get("x")
-            ctrl.set("x", x)
-            u = ctrl.get("u")
+            _exchange(loop, parts)  # x -> controller first: its outputs are then current
             if k % log_every == 0 or k == n:
-                samples.append((t, x, u))
+                samples.append(_sample(loop, parts, t))
             if k == n:
                 break
-            plant.set("u", u)
             plant.do_step(t, step)
             ctrl.do_step(t, step)
         wall = time.perf_counter() - start
@@ -235,12 +286,10 @@ def _run_fmpy_me(
                 if inst.n_states:
                     getattr(inst.fmu, call)(_shifted(ptr, offset), inst.n_states)
 
-        def feed() -> tuple[np.ndarray, np.ndarray]:
-            x = plant.get("x")
-            ctrl.set("x", x)
-            u = ctrl.get("u")
-            plant.set("u", u)
-            return x, u
+        parts_by_name = {"plant": plant, "controller": ctrl}
+
+        def feed() -> None:
+            _exchange(loop, parts_by_name)
 
         def set_time(t: float) -> None:
             p.setTime(t)
@@ -267,7 +316,8 @@ def _run_fmpy_me(
             relativeTolerance=ME_RTOL,
             maxNumSteps=1_000_000,
         )
-        samples = [(0.0, *feed())]
+        feed()
+        samples = [_sample(loop, parts_by_name, 0.0)]
         t = 0.0
         for k in range(log_every, n + log_every, log_every):
             t_next = min(k, n) * step
@@ -276,7 +326,8 @@ def _run_fmpy_me(
             p.completedIntegratorStep()
             if ctrl.n_states:
                 ctrl.fmu.completedIntegratorStep()
-            samples.append((t, *feed()))
+            feed()
+            samples.append(_sample(loop, parts_by_name, t))
         wall = time.perf_counter() - start
         for f in (plant, ctrl):
             f.fmu.terminate()
@@ -338,6 +389,8 @@ def _run_libcosim(
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     p_x, c_u = pports["x"].vrs, cports["u"].vrs
+    index = {"plant": (plant, pports), "controller": (ctrl, cports)}
+    logged = [(index[comp][0], index[comp][1][name].vrs) for comp, name in loop.logged()]
     samples = []
     start = time.perf_counter()
     k = 0
@@ -346,14 +399,36 @@ def _run_libcosim(
         if not execution.step(chunk):
             raise _libcosim_error(f"step failed at step {k}")
         if k == 0:  # values after initialisation are only observable after a step
-            samples.append((0.0, loop.x0, np.full(len(c_u), np.nan)))
+            samples.append(_initial_sample(loop, len(c_u), pports))
         k += chunk
+        extra = [observer.last_real_values(slave, vrs) for slave, vrs in logged]
         samples.append(
-            (k * step, observer.last_real_values(plant, p_x), observer.last_real_values(ctrl, c_u))
+            (
+                k * step,
+                observer.last_real_values(plant, p_x),
+                observer.last_real_values(ctrl, c_u),
+                *extra,
+            )
         )
     wall = time.perf_counter() - start
     execution.stop()
     return _result("libcosim", loop, samples, wall, {"algorithm": "fixed-step (Jacobi)"})
+
+
+def _initial_sample(loop: LoopInfo, nu: int, pports: dict[str, Port]) -> tuple:
+    """The sample at t = 0 of a master that cannot read the values after initialisation:
+    x0 and, with the vehicle, what the plant starts with (its motors, and the
+    controller's commands at t = 0 as its inputs' start values); the controller's u
+    and give-way flag are unknown (NaN)."""
+    extra = []
+    for comp, name in loop.logged():
+        if name == "rotor_thrust":
+            extra.append(loop.thrust0)
+        elif comp == "controller" and name in pports:  # the plant's inputs' start values
+            extra.append(np.array(pports[name].start, dtype=float))
+        else:
+            extra.append(np.full(1, np.nan))
+    return (0.0, loop.x0, np.full(nu, np.nan), *extra)
 
 
 def _libcosim_fmus(
@@ -369,11 +444,11 @@ def _libcosim_fmus(
     ctrl = execution.add_local_slave(CosimLocalSlave(str(controller_fmu), "controller"))
     if plant < 0 or ctrl < 0:
         raise _libcosim_error("could not load the FMUs")
-    for src, dst, port in ((plant, ctrl, "x"), (ctrl, plant, "u")):
-        a = pports if src == plant else cports
-        b = cports if src == plant else pports
-        for va, vb in zip(a[port].vrs, b[port].vrs, strict=True):
-            execution.connect_real_variables(src, va, dst, vb)
+    slaves = {"plant": (plant, pports), "controller": (ctrl, cports)}
+    for src, dst, port in loop.connections():
+        (a, pa), (b, pb) = slaves[src], slaves[dst]
+        for va, vb in zip(pa[port].vrs, pb[port].vrs, strict=True):
+            execution.connect_real_variables(a, va, b, vb)
     return _run_libcosim(execution, plant, ctrl, pports, cports, loop, n, step, log_every)
 
 
@@ -416,7 +491,7 @@ ECOS_ARRAYS = (
 
 
 def ecos_names(loop: LoopInfo) -> tuple[list[str], list[str]]:
-    """The scalar variables ecos connects and reads (the FMI 2.0 names)."""
+    """The scalar variables ecos reads (x, u: the FMI 2.0 names)."""
     if loop.fmi3_arrays:
         raise InvalidInput(ECOS_ARRAYS)
     return state_names(), input_names(loop.problem)
@@ -424,16 +499,19 @@ def ecos_names(loop: LoopInfo) -> tuple[list[str], list[str]]:
 
 def _run_ecos(sim: Any, loop: LoopInfo, n: int, step: float, log_every: int) -> CosimResult:
     xs, us = ecos_names(loop)
+    logged = [(comp, port_scalars(loop.problem, name)) for comp, name in loop.logged()]
     start = time.perf_counter()
     sim.init()
     samples = []
 
     def sample(k: int) -> None:
+        extra = [[sim.get_real(f"{comp}::{s}") for s in names] for comp, names in logged]
         samples.append(
             (
                 k * step,
                 [sim.get_real(f"plant::{s}") for s in xs],
                 [sim.get_real(f"controller::{s}") for s in us],
+                *extra,
             )
         )
 
@@ -460,11 +538,10 @@ def _ecos_fmus(
     try:
         ss.add_model("plant", os.fspath(plant_fmu))
         ss.add_model("controller", os.fspath(controller_fmu))
-        xs, us = ecos_names(loop)
-        for s in xs:
-            ss.make_real_connection(f"plant::{s}", f"controller::{s}")
-        for s in us:
-            ss.make_real_connection(f"controller::{s}", f"plant::{s}")
+        ecos_names(loop)  # refuses FMI 3.0 arrays
+        for src, dst, port in loop.connections():
+            for s in port_scalars(loop.problem, port):
+                ss.make_real_connection(f"{src}::{s}", f"{dst}::{s}")
         sim = ecospy.EcosSimulation(structure=ss, step_size=step)
         try:
             return _run_ecos(sim, loop, n, step, log_every)
@@ -623,6 +700,26 @@ SERIES = (
 )
 
 
+def vehicle_summary(result: CosimResult) -> dict[str, float]:
+    """With the vehicle, the entries ``rodlift simulate`` writes, from the logged
+    samples: the rotors' actual thrusts' extremes, the share of the samples at which
+    the allocation gave way and (problem 1) the largest joint torque applied. Samples
+    a master could not read (NaN: libcosim's controller outputs at t = 0) are left out."""
+    if not result.loop.vehicle:
+        return {}
+    sig = result.signals
+    flag = sig["rotor_saturated"][0]
+    known = np.isfinite(flag)
+    out = {
+        "rotor_thrust_max_N": float(np.nanmax(sig["rotor_thrust"])),
+        "rotor_thrust_min_N": float(np.nanmin(sig["rotor_thrust"])),
+        "rotor_saturated_fraction": float(np.mean(flag[known] > 0.5)),
+    }
+    if result.loop.joint:
+        out["joint_torque_max_Nm"] = float(np.nanmax(np.abs(sig["joint_torque"])))
+    return out
+
+
 def summary(result: CosimResult, scalars: dict[str, float]) -> dict[str, Any]:
     """The content of ``summary.json``."""
     return {
@@ -632,6 +729,7 @@ def summary(result: CosimResult, scalars: dict[str, float]) -> dict[str, Any]:
         "duration_s": float(result.times[-1]),
         "wall_time_s": result.wall_time_s,
         **scalars,
+        **vehicle_summary(result),
         "metrics_constants": "the plant FMU's constants (start values)",
         "reference": "the controller FMU's built-in reference (reference.* start values)",
         "note": "a co-simulation is a sampled-data loop: u is held over each step (and "
@@ -641,13 +739,18 @@ def summary(result: CosimResult, scalars: dict[str, float]) -> dict[str, Any]:
 
 
 def write_outputs(result: CosimResult, out: str | Path) -> list[str]:
-    """``log.csv`` (t, x.*, u.*, the error series) and ``summary.json`` in ``out``, whole
-    or not at all. Returns the file names."""
+    """``log.csv`` (t, x.*, u.*, with the vehicle rotor_command_1..4 and
+    rotor_thrust_1..4, the error series) and ``summary.json`` in ``out``, whole or not
+    at all. Returns the file names."""
     from rodlift_drake.analysis.report import json_safe
 
     series, scalars = metrics(result)
     names = ["t", *state_names(), *input_names(result.loop.problem)]
     cols = [result.times[None, :], result.x, result.u]
+    for name in ("rotor_command", "rotor_thrust"):  # the columns of simulate's log.csv
+        if name in result.signals:
+            names += port_scalars(result.loop.problem, name)
+            cols.append(result.signals[name])
     keys = [*SERIES, *(["alignment"] if "alignment" in series else [])]
     names += ["rTn" if k == "alignment" else k for k in keys]
     cols += [np.asarray(series[k]).reshape(1, -1) for k in keys]

@@ -27,7 +27,6 @@ from rodlift_fmu.build import (
     check_fmi_version,
     controller_spec,
     plant_spec,
-    refuse_vehicle,
     write_zip,
 )
 from rodlift_fmu.variables import input_names, state_names
@@ -134,7 +133,6 @@ def export_ssp(
         raise InvalidInput(f"step must be > 0, got {step!r}")
     out = check_output_file(out, SSP_SUFFIXES)
     sc = load_scenario(scenario)
-    refuse_vehicle(sc, "export-ssp")
     sc.check_feasibility()
     with tempfile.TemporaryDirectory(prefix="rodlift_ssp_") as tmp:
         res = Path(tmp)

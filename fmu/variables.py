@@ -64,12 +64,15 @@ UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
     "m/s4": {"m": 1, "s": -4},
     "m/s5": {"m": 1, "s": -5},
     "m/s6": {"m": 1, "s": -6},
+    "m/s7": {"m": 1, "s": -7},
     "rad/s": {"rad": 1, "s": -1},
     "rad/s2": {"rad": 1, "s": -2},
     "1/s": {"s": -1},
     "1/s2": {"s": -2},
     "1/s3": {"s": -3},
     "1/s4": {"s": -4},
+    "1/s5": {"s": -5},
+    "N/s": {"kg": 1, "m": 1, "s": -3},
 }
 
 XYZ = ("x", "y", "z")
@@ -230,16 +233,85 @@ def _gain_description(name: str) -> str:
     return f"{GAIN_LOOPS[loop]}, gain {gain}"
 
 
-def jet_names(problem: str) -> list[str]:
+def jet_names(problem: str, order: int | None = None) -> list[str]:
+    """The jet inputs (``order`` the highest derivative; default: the problem's)."""
     prob = problem_of(problem)
+    order = prob.jet_order if order is None else order
     blocks = ["p_star"] + (["r_star"] if prob.has_axis_reference else [])
-    return [f"jet.{b}_d{k}_{c}" for b in blocks for k in range(prob.jet_order + 1) for c in XYZ]
+    return [f"jet.{b}_d{k}_{c}" for b in blocks for k in range(order + 1) for c in XYZ]
 
 
 def _jet_units(block: str, k: int) -> str | None:
     if block == "p_star":
         return "m" if k == 0 else ("m/s" if k == 1 else f"m/s{k}")
     return None if k == 0 else ("1/s" if k == 1 else f"1/s{k}")
+
+
+ROTOR_INDICES = (1, 2, 3, 4)
+
+
+def rotor_command_names() -> list[str]:
+    return [f"rotor_command_{i}" for i in ROTOR_INDICES]
+
+
+def rotor_thrust_names() -> list[str]:
+    return [f"rotor_thrust_{i}" for i in ROTOR_INDICES]
+
+
+def joint_torque_names() -> list[str]:
+    return [f"joint_torque_{c}" for c in XYZ]
+
+
+def _vehicle_parameters(lay: Layout, vehicle, variability: str, whose: str) -> None:
+    """The vehicle's numbers that are parameters (``rodlift_fmu.vehicle``), one run."""
+    from rodlift_fmu.vehicle import FIELD_CHECKS, FIELD_DESCRIPTIONS, FIELD_UNITS
+
+    for i, (name, value) in enumerate(zip(vehicle.fields, vehicle.values, strict=True)):
+        lay.add(
+            Variable(
+                f"vehicle.{name}",
+                "parameter",
+                f"vehicle ({whose}): {FIELD_DESCRIPTIONS[name]}",
+                float(value),
+                FIELD_UNITS[name],
+                variability,
+                FIELD_CHECKS.get(name, "positive"),
+            ),
+            "RL_VR_VEHICLE" if i == 0 else None,
+        )
+
+
+def _controller_vehicle_outputs(lay: Layout, vehicle) -> None:
+    for i, name in enumerate(rotor_command_names()):
+        lay.add(
+            Variable(
+                name,
+                "output",
+                f"rotor {i + 1}'s thrust command: the allocation of the controller's wrench "
+                "within [thrust_min, thrust_max] (collective kept, roll/pitch next, yaw "
+                "given up first)",
+                unit="N",
+            ),
+            "RL_VR_ROTOR_COMMAND" if i == 0 else None,
+        )
+    if vehicle.joint:
+        for name, c in zip(joint_torque_names(), XYZ, strict=True):
+            lay.add(
+                Variable(
+                    name,
+                    "output",
+                    f"joint torque tau_m_{c} within the joint motor's limit (rod body frame)",
+                    unit="N.m",
+                )
+            )
+    lay.add(
+        Variable(
+            "rotor_saturated",
+            "output",
+            "1 where the allocation had to give way (a rotor command at a limit), else 0",
+        )
+    )
+    lay.offsets["RL_N_VEHICLE_OUT"] = len(rotor_command_names()) + (3 if vehicle.joint else 0) + 1
 
 
 #: Checks of the robust gains (``rodlift_drake.model.robust.ROBUST_FIELDS``).
@@ -352,18 +424,26 @@ def controller_layout(
     reference: np.ndarray,
     min_alignment: float,
     robust: RobustLayout | None = None,
+    vehicle=None,
 ) -> Layout:
     """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
     rTn (and with the estimate, estimated_m, problem 2 also estimated_k); with
     ``robust`` the states xi and their
     derivatives; parameters: constants, gains, reference family, (problem 2)
-    min_alignment, the robust gains; Boolean parameter use_external_reference."""
+    min_alignment, the robust gains; Boolean parameter use_external_reference.
+
+    With a ``vehicle`` (``rodlift_fmu.vehicle.VehicleLayout``): the jet one order
+    higher with the lag compensation, which also takes the inputs rotor_thrust_1..4;
+    the outputs rotor_command_1..4, (problem 1) joint_torque_x..z and rotor_saturated
+    after the others; the parameters vehicle.* after the others."""
+    from rodlift_fmu.vehicle import jet_order
+
     prob = problem_of(problem)
     lay = Layout("controller", problem)
     for i, v in enumerate(_state_variables("input", x0)):
         v.description = "measured state " + v.description
         lay.add(v, "RL_VR_X" if i == 0 else None)
-    names = jet_names(problem)
+    names = jet_names(problem, jet_order(problem, vehicle))
     for i, name in enumerate(names):
         block, rest = name[4:].split("_d")
         k = int(rest.split("_")[0])
@@ -379,6 +459,20 @@ def controller_layout(
             ),
             "RL_VR_JET" if i == 0 else None,
         )
+    lay.offsets["RL_VR_ROTOR_THRUST"] = -1
+    if vehicle is not None and vehicle.compensated:
+        for i, name in enumerate(rotor_thrust_names()):
+            lay.add(
+                Variable(
+                    name,
+                    "input",
+                    f"rotor {i + 1}'s measured thrust (the plant's rotor_thrust_{i + 1}), "
+                    "which the lag compensation's lead needs",
+                    vehicle.thrust0[i],
+                    "N",
+                ),
+                "RL_VR_ROTOR_THRUST" if i == 0 else None,
+            )
     for i, v in enumerate(_input_variables(problem, "output", None)):
         lay.add(v, "RL_VR_U" if i == 0 else None)
     lay.offsets["RL_VR_OUTPUTS"] = lay.offsets["RL_VR_U"]
@@ -432,6 +526,8 @@ def controller_layout(
             )
     else:
         lay.offsets["RL_VR_ESTIMATED_M"] = -1
+    if vehicle is not None:
+        _controller_vehicle_outputs(lay, vehicle)
     lay.offsets["RL_N_OUTPUTS"] = len(lay.reals) - lay.offsets["RL_VR_OUTPUTS"]
     lay.offsets["RL_N_STATES"] = 0
     lay.offsets["RL_VR_STATES"] = 0
@@ -501,6 +597,14 @@ def controller_layout(
         _robust_gain_variables(lay, robust)
     else:
         lay.offsets["RL_VR_ROBUST_GAINS"] = -1
+    if vehicle is not None:
+        _vehicle_parameters(lay, vehicle, "tunable", "the controller's allocation")
+        lay.offsets["RL_VEHICLE"] = 1
+        # the feedback's output of the vehicle block: after u, V, W, position_error,
+        # rTn and (robust) xi', the estimates
+        lay.offsets["RL_FB_VEHICLE_OUT"] = (
+            5 + (1 if robust is not None else 0) + (1 if robust and robust.estimation else 0)
+        )
     lay.add(
         Variable(
             "use_external_reference",
@@ -515,7 +619,7 @@ def controller_layout(
         ),
         "RL_VB_USE_EXTERNAL_REFERENCE",
     )
-    lay.offsets["RL_N_JET"] = prob.jet_size
+    lay.offsets["RL_N_JET"] = len(names)
     lay.offsets["RL_N_U"] = prob.input_size
     return lay.finish()
 
@@ -531,10 +635,21 @@ Z_BLOCKS = (
 
 
 def plant_layout(
-    problem: str, z0: np.ndarray, u0: np.ndarray, plant_params: np.ndarray, max_step: float
+    problem: str,
+    z0: np.ndarray,
+    u0: np.ndarray,
+    plant_params: np.ndarray,
+    max_step: float,
+    vehicle=None,
 ) -> Layout:
     """Outputs x (36) then T (3); inputs u; states z (20) and their derivatives;
-    parameters: the constants and integrator.max_step (Co-Simulation)."""
+    parameters: the constants and integrator.max_step (Co-Simulation).
+
+    With a ``vehicle`` (``rodlift_fmu.vehicle.VehicleLayout``): outputs x, T, then
+    rotor_thrust_1..4; inputs rotor_command_1..4 and (problem 1) joint_torque_x..z
+    (start values ``u0``) instead of u; states z then, with a motor lag,
+    motor.thrust_1..4 (starting at hover); parameters: the constants then vehicle.*
+    (one run), integrator.max_step."""
     prob = problem_of(problem)
     lay = Layout("plant", problem)
     for i, v in enumerate(_state_variables("output", None)):
@@ -551,11 +666,46 @@ def plant_layout(
             ),
             "RL_VR_TENSION" if i == 0 else None,
         )
+    if vehicle is not None:
+        for i, name in enumerate(rotor_thrust_names()):
+            lay.add(
+                Variable(
+                    name,
+                    "output",
+                    f"rotor {i + 1}'s actual thrust (its motor state with a lag, else its "
+                    "command within [thrust_min, thrust_max])",
+                    unit="N",
+                )
+            )
     lay.offsets["RL_N_OUTPUTS"] = len(lay.reals)
-    for i, v in enumerate(_input_variables(problem, "input", u0)):
-        v.description += (
-            " (held over a Co-Simulation step; start: the scenario's controller output at t = 0)"
-        )
+    held = " (held over a Co-Simulation step; start: the scenario's controller output at t = 0)"
+    if vehicle is None:
+        inputs = _input_variables(problem, "input", u0)
+    else:
+        inputs = [
+            Variable(
+                name,
+                "input",
+                f"rotor {i + 1}'s thrust command (clipped to [thrust_min, thrust_max])",
+                float(u0[i]),
+                "N",
+            )
+            for i, name in enumerate(rotor_command_names())
+        ]
+        if vehicle.joint:
+            inputs += [
+                Variable(
+                    name,
+                    "input",
+                    f"joint torque tau_m_{c} on the rod (rod body frame; clipped to the joint "
+                    "motor's limit)",
+                    float(u0[4 + k]),
+                    "N.m",
+                )
+                for k, (name, c) in enumerate(zip(joint_torque_names(), XYZ, strict=True))
+            ]
+    for i, v in enumerate(inputs):
+        v.description += held
         lay.add(v, "RL_VR_U" if i == 0 else None)
     states = []
     k = 0
@@ -571,6 +721,20 @@ def plant_layout(
                 )
             )
             k += 1
+    if vehicle is not None and vehicle.lagged:
+        for i in ROTOR_INDICES:
+            states.append(
+                lay.add(
+                    Variable(
+                        f"motor.thrust_{i}",
+                        "state",
+                        f"rotor {i}'s thrust, lagging its command (start: hover, a quarter "
+                        "of the weight)",
+                        vehicle.thrust0[i - 1],
+                        "N",
+                    )
+                )
+            )
     k = 0
     for _block, _desc, _unit, comps, dunit in Z_BLOCKS:
         for _c in comps:
@@ -587,8 +751,22 @@ def plant_layout(
                 "RL_VR_DERIVATIVES" if k == 0 else None,
             )
             k += 1
+    for s in states[k:]:
+        lay.add(
+            Variable(
+                f"der({s.name})",
+                "derivative",
+                f"time derivative of {s.name}",
+                None,
+                "N/s",
+                derivative_of=s.name,
+            )
+        )
     for i, v in enumerate(_param_variables(plant_params, "fixed", "plant")):
         lay.add(v, "RL_VR_PARAMS" if i == 0 else None)
+    if vehicle is not None:  # right after the constants: the model takes both as one run
+        _vehicle_parameters(lay, vehicle, "fixed", "the rotors and motors")
+        lay.offsets["RL_VEHICLE"] = 1
     lay.add(
         Variable(
             "integrator.max_step",
@@ -657,15 +835,25 @@ ARRAY_DESCRIPTIONS = {
     "xi": "robust controller state xi: the integrals z_p (3) and, problem 1, z_r, then the "
     "thrust-scale estimate a (those of the parts that are on)",
     "der(xi)": "time derivative of xi",
+    "rotor_command": "the four rotor thrust commands (the allocation's, within the rotor "
+    "limits), N",
+    "rotor_thrust": "the four rotors' actual thrusts (the plant's) or, controller input, "
+    "their measurement, N",
+    "joint_torque": "problem 1: the joint torque within the joint motor's limit, rod body frame",
+    "motor": "the four motors' thrust states (first-order lag)",
+    "der(motor)": "time derivative of the motors' thrusts",
 }
 
 
 def fmi3_name(name: str) -> str:
     """The FMI 3.0 variable an FMI 2.0 variable belongs to (arrays by prefix)."""
-    for state in ("z", "xi"):
+    for state in ("z", "xi", "motor"):
         if name.startswith(f"der({state}."):
             return f"der({state})"
-    for prefix in ("x.", "jet.", "u.", "z.", "xi."):
+    for prefix in ("x.", "jet.", "u.", "z.", "xi.", "motor."):
+        if name.startswith(prefix):
+            return prefix[:-1]
+    for prefix in ("rotor_command_", "rotor_thrust_", "joint_torque_"):
         if name.startswith(prefix):
             return prefix[:-1]
     if name.startswith("position_error_"):
@@ -699,3 +887,35 @@ def fmi3_variables(layout: Layout, arrays: bool = True) -> list[Variable3]:
 
 def _t3(v: Variable) -> str:
     return "Float64" if v.type == "Real" else "Boolean"
+
+
+# --- the closed loop's connections ---------------------------------------------------------
+
+
+def loop_connections(
+    vehicle: bool = False, joint: bool = False, compensated: bool = False
+) -> list[tuple[str, str, str]]:
+    """The loop's connections (from, to, FMI 3.0 variable name; the same name on both
+    sides): plant x -> controller; controller u -> plant, or with the vehicle the rotor
+    commands (and problem 1 the joint torque) -> plant and, with the lag compensation,
+    the plant's rotor thrusts -> controller. The plant's outputs come first (a
+    Gauss-Seidel master exchanges them in this order)."""
+    if not vehicle:
+        return [("plant", "controller", "x"), ("controller", "plant", "u")]
+    out = [("plant", "controller", "x")]
+    out += [("plant", "controller", "rotor_thrust")] if compensated else []
+    out += [("controller", "plant", "rotor_command")]
+    return out + ([("controller", "plant", "joint_torque")] if joint else [])
+
+
+def port_scalars(problem: str, port: str) -> list[str]:
+    """The FMI 2.0 scalar names of a loop variable (``loop_connections``, and the
+    logged ``rotor_saturated``)."""
+    return {
+        "x": state_names,
+        "u": lambda: input_names(problem),
+        "rotor_command": rotor_command_names,
+        "rotor_thrust": rotor_thrust_names,
+        "joint_torque": joint_torque_names,
+        "rotor_saturated": lambda: ["rotor_saturated"],
+    }[port]()

@@ -23,16 +23,53 @@
  * doStep integrates xi by classical Runge-Kutta 4 with x held over the step and the
  * reference at each stage's time, in n = max(1, ceil(h / max_step - 1e-6)) substeps.
  *
+ * With the vehicle (RL_VEHICLE, rodlift_fmu.vehicle) the feedback ends in the
+ * allocation: its inputs gain the vehicle's parameters and, with the lag
+ * compensation (RL_VR_ROTOR_THRUST >= 0), the rotors' measured thrusts (and the jet is
+ * one order higher), its outputs one more block at RL_VR_ROTOR_COMMAND:
+ * rotor_command (4), joint_torque (3, problem 1), rotor_saturated.
+ *
  * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
+#if RL_VEHICLE
+#define RL_N_VEH RL_N_VEHICLE_OUT
+#else
+#define RL_N_VEH 0
+#endif
 #if RL_N_STATES > 0
 #define RL_ROBUST 1
-#define RL_N_FB_OUT (RL_N_U + 8) /* u, V, W, position_error, rTn, estimates (2) */
+/* u, V, W, position_error, rTn, estimates (2), the vehicle's outputs */
+#define RL_N_FB_OUT (RL_N_U + 8 + RL_N_VEH)
 #else
 #define RL_ROBUST 0
 #define RL_N_FB_OUT 0
 #endif
+
+/* The feedback's inputs from v (the values, or the seeds of a forward product) into
+ * arg: x, jet, gains, params[, xi, robust_gains][, vehicle[, rotor_thrust]]; returns
+ * their number. */
+static int rl_fb_inputs(const double **arg, const double *v, const double *jet,
+                        const double *xi) {
+    int n = 0;
+    arg[n++] = v + RL_VR_X;
+    arg[n++] = jet;
+    arg[n++] = v + RL_VR_GAINS;
+    arg[n++] = v + RL_VR_PARAMS;
+#if RL_ROBUST
+    arg[n++] = xi;
+    arg[n++] = v + RL_VR_ROBUST_GAINS;
+#else
+    (void)xi;
+#endif
+#if RL_VEHICLE
+    arg[n++] = v + RL_VR_VEHICLE;
+#if RL_VR_ROTOR_THRUST >= 0
+    arg[n++] = v + RL_VR_ROTOR_THRUST;
+#endif
+#endif
+    return n;
+}
 
 static int rl_model_setup(RLInstance *c) {
     RLWork need = {14, 8, 0, 0};
@@ -76,28 +113,28 @@ static const double *rl_controller_jet_at(RLInstance *c, double t, double *buf) 
  * out = (u, V, W, position_error, rTn, the estimates) at the offsets of the variable
  * table when out is the value array, xidot the state's rate; 0 on success. */
 static int rl_controller_call(RLInstance *c, double t, const double *xi, double *u, double *V,
-                              double *W, double *pe, double *rtn, double *xidot, double *m_hat) {
+                              double *W, double *pe, double *rtn, double *xidot, double *m_hat,
+                              double *veh) {
     double *r = c->d.r;
     const double *jet = rl_controller_jet_at(c, t, c->scratch);
     if (jet == NULL) return 1;
-    c->arg[0] = r + RL_VR_X;
-    c->arg[1] = jet;
-    c->arg[2] = r + RL_VR_GAINS;
-    c->arg[3] = r + RL_VR_PARAMS;
+    rl_fb_inputs(c->arg, r, jet, xi);
     c->res[0] = u;
     c->res[1] = V;
     c->res[2] = W;
     c->res[3] = pe;
     c->res[4] = rtn;
 #if RL_ROBUST
-    c->arg[4] = xi;
-    c->arg[5] = r + RL_VR_ROBUST_GAINS;
     c->res[5] = xidot;
     c->res[6] = m_hat;
 #else
-    (void)xi;
     (void)xidot;
     (void)m_hat;
+#endif
+#if RL_VEHICLE
+    c->res[RL_FB_VEHICLE_OUT] = veh;
+#else
+    (void)veh;
 #endif
     if (RL_FN_FB((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
         rl_error(c, "the controller could not be evaluated at t = %g", t);
@@ -124,9 +161,14 @@ static int rl_model_compute(RLInstance *c) {
 #endif
     (void)rtn_local;
     (void)m_local;
+#if RL_VEHICLE
+    double *veh = r + RL_VR_ROTOR_COMMAND;
+#else
+    double *veh = NULL;
+#endif
     if (rl_controller_call(c, t, r + RL_VR_STATES, r + RL_VR_U, r + RL_VR_LYAPUNOV,
                            r + RL_VR_LYAPUNOV_RATE, r + RL_VR_POSITION_ERROR, rtn,
-                           r + RL_VR_DERIVATIVES, m_hat) != 0) {
+                           r + RL_VR_DERIVATIVES, m_hat, veh) != 0) {
         rl_controller_fail_outputs(c);
         return 1;
     }
@@ -169,7 +211,7 @@ static int rl_model_check(RLInstance *c) {
 static int rl_controller_rate(RLInstance *c, double t, const double *xi, double *xidot) {
     double *o = c->scratch + 2 * RL_N_JET; /* the substep's outputs, discarded */
     return rl_controller_call(c, t, xi, o, o + RL_N_U, o + RL_N_U + 1, o + RL_N_U + 2,
-                              o + RL_N_U + 5, xidot, o + RL_N_U + 6);
+                              o + RL_N_U + 5, xidot, o + RL_N_U + 6, o + RL_N_U + 8);
 }
 
 static int rl_model_step(RLInstance *c, double t, double h) {
@@ -227,6 +269,7 @@ static int rl_model_forward(RLInstance *c, const double *seed, double *sens) {
     double *djet_buf = c->scratch + RL_N_JET;
     double t = c->d.time, drtn_local = 0.0;
     const double *jet = rl_controller_jet(c, c->scratch), *djet;
+    int n;
     if (jet == NULL) return 1;
     if (c->d.b[RL_VB_USE_EXTERNAL_REFERENCE]) {
         djet = seed + RL_VR_JET;
@@ -239,28 +282,16 @@ static int rl_model_forward(RLInstance *c, const double *seed, double *sens) {
             return 1;
         djet = djet_buf;
     }
-    c->arg[0] = r + RL_VR_X;
-    c->arg[1] = jet;
-    c->arg[2] = r + RL_VR_GAINS;
-    c->arg[3] = r + RL_VR_PARAMS;
+    n = rl_fb_inputs(c->arg, r, jet, r + RL_VR_STATES);
+    rl_fb_inputs(c->arg + n, seed, djet, seed + RL_VR_STATES);
 #if RL_ROBUST
-    c->arg[4] = r + RL_VR_STATES;
-    c->arg[5] = r + RL_VR_ROBUST_GAINS;
-    c->arg[6] = seed + RL_VR_X;
-    c->arg[7] = djet;
-    c->arg[8] = seed + RL_VR_GAINS;
-    c->arg[9] = seed + RL_VR_PARAMS;
-    c->arg[10] = seed + RL_VR_STATES;
-    c->arg[11] = seed + RL_VR_ROBUST_GAINS;
     c->res[5] = sens + RL_VR_DERIVATIVES;
 #if RL_VR_ESTIMATED_M >= 0
     c->res[6] = sens + RL_VR_ESTIMATED_M;
 #endif
-#else
-    c->arg[4] = seed + RL_VR_X;
-    c->arg[5] = djet;
-    c->arg[6] = seed + RL_VR_GAINS;
-    c->arg[7] = seed + RL_VR_PARAMS;
+#endif
+#if RL_VEHICLE
+    c->res[RL_FB_VEHICLE_OUT] = sens + RL_VR_ROTOR_COMMAND;
 #endif
     c->res[0] = sens + RL_VR_U;
     c->res[1] = sens + RL_VR_LYAPUNOV;
@@ -281,33 +312,35 @@ static int rl_model_reverse(RLInstance *c, const double *adj, double *sens) {
     double *ajet_buf = c->scratch + RL_N_JET;
     double t = c->d.time, artn_zero = 0.0;
     const double *jet = rl_controller_jet(c, c->scratch);
-    int external = c->d.b[RL_VB_USE_EXTERNAL_REFERENCE];
+    int external = c->d.b[RL_VB_USE_EXTERNAL_REFERENCE], adj0, k;
     if (jet == NULL) return 1;
-    c->arg[0] = r + RL_VR_X;
-    c->arg[1] = jet;
-    c->arg[2] = r + RL_VR_GAINS;
-    c->arg[3] = r + RL_VR_PARAMS;
+    /* the output adjoints follow the inputs; the inputs' adjoints in the inputs' order */
+    adj0 = rl_fb_inputs(c->arg, r, jet, r + RL_VR_STATES);
+    k = 4;
 #if RL_ROBUST
-#define RL_ADJ 6 /* the output adjoints follow the six inputs */
-    c->arg[4] = r + RL_VR_STATES;
-    c->arg[5] = r + RL_VR_ROBUST_GAINS;
-    c->arg[RL_ADJ + 5] = adj + RL_VR_DERIVATIVES;
+    c->arg[adj0 + 5] = adj + RL_VR_DERIVATIVES;
 #if RL_VR_ESTIMATED_M >= 0
-    c->arg[RL_ADJ + 6] = adj + RL_VR_ESTIMATED_M;
+    c->arg[adj0 + 6] = adj + RL_VR_ESTIMATED_M;
 #endif
-    c->res[4] = sens + RL_VR_STATES;
-    c->res[5] = sens + RL_VR_ROBUST_GAINS;
-#else
-#define RL_ADJ 4
+    c->res[k++] = sens + RL_VR_STATES;
+    c->res[k++] = sens + RL_VR_ROBUST_GAINS;
 #endif
-    c->arg[RL_ADJ + 0] = adj + RL_VR_U;
-    c->arg[RL_ADJ + 1] = adj + RL_VR_LYAPUNOV;
-    c->arg[RL_ADJ + 2] = adj + RL_VR_LYAPUNOV_RATE;
-    c->arg[RL_ADJ + 3] = adj + RL_VR_POSITION_ERROR;
+#if RL_VEHICLE
+    c->arg[adj0 + RL_FB_VEHICLE_OUT] = adj + RL_VR_ROTOR_COMMAND;
+    c->res[k++] = sens + RL_VR_VEHICLE;
+#if RL_VR_ROTOR_THRUST >= 0
+    c->res[k++] = sens + RL_VR_ROTOR_THRUST;
+#endif
+#endif
+    (void)k;
+    c->arg[adj0 + 0] = adj + RL_VR_U;
+    c->arg[adj0 + 1] = adj + RL_VR_LYAPUNOV;
+    c->arg[adj0 + 2] = adj + RL_VR_LYAPUNOV_RATE;
+    c->arg[adj0 + 3] = adj + RL_VR_POSITION_ERROR;
 #if RL_VR_RTN >= 0
-    c->arg[RL_ADJ + 4] = adj + RL_VR_RTN;
+    c->arg[adj0 + 4] = adj + RL_VR_RTN;
 #else
-    c->arg[RL_ADJ + 4] = &artn_zero; /* rTn is no output of problem 1 */
+    c->arg[adj0 + 4] = &artn_zero; /* rTn is no output of problem 1 */
 #endif
     (void)artn_zero;
     c->res[0] = sens + RL_VR_X;

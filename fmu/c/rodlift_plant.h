@@ -17,6 +17,13 @@
  * both quaternions are renormalised after every substep (the exact flow keeps
  * them unit; the outputs do not depend on their norm).
  *
+ * With the vehicle (RL_VEHICLE, rodlift_fmu.vehicle) the same functions are those of
+ * the plant behind the rotors: the state is s = (z, the motors' thrusts) (the motors
+ * only with a lag), the input the rotor commands (and problem 1 the joint torque),
+ * params the constants followed by the vehicle's parameters (one run), and
+ *   RL_FN_TENSION(s, command, params) -> (T[3], rotor_thrust[4])
+ * (consecutive outputs), since T needs the rotors' actual thrusts.
+ *
  * Included by rodlift_core.h (one translation unit); everything is static.
  */
 
@@ -69,7 +76,11 @@ static int rl_model_compute(RLInstance *c) {
         rl_error(c, "the state x could not be evaluated");
         return 1;
     }
+#if RL_VEHICLE
+    c->arg[0] = z; /* T of the rotors' thrusts: from the motor states */
+#else
     c->arg[0] = r + RL_VR_XOUT;
+#endif
     c->arg[1] = r + RL_VR_U;
     c->arg[2] = r + RL_VR_PARAMS;
     c->res[0] = r + RL_VR_TENSION;
