@@ -370,7 +370,7 @@ class Campaign:
                 for path, raw in picked.items():
                     if self.vary[path].kind == "factor":
                         factors[path] = float(raw)
-                        base = Dotted(self.base_resolved).get(path)
+                        base = path_get(self.base_resolved, path)
                         values[path] = (
                             [float(raw * b) for b in base]
                             if isinstance(base, list)
@@ -380,9 +380,8 @@ class Campaign:
                         values[path] = raw
                 name = f"{self.name}-{index:0{width}d}"
                 data = copy.deepcopy(self.base)
-                dotted = Dotted(data)
                 for path, value in {**self.set, **values}.items():
-                    dotted.set(path, copy.deepcopy(value))
+                    path_set(data, path, copy.deepcopy(value))
                 data["name"] = name
                 data["engine"] = self.engine
                 try:
@@ -409,17 +408,91 @@ def case_key(resolved: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def _check_path(where: str, path: Any, fields: dict[str, list[tuple[Field, str]]]) -> None:
+def path_get(data: dict[str, Any], path: str) -> Any:
+    """The value at a dotted path; a part that is a number indexes a list
+    (``reference.points.1.p.0``). ``KeyError`` if there is none."""
+    node: Any = data
+    for part in path.split("."):
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            raise KeyError(path)
+    return node
+
+
+def path_set(data: dict[str, Any], path: str, value: Any) -> None:
+    """Write ``value`` at a dotted path, as ``Dotted.set`` does (missing sections are
+    created); a part that is a number indexes a list, which must already hold that
+    entry (``reference.points.1.p.0``: the second point's x)."""
+    parts = path.split(".")
+    if not any(part.isdigit() for part in parts):
+        Dotted(data).set(path, value)
+        return
+    node: Any = data
+    for i, part in enumerate(parts):
+        here, last = ".".join(parts[:i]), i == len(parts) - 1
+        if isinstance(node, list):
+            if not (part.isdigit() and int(part) < len(node)):
+                raise ScenarioError(f"{path}: {here} has {len(node)} entries, none numbered {part}")
+            key: Any = int(part)
+        elif isinstance(node, dict):
+            key = part
+            if not last and node.get(part) is None:
+                raise ScenarioError(f"{path}: {here}.{part} is not given in the scenario")
+        else:
+            raise ScenarioError(f"{path}: {here} is neither a section nor a list")
+        if last:
+            node[key] = value
+        else:
+            node = node[key]
+
+
+def _entry_target(path: str, fields: dict[str, list[tuple[Field, str]]]) -> tuple[str, Field]:
+    """A path into a list of records (``reference.points.1.p.0``): the records key
+    (``reference.points``) and the field of the value the path sets (a number, here)."""
+    parts = path.split(".")
+    for cut in range(len(parts) - 1, 0, -1):
+        head = ".".join(parts[:cut])
+        records = next((f for f, _ in fields.get(head, []) if f.kind == "records"), None)
+        if records is not None:
+            break
+    else:
+        raise KeyError(path)
+    rest = parts[cut:]
+    entry = records.item.keys.get(rest[1]) if len(rest) >= 2 and rest[0].isdigit() else None
+    form = f"{head}.<index>.<{'|'.join(records.item.keys)}>[.<component>]"
+    if entry is None or len(rest) > 3:
+        raise ScenarioError(f"{path}: a path into {head} has the form {form}")
+    if len(rest) == 2:
+        return head, entry
+    if entry.kind != "vector" or not (rest[2].isdigit() and int(rest[2]) < entry.size):
+        raise ScenarioError(f"{path}: {head}.<index>.{rest[1]} has no component {rest[2]}")
+    return head, Field("number")
+
+
+def _check_path(
+    where: str, path: Any, fields: dict[str, list[tuple[Field, str]]]
+) -> tuple[str, Field]:
+    """The schema key ``path`` names and the field of its value (a path into a list
+    of records names the records key; its value is an entry's key or component)."""
     if not isinstance(path, str) or not path:
         raise ScenarioError(f"{where}: keys are dotted scenario paths, got {path!r}")
     if path in RESERVED:
         raise ScenarioError(
             f"{where}.{path}: set by the campaign (each case's name; the campaign's engine key)"
         )
-    if path not in fields:
+    if path in fields:
+        return path, fields[path][0][0]
+    try:
+        return _entry_target(path, fields)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}.{exc}") from exc
+    except KeyError:
         near = difflib.get_close_matches(path, list(fields), n=3)
         hint = f"; did you mean {', '.join(near)}?" if near else ""
-        raise ScenarioError(f"{where}.{path}: not a key of the scenario schema{hint}")
+        raise ScenarioError(f"{where}.{path}: not a key of the scenario schema{hint}") from None
 
 
 def _check_variant(where: str, path: str, notes: list[str], given: set[str], base: dict) -> None:
@@ -431,7 +504,7 @@ def _check_variant(where: str, path: str, notes: list[str], given: set[str], bas
     if f"{section}.type" in given:
         return
     try:
-        current = Dotted(base).get(f"{section}.type")
+        current = path_get(base, f"{section}.type")
     except KeyError:
         return
     if current not in kinds:
@@ -552,7 +625,10 @@ def load_campaign(
 
     base_with_set = copy.deepcopy(base)
     for path, value in settings.items():
-        Dotted(base_with_set).set(path, copy.deepcopy(value))
+        try:
+            path_set(base_with_set, path, copy.deepcopy(value))
+        except ScenarioError as exc:
+            raise ScenarioError(f"set.{exc}") from exc
     base_with_set["engine"] = res["engine"]
     try:
         base_resolved = load_scenario(base_with_set).resolved
@@ -560,12 +636,20 @@ def load_campaign(
         raise ScenarioError(f"base{' (with set)' if settings else ''}: {exc}") from exc
     vary: dict[str, Distribution] = {}
     for path, spec in vary_raw.items():
-        _check_path("vary", path, fields)
-        _check_variant("vary", path, [n for _, n in fields[path]], given, base_resolved)
-        target = fields[path][0][0]
+        key, target = _check_path("vary", path, fields)
+        _check_variant("vary", key, [n for _, n in fields[key]], given, base_resolved)
+        if key != path:  # into a list: its entry must exist in the base
+            try:
+                path_get(base_resolved, path)
+            except KeyError:
+                raise ScenarioError(
+                    f"vary.{path}: the base scenario has no such entry (its {key} has "
+                    f"{len(path_get(base_resolved, key) or [])} entries; an omitted vector "
+                    "is varied whole)"
+                ) from None
         dist = parse_distribution(f"vary.{path}", spec, target)
         if dist.kind == "factor":
-            base_value = Dotted(base_resolved).get(path)
+            base_value = path_get(base_resolved, path)
             if isinstance(base_value, bool) or not isinstance(base_value, (int, float, list)):
                 raise ScenarioError(
                     f"vary.{path}.factor: the base scenario's value {base_value!r} is not a number"
