@@ -1,6 +1,8 @@
 """An SSP 1.0 file (``.ssp``) with the plant FMU and the controller FMU of a scenario,
 connected in a closed loop: plant x.* -> controller x.*, controller u.* -> plant
-u.*.
+u.*; for a scenario with a vehicle section, controller rotor_command_1..4 (and
+problem 1 joint_torque_x..z) -> plant and, with the lag compensation, plant
+rotor_thrust_1..4 -> controller.
 
 Layout: ``SystemStructure.ssd`` and ``resources/plant.fmu``,
 ``resources/controller.fmu`` (components ``plant`` and ``controller``; FMI 2.0 or
@@ -29,7 +31,8 @@ from rodlift_fmu.build import (
     plant_spec,
     write_zip,
 )
-from rodlift_fmu.variables import input_names, state_names
+from rodlift_fmu.variables import input_names, loop_connections, port_scalars, state_names
+from rodlift_fmu.vehicle import vehicle_layout
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -46,6 +49,22 @@ def connector_names(
     return state_names(), input_names(problem)
 
 
+def connections(
+    sc: Scenario, fmi_version: int = 2, arrays: bool = True
+) -> list[tuple[str, str, str]]:
+    """(from, to, connector) of the loop (``variables.loop_connections``): FMI 2.0
+    scalars, or the FMI 3.0 variables by name."""
+    vehicle = vehicle_layout(sc)
+    loop = loop_connections(
+        vehicle is not None,
+        vehicle is not None and vehicle.joint,
+        vehicle is not None and vehicle.compensated,
+    )
+    if fmi_version == 3 and arrays:
+        return loop
+    return [(a, b, n) for a, b, port in loop for n in port_scalars(sc.problem, port)]
+
+
 def system_structure(
     sc: Scenario, step: float = DEFAULT_STEP, fmi_version: int = 2, arrays: bool = True
 ) -> str:
@@ -53,7 +72,7 @@ def system_structure(
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("osp", OSP)
-    xs, us = connector_names(sc.problem, fmi_version, arrays)
+    wires = connections(sc, fmi_version, arrays)
     root = ET.Element(
         f"{{{SSD}}}SystemStructureDescription",
         {
@@ -68,11 +87,18 @@ def system_structure(
         {
             "name": "closed_loop",
             "description": f"rodlift closed loop, problem '{sc.problem}': plant x -> controller, "
-            f"controller u -> plant (FMI {fmi_version}.0 FMUs; scenario {sc.name})",
+            + (
+                "controller u -> plant"
+                if sc.vehicle is None
+                else "controller rotor commands -> plant (the vehicle section)"
+            )
+            + f" (FMI {fmi_version}.0 FMUs; scenario {sc.name})",
         },
     )
     elements = ET.SubElement(system, f"{{{SSD}}}Elements")
-    for name, outs, ins in (("plant", xs, us), ("controller", us, xs)):
+    for name in ("plant", "controller"):
+        outs = [n for a, _, n in wires if a == name]
+        ins = [n for _, b, n in wires if b == name]
         comp = ET.SubElement(
             elements,
             f"{{{SSD}}}Component",
@@ -87,14 +113,13 @@ def system_structure(
             for n in names:
                 c = ET.SubElement(conns, f"{{{SSD}}}Connector", {"name": n, "kind": kind})
                 ET.SubElement(c, f"{{{SSC}}}Real")
-    connections = ET.SubElement(system, f"{{{SSD}}}Connections")
-    for src, dst, names in (("plant", "controller", xs), ("controller", "plant", us)):
-        for n in names:
-            ET.SubElement(
-                connections,
-                f"{{{SSD}}}Connection",
-                {"startElement": src, "startConnector": n, "endElement": dst, "endConnector": n},
-            )
+    links = ET.SubElement(system, f"{{{SSD}}}Connections")
+    for src, dst, n in wires:
+        ET.SubElement(
+            links,
+            f"{{{SSD}}}Connection",
+            {"startElement": src, "startConnector": n, "endElement": dst, "endConnector": n},
+        )
     exp = ET.SubElement(
         root,
         f"{{{SSD}}}DefaultExperiment",
