@@ -298,7 +298,8 @@ SCHEMA = Section(
                             None,
                             "the points the curves pass through, at least 2, times strictly "
                             "increasing: `t` (s) the time, `p` (m) p* there (problem 1: the "
-                            "rod's centre of mass; problem 2: the tracked point), `r` problem 1 "
+                            "centre of mass of rod and UAV; problem 2: the tracked point), `r` "
+                            "problem 1 "
                             "only and optional at a point: the rod axis r* there (normalised; "
                             "non-zero)",
                             required=True,

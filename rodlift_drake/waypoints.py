@@ -4,7 +4,8 @@ A scenario's ``reference: {type: waypoints, points: [{t, p, r?}, ...], ends}`` (
 ``waypoint_reference`` from Python) becomes a ``WaypointReference``, a
 ``TrajectoryReference`` whose flat outputs are ``MinimumSnapSpline`` curves:
 
-- p*(t) (problem 1: the rod's centre of mass p_cm*; problem 2: the tracked point)
+- p*(t) (problem 1: the centre of mass p_cm* of rod and UAV; problem 2: the tracked
+  point p - jxy/(l m) r e3)
   through every given p at its time;
 - problem 1: an axis curve d(t) through every given r (normalised first), used as
   r* = d/|d| with its exact jet (``TrajectoryReference``).
@@ -40,6 +41,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from typing import Any
@@ -87,21 +89,28 @@ def _inverse(matrix: list[list[Fraction]]) -> list[list[Fraction]]:
     return [row[n:] for row in a]
 
 
-@functools.cache
-def hermite_basis(order: int) -> tuple[np.ndarray, np.ndarray]:
-    """For degree D = 2 order + 1 on the unit interval: ``B`` maps the Hermite data
-    (derivatives 0..order at 0, then at 1) to the monomial coefficients of tau^0..tau^D,
-    and ``G = B^T Q B`` is the snap's Gram matrix in that data (Q_mn = int_0^1 of the
-    fourth derivatives of tau^m and tau^n). Both computed exactly, then rounded."""
-    degree = 2 * order + 1
-    n = degree + 1
-    rows = [
-        [Fraction(_falling(m, k)) if (m == k if at == 0 else m >= k) else Fraction(0)
+def _hermite_rows(order: int, start: int) -> list[list[Fraction]]:
+    """Derivatives 0..order of s^0..s^D at s = start and at s = start + 1."""
+    n = 2 * order + 2
+    return [
+        [Fraction(_falling(m, k)) * Fraction(at) ** (m - k) if m >= k else Fraction(0)
          for m in range(n)]
-        for at in (0, 1)
+        for at in (start, start + 1)
         for k in range(order + 1)
     ]  # fmt: skip
-    basis = _inverse(rows)
+
+
+@functools.cache
+def hermite_basis(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For degree D = 2 order + 1 on the unit interval: ``B`` maps the Hermite data
+    (derivatives 0..order at 0, then at 1) to the monomial coefficients of tau^0..tau^D,
+    ``B1`` to those of s^0..s^D, s = tau - 1 (the expansion about the interval's end, which
+    evaluates its second half with less cancellation), and ``G = B^T Q B`` is the snap's
+    Gram matrix in that data (Q_mn = int_0^1 of the fourth derivatives of tau^m and
+    tau^n). All computed exactly, then rounded."""
+    n = 2 * order + 2
+    basis = _inverse(_hermite_rows(order, 0))
+    basis_end = _inverse(_hermite_rows(order, -1))
     gram = [
         [
             Fraction(_falling(m, SNAP) * _falling(q, SNAP), m + q - 2 * SNAP + 1)
@@ -113,10 +122,7 @@ def hermite_basis(order: int) -> tuple[np.ndarray, np.ndarray]:
     ]
     bq = [[sum(basis[i][m] * gram[i][q] for i in range(n)) for q in range(n)] for m in range(n)]
     g = [[sum(bq[m][i] * basis[i][q] for i in range(n)) for q in range(n)] for m in range(n)]
-    return (
-        np.array([[float(v) for v in row] for row in basis]),
-        np.array([[float(v) for v in row] for row in g]),
-    )
+    return tuple(np.array([[float(v) for v in row] for row in m]) for m in (basis, basis_end, g))
 
 
 class MinimumSnapSpline:
@@ -153,13 +159,22 @@ class MinimumSnapSpline:
                 "through fewer has zero snap, so the snap does not determine the curve)"
             )
         self.order, self.degree, self.ends = int(order), 2 * int(order) + 1, ends
-        self._solve(values)
+        with np.errstate(all="ignore"):  # judged by the results' finiteness
+            self._solve(values)
+        parts = (self._derivatives, self._table, self._cost)
+        if not all(np.all(np.isfinite(part)) for part in parts):
+            h = np.diff(self.times)
+            big = max(float(np.abs(v).max()) for v in values if v is not None)
+            raise ValueError(
+                "the curve through these points is not finite in double precision "
+                f"(intervals from {h.min():.3g} to {h.max():.3g} s, values up to {big:.3g})"
+            )
 
     def _solve(self, values: Sequence[Sequence[float] | None]) -> None:
         k1, n_pts = self.order + 1, self.times.size
-        basis, gram = hermite_basis(self.order)
+        basis, basis_end, gram = hermite_basis(self.order)
         h = np.diff(self.times)
-        scale = float(np.mean(h))  # unknowns z_ik = scale^k x^(k)(t_i): O(1) entries
+        scale = np.float64(np.mean(h))  # unknowns z_ik = scale^k x^(k)(t_i): O(1) entries
         rho = h / scale
         powers = np.arange(k1)
         big = np.zeros((n_pts * k1, n_pts * k1))
@@ -177,27 +192,50 @@ class MinimumSnapSpline:
             for i in (0, n_pts - 1):
                 fixed[i * k1 + 1 : (i + 1) * k1] = True  # derivatives 1..K zero
         free = ~fixed
-        if free.any():
-            rhs = -big[np.ix_(free, fixed)] @ z[fixed]
-            z[free] = scipy.linalg.solve(big[np.ix_(free, free)], rhs, assume_a="pos")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)  # judged below
+            if free.any():
+                lhs, rhs = big[np.ix_(free, free)], -big[np.ix_(free, fixed)] @ z[fixed]
+                try:
+                    z[free] = scipy.linalg.solve(lhs, rhs, assume_a="pos")
+                except (ValueError, np.linalg.LinAlgError):
+                    z[free] = np.nan
+                scale_rhs = max(float(np.abs(rhs).max()), float(np.abs(lhs).max()), 1e-300)
+                residual = float(np.abs(lhs @ z[free] - rhs).max()) / scale_rhs
+            else:
+                residual = 0.0
+        if not (np.all(np.isfinite(z)) and residual < 1e-8):
+            raise ValueError(
+                "no accurate curve through these points: its linear system is singular or "
+                f"too ill-conditioned (intervals from {h.min():.3g} to {h.max():.3g} s, "
+                f"values up to {np.abs(z[fixed]).max():.3g})"
+            )
         self._derivatives = np.stack(
             [z[i * k1 : (i + 1) * k1] / scale ** powers[:, None] for i in range(n_pts)]
         )  # (points, K+1, dim): x^(k)(t_i)
         self._cost = float(np.einsum("id,ij,jd->", z, big, z)) / scale ** (2 * SNAP - 1)
-        coeffs = []  # tau coefficients per interval: c = B [h^k x^(k)(t_j); h^k x^(k)(t_j+1)]
-        for j, hj in enumerate(h):
-            data = np.concatenate([self._derivatives[j], self._derivatives[j + 1]])
-            data = data * np.tile(hj**powers, 2)[:, None]
-            coeffs.append(basis @ data)
-        self.tau_coefficients = np.array(coeffs)  # (intervals, D+1, dim)
+        # per interval: c = B [h^k x^(k)(t_j); h^k x^(k)(t_j+1)] (and B1 for s = tau - 1)
+        data = np.stack(
+            [
+                np.concatenate([self._derivatives[j], self._derivatives[j + 1]])
+                * np.tile(hj**powers, 2)[:, None]
+                for j, hj in enumerate(h)
+            ]
+        )
+        self.tau_coefficients = np.einsum("mi,jid->jmd", basis, data)  # (intervals, D+1, dim)
+        end_coefficients = np.einsum("mi,jid->jmd", basis_end, data)
         n = self.degree + 1
-        # derivative k of interval j: sum_m tau_coefficients[j, m] (m)_k / h^k tau^(m-k)
+        # derivative k of interval j: sum_m c[j, m] (m)_k / h^k tau^(m-k); [0] about the
+        # interval's start (tau < 1/2), [1] about its end (s = tau - 1)
         fall = np.array([[_falling(m, k) for m in range(n)] for k in range(n)], dtype=float)
-        self._table = (
-            self.tau_coefficients[:, None, :, :]
-            * fall[None, :, :, None]
-            / h[:, None, None, None] ** np.arange(n)[None, :, None, None]
-        )  # (intervals, k, m, dim)
+        self._table = np.stack(
+            [
+                c[:, None, :, :]
+                * fall[None, :, :, None]
+                / h[:, None, None, None] ** np.arange(n)[None, :, None, None]
+                for c in (self.tau_coefficients, end_coefficients)
+            ]
+        )  # (2, intervals, k, m, dim)
         self._shift = np.array([[m - k if m >= k else 0 for m in range(n)] for k in range(n)])
         self._mask = fall > 0
 
@@ -242,9 +280,11 @@ class MinimumSnapSpline:
         t_in = np.clip(times[inside], t0, tn)
         seg = np.clip(np.searchsorted(self.times, t_in, side="right") - 1, 0, len(self.times) - 2)
         tau = (t_in - self.times[seg]) / (self.times[seg + 1] - self.times[seg])
+        late = (tau >= 0.5).astype(int)
+        tau = tau - late
         kk = min(order, n - 1) + 1
         pw = np.where(self._mask[None, :kk], tau[:, None, None] ** self._shift[None, :kk], 0.0)
-        out[inside, :kk] = np.einsum("skm,skmd->skd", pw, self._table[seg, :kk])
+        out[inside, :kk] = np.einsum("skm,skmd->skd", pw, self._table[late, seg, :kk])
         return out
 
     def to_piecewise_polynomial(self):
@@ -375,7 +415,10 @@ def waypoint_reference(
             r = r / norm
         rs.append(r)
     order = prob.jet_order
-    position = MinimumSnapSpline(times, ps, order, ends)
+    try:
+        position = MinimumSnapSpline(times, ps, order, ends)
+    except ValueError as exc:
+        raise ScenarioError(f"{at}: {exc}") from exc
     axis = None
     if prob.has_axis_reference:
         count = sum(r is not None for r in rs)
@@ -385,7 +428,10 @@ def waypoint_reference(
                 f"{at}: problem {prob.name!r} needs the rod axis r at {need} point(s) at "
                 f"least{' with ends: free' if ends == 'free' else ''}, got {count}"
             )
-        axis = MinimumSnapSpline(times, rs, order, ends)
+        try:
+            axis = MinimumSnapSpline(times, rs, order, ends)
+        except ValueError as exc:
+            raise ScenarioError(f"{at} (the axes r): {exc}") from exc
         _check_axis_norm(axis, at)
     info = {"type": "waypoints", "points": len(times), "ends": ends, "order": order}
     return WaypointReference(position, axis, info)
