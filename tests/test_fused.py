@@ -31,7 +31,13 @@ from rodlift_drake.verify.sampling import constrained_state
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 #: paper_slung_robust's Diagram takes a minute; test_robust compares its engines on
 #: problem 1 and test_robust.test_slung_robust_engines on a short problem-2 run.
-SHIPPED = sorted(p.stem for p in DIAGRAMS.glob("*.yaml") if p.stem != "paper_slung_robust")
+#: waypoints_*: the fused engine takes the paper's family only (test_waypoints checks
+#: its refusal).
+SHIPPED = sorted(
+    p.stem
+    for p in DIAGRAMS.glob("*.yaml")
+    if p.stem != "paper_slung_robust" and not p.stem.startswith("waypoints_")
+)
 #: |diagram - fused| <= floor + rel * max(|diagram|, |fused|), per metric. Both engines
 #: integrate at integrator.accuracy = 1e-10 (Drake's RK5; CVODES at 1e-13, the engine's
 #: TOLERANCE_RATIO), so they differ by their truncation errors e_D, e_F, measured per
