@@ -95,6 +95,12 @@ def closed_loop_jacobian(
     ):
         if plant.version != ctrl.version:
             raise InvalidInput("the plant and controller FMUs must be of the same FMI version")
+        if plant_input not in plant.ports and "rotor_command" in plant.ports:
+            raise InvalidInput(
+                "these FMUs are of a scenario with a vehicle section (the plant takes "
+                "rotor_command_*); the FMU linearization takes the ideal vehicle's pair "
+                "(remove the vehicle section)"
+            )
         plant.start(time)
         ctrl.start(time)
         if z is not None:

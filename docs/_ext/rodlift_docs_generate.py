@@ -242,7 +242,33 @@ def fmu_variables() -> dict[str, str]:
         nu = 7 if problem == "manipulator" else 4
         lay = plant_layout(problem, np.zeros(20), np.zeros(nu), sc.plant_params.vector(), 1e-3)
         out[f"fmu_plant_{problem}.md"] = _fmu_table(lay, {"parameter"})
+        out.update(_fmu_vehicle_variables(problem, controller_layout_for, lay))
     return out
+
+
+def _fmu_vehicle_variables(problem: str, controller_layout_for, plant_ideal) -> dict[str, str]:
+    """The variables a vehicle section (the carrier_1_7kg preset, with its lag
+    compensation) adds to the two FMUs of ``problem``."""
+    import numpy as np
+
+    from rodlift_drake.scenario import load_scenario
+    from rodlift_fmu.variables import plant_layout
+    from rodlift_fmu.vehicle import vehicle_layout
+
+    base = {"problem": problem, "duration": 20.0}
+    sc = load_scenario({**base, "vehicle": {"preset": "carrier_1_7kg"}})
+    ideal = {v.name for v in controller_layout_for(load_scenario(base)).variables}
+    lay = controller_layout_for(sc)
+    added = {v.name for v in lay.variables} - ideal
+    vehicle = vehicle_layout(sc)
+    plant = plant_layout(
+        problem, np.zeros(20), np.zeros(7), sc.plant_params.vector(), 1e-3, vehicle
+    )
+    plant_added = {v.name for v in plant.variables} - {v.name for v in plant_ideal.variables}
+    return {
+        f"fmu_controller_vehicle_{problem}.md": _fmu_table(lay, {"parameter", "input"}, added),
+        f"fmu_plant_vehicle_{problem}.md": _fmu_table(plant, {"parameter", "state"}, plant_added),
+    }
 
 
 # --- gains ------------------------------------------------------------------------
