@@ -2,7 +2,7 @@
 as one compiled function, integrated by CVODES with no Python call per step.
 
 ``closed_loop_function`` of the model is compiled once per machine to native code
-with its forward derivative (``rodlift_drake.model.native``) and integrated by
+(``rodlift_drake.model.native``; no derivative: ``NO_DERIVATIVE``) and integrated by
 CasADi's CVODES (Adams method, functional iteration: the loop is not stiff, and no
 Jacobian is needed), with outputs on the log grid. The run goes in chunks of
 ``CHUNK_SECONDS`` of simulated time; after each chunk the guards check every logged
@@ -97,6 +97,24 @@ DEFAULT_ACCURACY = 1e-10
 #: to four digits.
 TOLERANCE_RATIO = 1e-3
 
+#: The compiled loop has no derivative of its own. CVODES's functional iteration
+#: never evaluates a Jacobian (``nlinsetups`` stays 0), but CasADi builds the
+#: integrator's Jacobian function when it sets CVODES up, so the loop is wrapped in a
+#: function whose derivative would be taken by finite differences (never called).
+#: Compiling the loop's forward derivative too made its C source 4-5 times as large
+#: (paper_manipulator with the lag-compensating vehicle: 723 kB instead of 156 kB),
+#: over ``rodlift_drake.model.native``'s limit for ``gcc -O1``, so that loop ran at
+#: -O0; and the C compiler's time on an empty cache fell with the source (problem 2
+#: with the lag compensation: 10.7 MB instead of 2.4 MB). Same code for the loop
+#: itself, so the same results to the bit (the ideal runs are unchanged).
+NO_DERIVATIVE = {
+    "never_inline": True,
+    "enable_forward": False,
+    "enable_reverse": False,
+    "enable_jacobian": False,
+    "enable_fd": True,
+}
+
 Laws = tuple[tuple[str, str], ...]
 
 
@@ -130,14 +148,15 @@ class FusedLoop:
         rhs = ca.Function(
             f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
         )
-        native = compiled(rhs, forward=True, force=True)
+        native = compiled(rhs, force=True)  # without its derivative: see NO_DERIVATIVE
         tm, zm = ca.MX.sym("t"), ca.MX.sym("z", self.size)
         pm = ca.MX.sym("p", self.parameter_size)
+        field = ca.Function("fused_field", [tm, zm, pm], [native(tm, zm, pm)], NO_DERIVATIVE)
         empty = ca.MX(0, 1)
         self.dae = ca.Function(
             "fused_dae",
             [tm, zm, ca.MX.sym("z_alg", 0), pm, ca.MX.sym("u", 0)],
-            [native(tm, zm, pm), empty, empty, empty],
+            [field(tm, zm, pm), empty, empty, empty],
             ca.dyn_in(),
             ca.dyn_out(),
         )
