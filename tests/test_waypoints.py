@@ -398,6 +398,17 @@ def test_campaign_paths_reach_into_the_points():
     for path, message in bad.items():
         with pytest.raises(ScenarioError, match=message):
             load_campaign({"base": base, "engine": "diagram", "vary": {path: {"grid": [1.0]}}})
+    paper = {"problem": "manipulator", "duration": 1.0}
+    with pytest.raises(
+        ScenarioError, match=r"vary.reference.points.1.p.0: a key of reference type"
+    ):
+        load_campaign(
+            {
+                "base": paper,
+                "engine": "diagram",
+                "vary": {"reference.points.1.p.0": {"grid": [1.0]}},
+            }
+        )
 
 
 # --- bad input ----------------------------------------------------------------------

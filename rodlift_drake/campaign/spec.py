@@ -495,8 +495,11 @@ def _check_path(
         raise ScenarioError(f"{where}.{path}: not a key of the scenario schema{hint}") from None
 
 
-def _check_variant(where: str, path: str, notes: list[str], given: set[str], base: dict) -> None:
-    """A key of one variant (``type paper``) needs the base to be of that type."""
+def _check_variant(
+    where: str, path: str, notes: list[str], given: set[str], base: dict, shown: str = ""
+) -> None:
+    """A key of one variant (``type paper``) needs the base to be of that type (the
+    error names ``shown``, the path as given, if it reaches into the key's list)."""
     kinds = {n.split(" ", 1)[1] for n in notes if n.startswith("type ")}
     if not kinds:
         return
@@ -509,7 +512,7 @@ def _check_variant(where: str, path: str, notes: list[str], given: set[str], bas
         return
     if current not in kinds:
         raise ScenarioError(
-            f"{where}.{path}: a key of {section} type {' or '.join(sorted(kinds))}, "
+            f"{where}.{shown or path}: a key of {section} type {' or '.join(sorted(kinds))}, "
             f"but the base scenario's {section} is of type {current}"
         )
 
@@ -637,7 +640,7 @@ def load_campaign(
     vary: dict[str, Distribution] = {}
     for path, spec in vary_raw.items():
         key, target = _check_path("vary", path, fields)
-        _check_variant("vary", key, [n for _, n in fields[key]], given, base_resolved)
+        _check_variant("vary", key, [n for _, n in fields[key]], given, base_resolved, path)
         if key != path:  # into a list: its entry must exist in the base
             try:
                 path_get(base_resolved, path)
