@@ -4,6 +4,7 @@ runs of both problems on the diagram engine, campaigns into the points, bad inpu
 
 from __future__ import annotations
 
+import json
 import math
 from math import comb
 
@@ -481,11 +482,31 @@ def test_the_python_api_checks_its_points_too():
         waypoint_reference("slung", SLUNG_POINTS, ends="loose")
 
 
-def test_the_shipped_example_checks():
+@pytest.mark.parametrize("name", ["waypoints_manipulator", "waypoints_slung"])
+def test_the_shipped_examples_check(name):
     """Independent route: ``Scenario.check_feasibility`` (the paper's conditions and the
     vehicle's demand) on the shipped file, and its points read back."""
-    sc = load_scenario("diagrams/waypoints_manipulator.yaml")
+    sc = load_scenario(f"diagrams/{name}.yaml")
     assert isinstance(sc.reference, WaypointReference)
     sc.check_feasibility()
     for pt in sc.resolved["reference"]["points"]:
         np.testing.assert_allclose(sc.reference.jets(pt["t"], 0)[0][0], pt["p"], rtol=0, atol=1e-15)
+
+
+def test_rodlift_check_takes_the_example_and_names_a_bad_point(tmp_path, capsys):
+    """Independent route: the command's exit codes (0 valid, 2 invalid) and its one
+    line naming the key, for the shipped file and for it with a point's time moved
+    before the previous one's."""
+    from rodlift_drake.cli import main as cli_main
+    from rodlift_drake.schema import load_yaml
+
+    example = "diagrams/waypoints_manipulator.yaml"
+    assert cli_main(["check", example]) == 0
+    assert "its reference is smooth and feasible" in capsys.readouterr().out
+    data = load_yaml(example)
+    data["reference"]["points"][2]["t"] = 3.5
+    path = tmp_path / "bad.yaml"
+    path.write_text(json.dumps(data))
+    assert cli_main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "reference.points.2.t: the times must be strictly increasing" in err[0]
