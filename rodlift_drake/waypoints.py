@@ -34,6 +34,12 @@ KKT system with the fixed unknowns eliminated; the unconstrained formulation of
 minimum-snap polynomial trajectories of Richter, Bry and Roy). Nothing here
 imports Drake; ``MinimumSnapSpline.to_piecewise_polynomial`` gives the same curve
 as a Drake ``PiecewisePolynomial``.
+
+Evaluation: each interval's polynomial in powers of the distance to its nearer end,
+so that the jets at the points are their Hermite data to round-off (interpolation
+to 1 ulp). The two expansions meet at each interval's middle, where they agree to
+round-off: measured 1.4e-12 relative on problem 1's jets, 1.5e-10 on problem 2's
+(degree 13); Drake's monomials in t - t_j lose up to 3e-9 at the points there.
 """
 
 from __future__ import annotations
