@@ -26,6 +26,12 @@ the FMUs: the plant FMU's constants and the controller FMU's built-in reference
 and ``summary.json`` as one set (``rodlift_drake.outputs.output_directory``); the
 command ``rodlift cosim LOOP.ssp --master ... --out DIR`` does all of it.
 ``libcosimpy`` and ``ecospy`` are imported only when their master is used.
+
+The FMUs of a scenario with a vehicle section (``rodlift_fmu.vehicle``) form the loop
+cut at the rotors: every master connects ``LoopInfo.connections`` (plant x and, with
+the lag compensation, the rotors' thrusts -> controller; the rotor commands and the
+joint torque -> plant), logs the rotor signals (``CosimResult.signals``) and
+summary.json gains ``simulate``'s vehicle entries (``vehicle_summary``).
 """
 
 from __future__ import annotations

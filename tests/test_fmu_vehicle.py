@@ -12,8 +12,8 @@ rotors, 30 ms motor lag, the lag compensation), against independent routes:
   mean of the two pieces' derivatives).
 
 The FMUs are built once for the module at -O0 (the optimisation level does not
-change what the code computes; tests/test_fmu_slung_brief.py); problem 2 and the
-Jacobi masters are in tests/test_fmu_vehicle_slow.py."""
+change what the code computes; tests/test_fmu_slung_brief.py); problem 2, the SSP in
+the Jacobi masters and FMI 3.0 are in tests/test_fmu_vehicle_slow.py."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The vehicle section in the FMUs, the long cases (slow): problem 2 with a saturating
 allocation and with the lag compensation against the Diagram engine, and the SSP of
 problem 1 in ecos, libcosim and fmpy (``rodlift cosim``'s summary.json against
-``simulate``'s and against each other).
+``simulate``'s and against each other), and the FMI 3.0 pair (against FMI 2.0; adjoints).
 
 Independent routes: the Diagram (Drake's Allocation, LagCompensation and Rotors
 blocks, ``rodlift_drake.simulation.simulate``); two Jacobi masters of different
@@ -18,13 +18,14 @@ from fmu_helpers import built_fmu, scenario
 from helpers import require_tool
 from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
+from rodlift_fmu.access import FmuInstance
 from rodlift_fmu.ssp import export_ssp
 
 pytestmark = pytest.mark.slow
 
 #: the Model Exchange loop against the Diagram (both error-controlled at 1e-10):
-#: measured 7.1e-8 (problem 2, lag compensation, 1 s)
-ME_TOL = 2e-7
+#: measured 9.1e-9 (problem 2, lag compensation, 0.5 s)
+ME_TOL = 5e-8
 #: the same with the allocation switching pieces (kinks in the field, where both
 #: integrators lose order): measured 2.1e-7
 ME_TOL_SATURATING = 1e-6
@@ -72,10 +73,16 @@ def test_problem_2_lag_compensation_against_the_diagram():
         assert got[key] == pytest.approx(want[key], rel=0, abs=ME_TOL), key
 
 
+def _manipulator() -> dict:
+    """tests/test_fmu_vehicle.py's scenario (its FMUs are shared within a run)."""
+    data = scenario("paper_manipulator_nominal", duration=0.5, vehicle={"preset": "carrier_1_7kg"})
+    data["name"] = "vehicle_manipulator_brief"
+    return data
+
+
 @pytest.fixture(scope="module")
 def ssp(tmp_path_factory):
-    data = scenario("paper_manipulator_nominal", duration=0.5, vehicle={"preset": "carrier_1_7kg"})
-    data["name"] = "vehicle_manipulator_ssp"
+    data = _manipulator()
     out = export_ssp(data, tmp_path_factory.mktemp("ssp") / "loop.ssp", opt="-O0")
     return {"ssp": out, "diagram": simulate(data)}
 
@@ -113,3 +120,36 @@ def test_ssp_in_ecos_libcosim_and_fmpy(ssp, tmp_path):
     # two vendors' Jacobi algorithms: the same sampled loop (measured equal to 1e-15)
     for key in ("position_error_final_m", "rotor_thrust_max_N", "rotor_thrust_min_N"):
         assert runs["ecos"][key] == pytest.approx(runs["libcosim"][key], rel=1e-12), key
+
+
+def test_fmi3_pair_equals_fmi2_and_its_adjoints_are_the_transposes():
+    """The FMI 3.0 pair (arrays rotor_command, rotor_thrust, joint_torque, motor) in
+    fmpy's Gauss-Seidel loop equals the FMI 2.0 pair (the same generated model code;
+    measured bit-identical), and the adjoint derivatives (reverse-mode code) equal the
+    transposed Jacobians built from the directional ones (forward-mode code), for
+    the controller and the plant (measured 2e-15 and 2e-14)."""
+    data = _manipulator()
+    p3 = built_fmu(data, "plant", 3, opt="-O0")
+    c3 = built_fmu(data, "controller", 3, opt="-O0")
+    r3 = cosim.cosimulate(p3, c3, "fmpy", duration=0.2)
+    p2, c2 = built_fmu(data, "plant", opt="-O0"), built_fmu(data, "controller", opt="-O0")
+    r2 = cosim.cosimulate(p2, c2, "fmpy", duration=0.2)
+    np.testing.assert_array_equal(r3.x, r2.x)
+    np.testing.assert_array_equal(r3.signals["rotor_command"], r2.signals["rotor_command"])
+    rng = np.random.default_rng(4)
+    cases = (
+        (c3, "cs", ["rotor_command", "joint_torque"], ["x", "rotor_thrust", "vehicle.arm_m"]),
+        (
+            p3,
+            "me",
+            ["der(z)", "der(motor)", "rotor_thrust", "T"],
+            ["z", "motor", "rotor_command", "joint_torque", "vehicle.thrust_max_N"],
+        ),
+    )
+    for path, kind, unknowns, knowns in cases:
+        with FmuInstance(path, kind, "f") as f:
+            f.start()
+            J = f.jacobian(unknowns, knowns)
+            w = rng.normal(size=J.shape[0])
+            err = float(np.max(np.abs(f.adjoint(unknowns, knowns, w) - J.T @ w)))
+            assert err <= 1e-12 * max(1.0, float(np.max(np.abs(J)))), (path.name, err)
