@@ -80,6 +80,22 @@ def _manipulator() -> dict:
     return data
 
 
+def test_robust_controller_with_the_vehicle_against_the_diagram():
+    """Problem 1, the robust controller (integrals and the mass estimate: controller
+    states xi in the FMU) with the carrier preset and its lag compensation: the Model
+    Exchange loop against the Diagram over 0.5 s (measured 3.2e-9 in x, 1.7e-9 N in the
+    thrusts), and the Gauss-Seidel co-simulation within O(step) (measured 1.1e-3)."""
+    data = scenario("paper_manipulator_robust", duration=0.5, vehicle={"preset": "carrier_1_7kg"})
+    got, want, dev = _me_against_diagram(data, 0.5)
+    print(f"robust, compensated: ME loop - Diagram {dev:.2e}")
+    assert dev <= ME_TOL
+    plant = built_fmu(data, "plant", opt="-O0")
+    ctrl = built_fmu(data, "controller", opt="-O0")
+    res = cosim.cosimulate(plant, ctrl, "fmpy", duration=0.5)
+    diagram = simulate(data)
+    assert float(np.max(np.abs(res.x - diagram.logs["x"]))) <= 5e-3
+
+
 @pytest.fixture(scope="module")
 def ssp(tmp_path_factory):
     data = _manipulator()
