@@ -266,7 +266,6 @@ def test_a_flipping_reference_is_refused_for_its_body_rate():
 @pytest.mark.parametrize(
     ("argv", "what"),
     [
-        (["stability", "{s}", "--out", "{o}"], "stability: the linearization does not model"),
     ],
 )
 def test_commands_that_do_not_model_the_vehicle_refuse_it(tmp_path, capsys, argv, what):

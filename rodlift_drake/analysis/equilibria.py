@@ -62,11 +62,12 @@ class Equilibrium:
     shift: float  # |y - y*_flatness|
     newton_iterations: int
     xi: np.ndarray = field(default_factory=lambda: np.zeros(0))  # controller state (robust)
+    motors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # lagged rotors' thrusts
 
     @property
     def state(self) -> np.ndarray:
-        """The closed loop's continuous state s = (z, xi)."""
-        return np.concatenate([self.z, self.xi])
+        """The closed loop's continuous state s = (z, xi, f), f the lagged motors'."""
+        return np.concatenate([self.z, self.xi, self.motors])
 
 
 def newton_equilibrium(

@@ -17,7 +17,10 @@ map z -> y. The quotient coordinates are xi = B(y)^T L dz, B(y) an orthonormal
 basis of the tangent space of Y at y (``tangent_basis``: n^T n = 1, n^T varpi = 0,
 r^T r = 1, r^T w = 0; 14 columns). With Q = pinv(B^T L) (20 x 14, Q perp E),
 the reduced (quotient) system is A_q = B^T L A Q, provided A E = E A_n
-(``reduce`` checks it, and returns A_n, the removed block).
+(``reduce`` checks it, and returns A_n, the removed block). When instead the
+quotient's span is invariant (A Q = Q A_q: some neutral directions drive the
+quotient one way, as the yaw rate does with lagged motors, ``analysis.vehicle``)
+the spectrum splits exactly too, and ``reduce`` reports that as well.
 
 With the robust controller the closed loop also carries the controller's state
 xi (integrals, the thrust-scale estimate). It is observed directly, so
@@ -131,6 +134,7 @@ class QuotientFrame:
     Q: np.ndarray  # 20 x 14, right inverse of P, orthogonal to E
     E: np.ndarray  # 20 x 6, neutral directions
     controller_state: tuple[str, ...] = ()  # labels of xi appended to z (robust controller)
+    neutral_labels: tuple[str, ...] = NEUTRAL_LABELS  # E's columns (more with lagged motors)
 
     @property
     def size(self) -> int:
@@ -177,12 +181,21 @@ class Reduction:
     rank: int  # rank of L (14 expected, plus the controller state)
     removed_eigenvalues: np.ndarray
     full_eigenvalues: np.ndarray
+    labels: tuple[str, ...] = NEUTRAL_LABELS  # the neutral directions, A_n's order
+    complement_error: float = 0.0  # |A Q - Q A_q| / max(1, |A|): the quotient's span invariant
+    column_errors: np.ndarray | None = None  # |A e - E A_n e| per neutral direction
+
+    def leaking(self, tol: float = 1e-8) -> list[str]:
+        """The neutral directions that A maps out of the neutral subspace."""
+        if self.column_errors is None:
+            return []
+        return [k for k, v in zip(self.labels, self.column_errors, strict=True) if v > tol]
 
     def removed(self) -> list[dict]:
         """Removed eigenvalues with the reason: the diagonal of the (upper
         triangular, up to the spin/yaw angle-rate pairs) neutral block."""
         out = []
-        for i, label in enumerate(NEUTRAL_LABELS):
+        for i, label in enumerate(self.labels):
             out.append(
                 {"direction": label, "eigenvalue": float(self.A_n[i, i]), "reason": _REASONS[label]}
             )
@@ -208,13 +221,18 @@ def reduce(A: np.ndarray, frame: QuotientFrame) -> Reduction:
     E, P, Q = frame.E, frame.P, frame.Q
     A_n = np.linalg.lstsq(E, A @ E, rcond=None)[0]
     scale = max(1.0, float(np.abs(A).max()))
-    inv_err = float(np.abs(A @ E - E @ A_n).max() / scale)
+    residual = A @ E - E @ A_n
+    inv_err = float(np.abs(residual).max() / scale)
+    A_q = P @ A @ Q
     return Reduction(
-        A_q=P @ A @ Q,
+        A_q=A_q,
+        complement_error=float(np.abs(A @ Q - Q @ A_q).max() / scale),
+        column_errors=np.abs(residual).max(axis=0) / scale,
         A_n=A_n,
         invariance_error=inv_err,
         kernel_error=float(np.abs(P @ E).max()),
         rank=int(np.linalg.matrix_rank(frame.L, tol=1e-9 * max(1.0, np.abs(frame.L).max()))),
         removed_eigenvalues=np.linalg.eigvals(A_n),
         full_eigenvalues=np.linalg.eigvals(A),
+        labels=frame.neutral_labels,
     )

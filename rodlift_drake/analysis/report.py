@@ -107,16 +107,21 @@ def table(summary: dict[str, Any]) -> str:
     head = f"  {'branch':6} {'residual':>9} {'max Re(pole)':>13} {'stable':>7}"
     if periodic:
         head += f" {'max|mu|':>11} {'orbit stable':>13}"
-    head += f" {'Y-tangent diff':>15}"
+    vehicle = summary.get("vehicle")
+    check = "y_tangent_check" if vehicle is None else "vehicle_check"
+    head += f" {'Y-tangent diff' if vehicle is None else 'CasADi diff':>15}"
     lines.append(head)
     for e in summary["equilibria"]:
+        if not e.get("exists", True):
+            lines.append(f"  {e['branch']:6} no equilibrium with the vehicle (see its reason)")
+            continue
         row = (
             f"  {e['branch']:6} {e['residual']:9.1e} {e['max_real_part']:13.4f} "
             f"{'yes' if e['stable'] else 'NO':>7}"
         )
         if periodic:
             row += f" {e['max_abs_multiplier']:11.3e} {'yes' if e['orbit_stable'] else 'NO':>13}"
-        row += f" {e['y_tangent_check']['eigenvalue_difference']:15.1e}"
+        row += f" {e[check]['eigenvalue_difference']:15.1e}"
         lines.append(row)
     claim = summary["paper_claim"]
     lines.append(
@@ -129,12 +134,32 @@ def table(summary: dict[str, Any]) -> str:
             else ""
         )
     )
-    removed = summary["equilibria"][0]["removed"]
-    lines.append(
-        "  removed (neutral) eigenvalues at (+,+): "
-        + ", ".join(f"{r['direction']} {_clean(r['eigenvalue']):.3g}" for r in removed)
-    )
     plus = summary["equilibria"][0]
+    if plus.get("exists", True):
+        lines.append(
+            "  removed (neutral) eigenvalues at (+,+): "
+            + ", ".join(f"{r['direction']} {_clean(r['eigenvalue']):.3g}" for r in plus["removed"])
+        )
+    if vehicle is not None:
+        lines.append(
+            f"  vehicle: {vehicle['kind']}, rotors [{vehicle['thrust_min_N']:g}, "
+            f"{vehicle['thrust_max_N']:g}] N, motor time constant {vehicle['time_constant_s']:g} s"
+        )
+        info = plus.get("vehicle", {})
+        if plus.get("exists", True):
+            lines.append(
+                f"  (+,+) rotor thrusts {np.round(info['rotor_thrusts_N'], 4).tolist()} N "
+                f"({info['allocation']['piece']}); ideal max Re {info['ideal_max_real_part']:.4f}"
+                f", prediction difference {info['prediction']['max_difference']:.2e}"
+            )
+        critical = info.get("critical", {})
+        if critical.get("critical_time_constant_s") is not None:
+            lines.append(
+                "  (+,+) loses stability at a motor time constant of "
+                f"{critical['critical_time_constant_s']:.6g} s"
+            )
+        elif critical:
+            lines.append(f"  (+,+) critical time constant: {critical['note']}")
     if plus.get("controller_state"):
         values = ", ".join(f"{k} {_clean(v):.6g}" for k, v in plus["controller_state"].items())
         estimate = f"; estimated m {plus['estimated_m']:.6g} kg" if "estimated_m" in plus else ""
@@ -144,6 +169,8 @@ def table(summary: dict[str, Any]) -> str:
     for e in summary["equilibria"]:
         for warning in e.get("warnings", []):
             lines.append(f"  warning ({e['branch']}): {warning}")
+        for note in e.get("notes", []):
+            lines.append(f"  note ({e['branch']}): {note}")
     lines.append(f"  wall time {summary['wall_time_s']:.1f} s")
     return "\n".join(lines)
 
@@ -166,6 +193,8 @@ def plot_poles(summary: dict[str, Any], path: Path) -> None:
     sizes = {"++": 70, "-+": 50, "+-": 35, "--": 25}
     ax = axes[0]
     for e in summary["equilibria"]:
+        if not e.get("exists", True):
+            continue
         p = np.array(e["poles"])
         b = e["branch"]
         hollow = markers[b] != "x"
@@ -180,7 +209,8 @@ def plot_poles(summary: dict[str, Any], path: Path) -> None:
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xlabel("Re")
     ax.set_ylabel("Im")
-    ax.set_title(f"{summary['problem']}: quotient poles at the hover equilibria (14 each)")
+    size = summary["reduction"]["quotient_dimension"]
+    ax.set_title(f"{summary['problem']}: quotient poles at the hover equilibria ({size} each)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     if periodic:

@@ -60,10 +60,18 @@ from rodlift_drake.analysis.quotient import (
     reduce,
     with_controller_state,
 )
+from rodlift_drake.analysis.vehicle import (
+    YAW_RATE,
+    casadi_loop,
+    lag_entry,
+    motor_frame,
+    vehicle_equilibrium,
+)
 from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.functions import robust_constants_function
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import state_labels
+from rodlift_drake.model.vehicle import Vehicle, vehicle_kind
 from rodlift_drake.outputs import check_output_directory
 from rodlift_drake.params import FIELDS
 from rodlift_drake.reference import HoverReference, Reference
@@ -138,13 +146,44 @@ def _y_tangent_check(
     }
 
 
+def _vehicle_check(
+    data: ClosedLoopData, vehicle: Vehicle, frame, A: np.ndarray, A_q: np.ndarray, t: float, s
+) -> dict[str, Any]:
+    """The Drake Diagram's A against the CasADi loop with the vehicle at the point."""
+    out = casadi_loop(data, vehicle, t, s)
+    if out is None:
+        return {
+            "loop": "none: the compensated lag's CasADi loop needs the paper's reference family",
+            "eigenvalue_difference": float("nan"),
+        }
+    A_c = out[1]
+    ev = np.linalg.eigvals(frame.P @ A_c @ frame.Q)
+    return {
+        "loop": f"closed_loop_function (vehicle kind {vehicle_kind(vehicle)!r}), CasADi "
+        "Jacobian, reduced in the same frame",
+        "eigenvalue_difference": report.match(np.linalg.eigvals(A_q), ev),
+        "matrix_difference": float(np.abs(A - A_c).max()),
+        "residual": float(np.abs(out[0]).max()),
+    }
+
+
 def _equilibrium_entry(
-    problem: str, data: ClosedLoopData, diagram, ported, eq, opts: StabilityOptions, t: float
+    problem: str,
+    data: ClosedLoopData,
+    diagram,
+    ported,
+    eq,
+    opts: StabilityOptions,
+    t: float,
+    vehicle: Vehicle | None = None,
+    veq=None,
 ):
     pv = data.plant_params.vector()
     lin = linearize_equilibrium(diagram, eq.state, t, opts.equilibrium_check_tolerance)
     labels = tuple(state_labels(problem, data.robust)) if data.robust.any else ()
-    frame = with_controller_state(quotient_frame(problem, eq.z, pv), labels)
+    base_frame = with_controller_state(quotient_frame(problem, eq.z, pv), labels)
+    lagged = vehicle is not None and vehicle.has_lag
+    frame = motor_frame(base_frame, lin.A, vehicle) if lagged else base_frame
     red = reduce(lin.A, frame)
     full = linearize_ported(ported, eq.state, t, opts.equilibrium_check_tolerance)
     B_q, C_q = frame.P @ full.B, full.C @ frame.Q
@@ -159,13 +198,27 @@ def _equilibrium_entry(
             f"removed direction(s) {', '.join(bad)} grow (eigenvalue "
             f"{neutral_max:.3g}): invisible in the quotient, unstable in X"
         )
-    if red.invariance_error > 1e-8:
+    notes = []
+    split = report.match(
+        red.full_eigenvalues,
+        np.concatenate([np.linalg.eigvals(red.A_q), red.removed_eigenvalues]),
+    )
+    spectrum_scale = max(1.0, float(np.abs(red.full_eigenvalues).max()))
+    if red.invariance_error > 1e-8 and split < 1e-10 * spectrum_scale:
+        notes.append(
+            f"A maps the removed direction(s) {', '.join(red.leaking())} out of the neutral "
+            f"subspace (A E - E A_n = {red.invariance_error:.3g}; with lagged motors the yaw "
+            "rate turns the commanded body torque, which the motors trail), yet the spectrum "
+            f"of A is that of A_q and A_n together to {split:.2g}: the poles are exact"
+        )
+    elif red.invariance_error > 1e-8:
         warnings.append(
             f"neutral subspace not invariant (A E - E A_n = "
             f"{red.invariance_error:.3g}): the reduction is not exact here"
         )
     entry = {
         "branch": eq.branch,
+        "exists": True,
         "signs": {"s1": s1, "s2": s2},
         "meaning": f"{meaning['+' if s1 > 0 else '-'][0]}; {meaning['+' if s2 > 0 else '-'][1]}",
         "residual": eq.residual,
@@ -187,17 +240,35 @@ def _equilibrium_entry(
         "removed_eigenvalues": report.complex_pairs(red.removed_eigenvalues),
         "neutral_max_real_part": neutral_max,
         "warnings": warnings,
+        "notes": notes,
         "invariance_error": red.invariance_error,
+        "complement_invariance_error": red.complement_error,
         "kernel_error": red.kernel_error,
         "quotient_map_rank": red.rank,
-        "spectrum_split_error": report.match(
-            red.full_eigenvalues,
-            np.concatenate([np.linalg.eigvals(red.A_q), red.removed_eigenvalues]),
-        ),
+        "spectrum_split_error": split,
         "ported_A_difference": float(np.abs(full.A - lin.A).max()),
-        "y_tangent_check": _y_tangent_check(data, eq.y, frame, red.A_q, t, eq.xi),
         "y": eq.y.tolist(),
     }
+    if vehicle is None:
+        entry["y_tangent_check"] = _y_tangent_check(data, eq.y, frame, red.A_q, t, eq.xi)
+    else:
+        entry["vehicle_check"] = _vehicle_check(data, vehicle, frame, lin.A, red.A_q, t, eq.state)
+        poles = np.linalg.eigvals(red.A_q)
+        entry["vehicle"] = lag_entry(
+            data, vehicle, base_frame, veq, poles, t, critical=eq.branch == "++"
+        )
+        piece = veq.allocation.piece
+        if piece == "corner":
+            kinks = ", ".join(veq.allocation.kinks)
+            warnings.append(
+                f"the equilibrium sits on a corner of the allocation ({kinks}): "
+                "the linearization is one-sided (the piece whose condition holds there)"
+            )
+        elif piece == "limited":
+            warnings.append(
+                "a limit is active at the equilibrium: the linearization is that of the "
+                "active piece of the allocation"
+            )
     if labels:
         entry["controller_state"] = dict(zip(labels, map(float, eq.xi), strict=True))
         if data.robust.estimation:
@@ -216,24 +287,47 @@ def _equilibrium_entry(
         "tangent_basis": frame.B,
         "z": eq.z,
         "xi": eq.xi,
-        "controller_state_labels": np.array(labels, dtype=str),
+        "controller_state_labels": np.array(frame.controller_state, dtype=str),
+        "motors": eq.motors,
         "y": eq.y,
         "A_full": lin.A,
         "B_full": full.B,
         "C_full": full.C,
         "D_full": full.D,
         "A_neutral": red.A_n,
-        "neutral_labels": np.array(NEUTRAL_LABELS),
+        "neutral_labels": np.array(frame.neutral_labels),
         "description": np.array(
             "reduced model d(xi)/dt = A xi + B du, dy = C xi + D du; xi = P dz (quotient "
             "coordinates, P = tangent_basis^T dy/dz), dz = Q xi (+ E c, neutral); du: additive "
             "perturbation of the plant input u; dy: the controller's transformed state y = f(x); "
             "z: the Plant's internal state (p, q_r, q_R, v, omega, Omega); with the robust "
             "controller dz stands for (dz, dxi), xi its state (labels: "
-            "controller_state_labels), appended unchanged to xi"
+            "controller_state_labels), appended unchanged to xi; with lagged motors dz also "
+            "carries the four rotor thrusts (motors) and xi ends with the UAV's yaw rate and "
+            "the motors' wrench less the commanded one, A (f - c)"
         ),
     }
     return entry, model, v["system"]
+
+
+def _absent_entry(problem: str, eq, veq, vehicle: Vehicle) -> dict[str, Any]:
+    """A branch whose wrench the vehicle cannot make: no equilibrium, no poles."""
+    s1, s2 = BRANCHES[eq.branch]
+    meaning = problem_of(problem).branches
+    return {
+        "branch": eq.branch,
+        "exists": False,
+        "signs": {"s1": s1, "s2": s2},
+        "meaning": f"{meaning['+' if s1 > 0 else '-'][0]}; {meaning['+' if s2 > 0 else '-'][1]}",
+        "reason": veq.reason,
+        "stable": False,
+        "vehicle": {
+            "kind": vehicle_kind(vehicle),
+            "allocation": veq.allocation.describe(vehicle),
+            "ideal_equilibrium_y": eq.y.tolist(),
+        },
+        "warnings": [],
+    }
 
 
 def _orbit_entry(
@@ -322,14 +416,9 @@ def stability(
     if not (opts.equilibrium_check_tolerance > 0):
         raise InvalidInput("equilibrium_check_tolerance must be > 0")
     sc = load_scenario(scenario)
-    if sc.vehicle is not None:  # not analysed without its rotors: refused, not dropped
-        raise InvalidInput(
-            "stability: the linearization does not model the vehicle section yet (the "
-            "allocation's limits and the motors' lag); remove it to analyse the ideal vehicle"
-        )
+    sc.check_feasibility()  # the reference against the controller's model and the vehicle
     if out_dir is not None:
         check_output_directory(out_dir)
-    sc.check_feasibility()
     started = time.perf_counter()
 
     def say(msg: str) -> None:
@@ -346,13 +435,28 @@ def stability(
     ported_h = ported_closed_loop(cfg_h)
     data_h = ClosedLoopData.of(cfg_h)
     loop_h = AutoDiffLoop(diagram_h)
+    # the equilibria of the ideal loop first; with a vehicle, its own near each
+    vehicle = sc.vehicle
+    loop_i = (
+        loop_h
+        if vehicle is None
+        else AutoDiffLoop(closed_loop_diagram(dataclasses.replace(cfg_h, vehicle=None)))
+    )
     jet = ref_h.jet_vector(problem, 0.0)
     say("hover equilibria")
-    eqs = equilibria(problem, loop_h, jet, sc.plant_params, sc.controller_params, xi0=sc.xi0())
+    eqs = equilibria(problem, loop_i, jet, sc.plant_params, sc.controller_params, xi0=sc.xi0())
     entries, models, systems = [], {}, {}
     for eq in eqs:
+        veq = None
+        if vehicle is not None:
+            veq = vehicle_equilibrium(data_h, vehicle, loop_h, eq)
+            if veq.equilibrium is None:
+                entries.append(_absent_entry(problem, eq, veq, vehicle))
+                say(f"  ({eq.branch}) no equilibrium with the vehicle")
+                continue
+            eq = veq.equilibrium
         entry, model, system = _equilibrium_entry(
-            problem, data_h, diagram_h, ported_h, eq, opts, 0.0
+            problem, data_h, diagram_h, ported_h, eq, opts, 0.0, vehicle, veq
         )
         entries.append(entry)
         models[eq.branch] = model
@@ -363,7 +467,14 @@ def stability(
     periodic = None
     floquet_skipped = None
     wants_floquet = opts.floquet and period is not None and not is_constant(sc.reference, problem)
-    if wants_floquet and sc.robust.any:
+    if wants_floquet and vehicle is not None:
+        floquet_skipped = (
+            "periodic orbits of the loop with the vehicle (its motors' states, the "
+            "allocation's limits) are not analysed (hover equilibria only); the same "
+            "scenario without its vehicle section gives the ideal vehicle's Floquet multipliers"
+        )
+        say(f"Floquet skipped: {floquet_skipped}")
+    elif wants_floquet and sc.robust.any:
         floquet_skipped = (
             "periodic orbits of the loop with the robust controller's state are not analysed "
             "(hover equilibria only); the same scenario without its robust section gives the "
@@ -386,17 +497,27 @@ def stability(
             "segments": entries[0]["orbit"]["segments"],
             "reference": sc.reference.describe(),
         }
-    others = [e for e in entries if e["branch"] != "++"]
+    others = [e for e in entries if e["branch"] != "++" and e["exists"]]
     plus = next(e for e in entries if e["branch"] == "++")
     claim = {
         "statement": "only the (+,+) equilibrium class is (exponentially) stable; each of the "
         "other three has a pole in the open right half-plane (Theorems 14, 16, 21)",
-        "hover_confirmed": bool(plus["stable"] and all(e["unstable_poles"] > 0 for e in others)),
+        "hover_confirmed": bool(
+            plus["exists"] and plus["stable"] and all(e["unstable_poles"] > 0 for e in others)
+        ),
     }
+    absent = [e["branch"] for e in entries if not e["exists"]]
+    if absent:
+        claim["absent_with_the_vehicle"] = absent
+        claim["statement"] += (
+            "; with the vehicle, the branches in absent_with_the_vehicle are no equilibria "
+            "(their wrench is beyond the rotors), the claim is checked on the others"
+        )
     if periodic is not None:
         claim["orbit_confirmed"] = bool(
             plus["orbit_stable"] and all(e["max_abs_multiplier"] > 1 for e in others)
         )
+    lag = vehicle is not None and vehicle.has_lag
     summary = {
         "scenario": sc.name,
         "problem": problem,
@@ -414,13 +535,24 @@ def stability(
         "equilibrium_check_tolerance": opts.equilibrium_check_tolerance,
         "reduction": {
             "state": "Plant internal z = (p, q_r, q_R, v, omega, Omega), 20",
-            "removed_directions": list(NEUTRAL_LABELS),
-            "quotient_dimension": 14 + int(sc.xi0().size),
+            "removed_directions": [d for d in NEUTRAL_LABELS if not lag or d != YAW_RATE],
+            "quotient_dimension": 14 + int(sc.xi0().size) + (5 if lag else 0),
             "quotient_coordinates": "xi = B(y)^T dy, dy = d f_p(x(z)) dz, B an orthonormal "
             "basis of T_y Y (n^T n = 1, n^T varpi = 0, r^T r = 1, "
-            "r^T w = 0), followed by the robust controller's state xi, if any",
+            "r^T w = 0), followed by the robust controller's state xi, if any, and with "
+            "lagged motors the UAV's yaw rate (no longer neutral: the motors trail the body "
+            "torque as it turns) and the motors' wrench less the commanded one, A (f - c)",
             "linear_model_input": "additive perturbation of the plant input u",
             "linear_model_output": "y = f(x) as the controller computes it",
+        },
+        "vehicle": None
+        if vehicle is None
+        else {
+            **dataclasses.asdict(vehicle),
+            "kind": vehicle_kind(vehicle),
+            "state": "s = (z, xi, f): the four rotor thrusts f after the controller's state"
+            if lag
+            else "no motor states (no lag)",
         },
         "periodic": periodic,
         **({"floquet_skipped": floquet_skipped} if floquet_skipped else {}),
