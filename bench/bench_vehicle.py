@@ -56,6 +56,85 @@ VARIANTS = {
 }
 
 
+NOTES = """
+## Why the vehicle runs cost more
+
+wall ratio = (right-hand sides ratio) x (run time per right-hand side ratio), the
+columns above. Two causes, measured on paper_manipulator unless named otherwise
+(diagnostics made with this engine's CVODES settings on the same machine, not by
+this script):
+
+**1. The motors' poles make the loop stiff for CVODES's Adams formulas (the step
+count).** At t = 6.7 s and 20 s of the ideal run the loop's Jacobian has eigenvalues
+of at most 2.7 /s; with the vehicle it has four more near -1/T = -33 /s
+(compensated: -33.3 /s, the lag's own pole; lagged: -30 to -32 /s, and a slow pair
+becomes poorly damped, -0.16 +- 3.33j /s at t = 6.7 s). The Adams formulas of
+orders 6-8 that CVODES uses at this tolerance have small stability regions (on the
+negative real axis about |h lambda| < 1.2 at order 6, less at higher orders), so
+the vehicle runs' steps average 10 ms (5.8 ms lagged) where the ideal run's average
+25 ms. The evidence that this is stability, not accuracy: loosening the tolerance
+10,000-fold halves the ideal run's steps (-52 %) but takes only a third off the
+compensated run's (-32 %); the lagged run's fall by 42 %, so part of its steps go to
+accuracy (its solution has the poorly damped pair), part to stability.
+
+| CVODES tolerance | ideal steps | compensated | lagged |
+|---|---|---|---|
+| 1e-9 | 389 | 1,306 | 1,994 |
+| 1e-11 | 501 | 1,500 | 2,605 |
+| 1e-13 (the engine's) | 807 | 1,931 | 3,451 |
+
+An explicit method sees the same (scipy's DOP853 at rtol 1e-10: 236 steps ideal,
+1,523 compensated, 1,058 lagged; with the lag set to 3 ms, 10 ms, 30 ms, 100 ms the
+lagged run's steps over 5 s at rtol 1e-10 are 1,293, 624, 255, 238). Settings
+tried on the compensated run at the engine's tolerance (steps / right-hand sides;
+the engine: order <= 8, nonlin_conv_coeff 0.01, functional iteration, 1,931 /
+4,473):
+
+| CVODES setting | steps | right-hand sides |
+|---|---|---|
+| Adams order <= 5 | 4,113 | 8,260 |
+| order <= 6 | 2,463 | 5,012 |
+| order <= 12 | 4,283 | 9,102 |
+| nonlin_conv_coeff 0.1 | 6,086 | 8,825 |
+| nonlin_conv_coeff 0.001 | 1,975 | 5,414 |
+| nonlin_conv_coeff 1e-4 | 2,809 | 8,472 |
+| Newton iteration (exact Jacobian), Adams | 1,858 | 2,417 and 178 Jacobians (1.6x the run time) |
+| BDF (order <= 5), Newton | 5,208 | 5,905 (3.1x) |
+
+None takes fewer steps: Newton iteration does not enlarge the Adams formulas'
+stability region, and BDF, stable there, is limited to order 5, which needs more
+steps at 1e-13 (lagged: 12,320). A stiff method of high order (an extrapolation
+method such as SEULEX) is not among CasADi's integrators. On paper_slung the steps
+rise less (1.57-1.66 times); its ideal run's steps are already shorter (18 ms on
+average against 25 ms).
+
+**2. The lag compensation's right-hand side costs about 3 times as much (the
+cost per evaluation).** The lead w + T w' needs w', the controller's wrench's exact
+rate along the loop: a forward-mode derivative of the whole controller
+(``rodlift_drake.model.functions.compensation_function``), 7,206 instructions
+against 2,504 for problem 1, 100,210 against 34,520 for problem 2. Problem 2's loops
+are compiled at gcc -O0 (``rodlift_drake.model.native``: the 2.4 MB of C of the
+compensated loop did not finish at -O1 within 10 minutes on this machine); the
+uncompensated (lagged) loop costs what the ideal one does.
+
+**What changed in the engine.** The fused loop used to be compiled with its
+forward derivative, which CVODES's functional iteration never evaluates; it made
+the C source 4-5 times as large: 723 kB for paper_manipulator's compensated loop,
+over the -O1 limit, so it ran at -O0. Compiled alone (156 kB, -O1) the compensated
+paper_manipulator run takes 0.70 of its former time (medians of 9 alternating
+runs), bitwise the same states (checked for every shipped scenario of the paper's
+family over 8 s, with and without the vehicle); the C compiler's work on an empty
+cache falls with the source (problem 2 compensated: 10.7 MB of C before, 2.4 MB
+now).
+
+**The robust controller with the vehicle** does not yet fly the paper's reference
+on this vehicle (a known open problem in the model): paper_manipulator_robust
+diverges with and without the lag compensation, paper_slung_robust with it; these
+runs are listed above with their stops and are not timed. paper_slung_robust
+without the compensation runs to the end and is timed.
+"""
+
+
 def machine() -> dict:
     cpu = "unknown"
     try:
@@ -246,7 +325,6 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
-    parser.add_argument("--notes", type=Path, help="markdown appended to vehicle.md")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     args = parser.parse_args()
     result = {
@@ -256,10 +334,9 @@ def main() -> None:
         "cases": measure(tuple(args.scenarios), args.repeats, args.rounds),
     }
     result["machine"]["load_average_at_end"] = os.getloadavg()
-    notes = args.notes.read_text() if args.notes else ""
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "vehicle.json").write_text(json.dumps(result, indent=2) + "\n")
-    (args.out / "vehicle.md").write_text(report(result, notes))
+    (args.out / "vehicle.md").write_text(report(result, NOTES))
     print(tables(result))
 
 
