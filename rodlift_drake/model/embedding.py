@@ -55,10 +55,11 @@ def internal_to_state(z: ca.SX, pv: ca.SX) -> ca.SX:
     return ca.vertcat(p, flat3(r), P, flat3(R), v, omega, V, Omega)
 
 
-def internal_derivative(z: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
-    """z' = (v, q_r', q_R', v', omega', Omega') with the accelerations of (11)."""
+def internal_derivative(z: ca.SX, u: ca.SX, pv: ca.SX, force: ca.SX | None = None) -> ca.SX:
+    """z' = (v, q_r', q_R', v', omega', Omega') with the accelerations of (11)
+    (with the external forces ``force`` = (F_u, F_r) if given, ``model.plant``)."""
     x = internal_to_state(z, pv)
-    acc = accelerations(x, u, pv)
+    acc = accelerations(x, u, pv, force)
     return ca.vertcat(
         _part(z, "v"),
         quat_rate(_part(z, "q_r"), _part(z, "omega")),

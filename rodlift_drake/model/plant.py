@@ -3,6 +3,15 @@
 State x = (p, r, P, R, v, omega, V, Omega) in R^36 (4), rotations row-major,
 angular velocities in body frames. Inputs: UAV-manipulator u = (U, tau, tau_m)
 (5); UAV-slung-manipulator u = (U, tau) with tau_m = 0 (15).
+
+Optional external forces ``force`` = (F_u, F_r), inertial frame (drag, say): F_u
+at the UAV's centre of mass (the joint, so no torque on the UAV), F_r at the
+rod's centre of mass. They enter Newton's laws m v' = T + F_r - m g e3 and
+M V' = U R e3 + F_u - T - M g e3, and through the constraint (3) the internal
+force T: in (6a) the applied force difference (m/M) U R e3 becomes
+(m/M)(U R e3 + F_u) - F_r. About the joint, F_r is a torque l r e3 x F_r on the
+rod, which this centre-of-mass form carries through T. Without ``force`` every
+expression is the paper's, node for node.
 Symbolic (CasADi SX); the numeric facade is in ``rodlift_drake.model``.
 """
 
@@ -131,36 +140,45 @@ def split_input(u: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     raise ValueError(f"u must have 7 (manipulator) or 4 (slung) entries, got {u.shape[0]}")
 
 
-def tension(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
-    """Internal force T(x, u) on the rod, inertial frame (6a)."""
+def tension(x: ca.SX, u: ca.SX, pv: ca.SX, force: ca.SX | None = None) -> ca.SX:
+    """Internal force T(x, u) on the rod, inertial frame (6a); with ``force`` =
+    (F_u, F_r) (6, inertial) the applied force difference includes them (module doc)."""
     c = PhysicalConstants.of(pv)
     s = StateParts.of(x)
     U, _, tau_m = split_input(u)
     w = s.omega
     axial = E3.T @ w
+    applied = c.m / c.M * U * (s.r.T @ s.R @ E3)
+    if force is not None:  # (m/M) F_u - F_r, in the rod frame
+        applied = applied + s.r.T @ (c.m / c.M * force[0:3] - force[3:6])
     inner = (c.jxy / (c.m * c.l**2) * I3 + c.M / (c.m + c.M) * (E3 @ E3.T)) @ (
-        c.m / c.M * U * (s.r.T @ s.R @ E3) + c.m * c.l * (w.T @ proj(E3) @ w) * E3
+        applied + c.m * c.l * (w.T @ proj(E3) @ w) * E3
     ) + (skew(E3) @ tau_m - c.jzz * axial * (proj(E3) @ w)) / c.l
     return s.r @ inner / c.gamma
 
 
-def accelerations(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
-    """(v', omega', V', Omega') of (11), 12 numbers."""
+def accelerations(x: ca.SX, u: ca.SX, pv: ca.SX, force: ca.SX | None = None) -> ca.SX:
+    """(v', omega', V', Omega') of (11), 12 numbers; with the external forces
+    ``force`` = (F_u, F_r) if given (module doc)."""
     c = PhysicalConstants.of(pv)
     s = StateParts.of(x)
     U, tau, tau_m = split_input(u)
-    T = tension(x, u, pv)
+    T = tension(x, u, pv, force)
     j = c.j
-    v_dot = T / c.m - c.g * E3
+    rod_force, uav_force = (T, U * s.R @ E3 - T) if force is None else (
+        T + force[3:6], U * s.R @ E3 + force[0:3] - T
+    )  # fmt: skip
+    v_dot = rod_force / c.m - c.g * E3
     # j and J are diagonal: j^{-1} b is an entrywise division.
     omega_dot = (tau_m + c.l * skew(E3) @ s.r.T @ T - skew(s.omega) @ j @ s.omega) / ca.diag(j)
-    V_dot = (U * s.R @ E3 - T) / c.M - c.g * E3
+    V_dot = uav_force / c.M - c.g * E3
     Omega_dot = (tau - s.R.T @ s.r @ tau_m - skew(s.Omega) @ c.J @ s.Omega) / ca.diag(c.J)
     return ca.vertcat(v_dot, omega_dot, V_dot, Omega_dot)
 
 
-def vector_field(x: ca.SX, u: ca.SX, pv: ca.SX) -> ca.SX:
-    """X(x, u) of (9b): kinematics (10) and dynamics (11), 36 numbers."""
+def vector_field(x: ca.SX, u: ca.SX, pv: ca.SX, force: ca.SX | None = None) -> ca.SX:
+    """X(x, u) of (9b): kinematics (10) and dynamics (11), 36 numbers (with the
+    external forces ``force`` if given)."""
     s = StateParts.of(x)
     kinematics = ca.vertcat(s.v, flat3(s.r @ skew(s.omega)), s.V, flat3(s.R @ skew(s.Omega)))
-    return ca.vertcat(kinematics, accelerations(x, u, pv))
+    return ca.vertcat(kinematics, accelerations(x, u, pv, force))

@@ -16,7 +16,9 @@ How it is built: a continuous-time Drake ``MultibodyPlant`` assembled in code
 * inputs as ``ExternallyAppliedSpatialForce`` on the plant's
   ``applied_spatial_force`` input port: thrust U R e3 at the UAV's centre of
   mass, UAV torque R tau (tau in the UAV body frame), and the joint torque pair
-  +r tau_m on the rod and -r tau_m on the UAV (tau_m in the rod body frame).
+  +r tau_m on the rod and -r tau_m on the UAV (tau_m in the rod body frame);
+  optional external forces (F_u, F_r) (inertial frame, wind drag) as forces at
+  the UAV's and at the rod's centre of mass (the bodies' frame origins).
 
 Inertia. The paper's J = diag(0.01, 0.01, 0.2) violates the triangle
 inequality Jzz <= Jxx + Jyy, so ``SpatialInertia.MakeFromCentralInertia``
@@ -102,17 +104,21 @@ class MultibodyOracle:
         """See ``set_state``."""
         set_state(self, x)
 
-    def set_input(self, u: np.ndarray) -> None:
+    def set_input(self, u: np.ndarray, force: np.ndarray | None = None) -> None:
         """See ``set_input``."""
-        set_input(self, u)
+        set_input(self, u, force)
 
-    def accelerations(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def accelerations(
+        self, x: np.ndarray, u: np.ndarray, force: np.ndarray | None = None
+    ) -> np.ndarray:
         """See ``accelerations``."""
-        return accelerations(self, x, u)
+        return accelerations(self, x, u, force)
 
-    def joint_reaction(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def joint_reaction(
+        self, x: np.ndarray, u: np.ndarray, force: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """See ``joint_reaction``."""
-        return joint_reaction(self, x, u)
+        return joint_reaction(self, x, u, force)
 
 
 def build_oracle(params: Params) -> MultibodyOracle:
@@ -208,10 +214,13 @@ def set_state(oracle: MultibodyOracle, x: np.ndarray) -> None:
             raise InvalidInput(f"oracle: state violates {name} (error {err:.3g})")
 
 
-def set_input(oracle: MultibodyOracle, u: np.ndarray) -> None:
+def set_input(oracle: MultibodyOracle, u: np.ndarray, force: np.ndarray | None = None) -> None:
     """Apply u = (U, tau, tau_m) (7) or (U, tau) (4, tau_m = 0) as external
-    spatial forces, using the rotations currently in the context."""
+    spatial forces, using the rotations currently in the context; with ``force``
+    = (F_u, F_r) (6, inertial) also F_u at the UAV's and F_r at the rod's centre
+    of mass."""
     u = _vector(u, "u", (7, 4))
+    f = np.zeros(6) if force is None else _vector(force, "force", (6,))
     U, tau = u[0], u[1:4]
     tau_m = u[4:7] if u.size == 7 else np.zeros(3)
     plant, ctx = oracle.plant, oracle.context
@@ -220,18 +229,21 @@ def set_input(oracle: MultibodyOracle, u: np.ndarray) -> None:
     on_uav = ExternallyAppliedSpatialForce()
     on_uav.body_index = oracle.uav.index()
     on_uav.p_BoBq_B = np.zeros(3)
-    on_uav.F_Bq_W = SpatialForce(R @ tau - r @ tau_m, U * R[:, 2])
+    on_uav.F_Bq_W = SpatialForce(R @ tau - r @ tau_m, U * R[:, 2] + f[0:3])
     on_rod = ExternallyAppliedSpatialForce()
     on_rod.body_index = oracle.rod.index()
     on_rod.p_BoBq_B = np.zeros(3)
-    on_rod.F_Bq_W = SpatialForce(r @ tau_m, np.zeros(3))
+    on_rod.F_Bq_W = SpatialForce(r @ tau_m, f[3:6])
     plant.get_applied_spatial_force_input_port().FixValue(ctx, [on_uav, on_rod])
 
 
-def accelerations(oracle: MultibodyOracle, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """(v', omega', V', Omega') at (x, u), in the convention of x."""
+def accelerations(
+    oracle: MultibodyOracle, x: np.ndarray, u: np.ndarray, force: np.ndarray | None = None
+) -> np.ndarray:
+    """(v', omega', V', Omega') at (x, u) (and the external forces ``force``), in
+    the convention of x."""
     set_state(oracle, x)
-    set_input(oracle, u)
+    set_input(oracle, u, force)
     plant, ctx = oracle.plant, oracle.context
     acc = plant.get_body_spatial_accelerations_output_port().Eval(ctx)
     r = plant.EvalBodyPoseInWorld(ctx, oracle.rod).rotation().matrix()
@@ -249,12 +261,13 @@ def accelerations(oracle: MultibodyOracle, x: np.ndarray, u: np.ndarray) -> np.n
 
 
 def joint_reaction(
-    oracle: MultibodyOracle, x: np.ndarray, u: np.ndarray
+    oracle: MultibodyOracle, x: np.ndarray, u: np.ndarray, force: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(T, torque): the force the UAV exerts on the rod at the ball joint, and
-    the joint's reaction torque on the rod, both inertial frame."""
+    the joint's reaction torque on the rod, both inertial frame (with the external
+    forces ``force`` if given)."""
     set_state(oracle, x)
-    set_input(oracle, u)
+    set_input(oracle, u, force)
     plant, ctx = oracle.plant, oracle.context
     forces = plant.get_reaction_forces_output_port().Eval(ctx)
     F_CJc_Jc = forces[int(oracle.ball_joint.index())]
