@@ -121,15 +121,18 @@ uncompensated (lagged) loop costs what the ideal one does.
 forward derivative, which CVODES's functional iteration never evaluates; it made
 the C source 4-5 times as large: 723 kB for paper_manipulator's compensated loop,
 over the -O1 limit, so it ran at -O0. Compiled alone (156 kB, -O1) the compensated
-paper_manipulator run takes 0.70 of its former time (medians of 9 alternating
-runs), bitwise the same states (checked for every shipped scenario of the paper's
-family over 8 s, with and without the vehicle); the C compiler's work on an empty
+paper_manipulator run takes 0.70 of its former time (medians of 21 alternating
+runs of the CVODES call alone; the lagged one, -O1 before and after, 1.05;
+paper_manipulator_robust's ideal loop, now -O1 too, 0.78), bitwise the same
+states (checked for every shipped scenario of the paper's family over 8 s, with and
+without the vehicle); the C compiler's work on an empty
 cache falls with the source (problem 2 compensated: 10.7 MB of C before, 2.4 MB
 now).
 
 **The robust controller with the vehicle** does not yet fly the paper's reference
 on this vehicle (a known open problem in the model): paper_manipulator_robust
-diverges with and without the lag compensation, paper_slung_robust with it; these
+diverges with and without the lag compensation (position guard at 7.46 s and
+8.75 s), paper_slung_robust with it stops at the alignment guard at 2.07 s; these
 runs are listed above with their stops and are not timed. paper_slung_robust
 without the compensation runs to the end and is timed.
 """
