@@ -32,7 +32,13 @@ class SimulationResult:
     def labels(self) -> dict[str, list[str]]:
         """The names of this run's logged columns (``log_labels`` of its scenario)."""
         sc = self.scenario
-        return log_labels(sc.problem, sc.robust, sc.vehicle is not None)
+        return log_labels(
+            sc.problem,
+            sc.robust,
+            sc.vehicle is not None,
+            sensors=sc.sensors is not None,
+            wind=sc.wind is not None,
+        )
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """CSV header and data (rows = samples), the layout of ``log.csv``."""
@@ -77,11 +83,17 @@ def estimate_names(problem: str, robust: RobustSpec) -> list[str]:
 
 
 def log_labels(
-    problem: str, robust: RobustSpec = OFF, vehicle: bool = False
+    problem: str,
+    robust: RobustSpec = OFF,
+    vehicle: bool = False,
+    sensors: bool = False,
+    wind: bool = False,
 ) -> dict[str, list[str]]:
     """Column names of every logged quantity, in the public layouts (with ``robust``,
     the controller's state xi and the rod mass it estimates; with a ``vehicle``, the
-    allocation's rotor commands and the rotors' actual thrusts, in N)."""
+    allocation's rotor commands and the rotors' actual thrusts, in N; with
+    ``sensors`` the state the controller measured, ``meas.p_x``, ...; with ``wind``
+    the wind velocity ``wind_x``, ``wind_y``, ``wind_z``)."""
     x = (
         _xyz("p")
         + _mat("r")
@@ -120,4 +132,6 @@ def log_labels(
             if vehicle
             else {}
         ),
+        **({"meas": [f"meas.{c}" for c in x]} if sensors else {}),
+        **({"wind": _xyz("wind")} if wind else {}),
     }

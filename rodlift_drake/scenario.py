@@ -29,8 +29,10 @@ from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import OFF, ROBUST_FIELDS, ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import initial_state as robust_initial_state
+from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.model.vehicle import Vehicle
+from rodlift_drake.model.wind import Wind
 from rodlift_drake.params import Params
 from rodlift_drake.reference import HoverReference, PaperReference, Reference, check_reference
 from rodlift_drake.scenario_schema import (
@@ -74,6 +76,8 @@ class Scenario:
     robust: RobustSpec = OFF
     robust_gains: np.ndarray = field(default_factory=lambda: np.zeros(ROBUST_SIZE))
     vehicle: Vehicle | None = None  # None: the paper's ideal vehicle
+    sensors: SensorNoise | None = None  # None: the controller reads the exact state
+    wind: Wind | None = None  # None: still air
     _resolved: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -152,7 +156,43 @@ class Scenario:
             robust=self.robust,
             robust_gains=self.robust_gains,
             vehicle=self.vehicle,
+            sensors=self.sensors,
+            wind=self.wind,
         )
+
+
+def _sensors(data: dict[str, Any] | None) -> SensorNoise | None:
+    """The sensors section as a ``SensorNoise`` (None when absent)."""
+    return None if data is None else SensorNoise(**data)
+
+
+def _wind(data: dict[str, Any] | None, x0: np.ndarray) -> Wind | None:
+    """The wind section as a ``Wind`` (None when absent), its turbulence at the
+    UAV's initial height (``rodlift_drake.model.wind``)."""
+    if data is None:
+        return None
+    return Wind(
+        mean=tuple(float(c) for c in data["mean_m_s"]),
+        turbulence=data["turbulence"],
+        seed=data["seed"],
+        drag_uav_m2=data["drag"]["uav_m2"],
+        drag_rod_m2=data["drag"]["rod_m2"],
+        air_density=data["air_density_kg_m3"],
+        rate_hz=data["rate_hz"],
+        altitude_m=float(x0[14]),
+    )
+
+
+def _check_engine_conditions(res: dict[str, Any]) -> None:
+    """The fused engine does not model sensor noise or wind yet."""
+    if res["engine"] != "fused":
+        return
+    for key in ("sensors", "wind"):
+        if res.get(key) is not None:
+            raise ScenarioError(
+                f"{key}: engine fused does not model sensor noise or wind yet; use "
+                "engine: diagram, or remove the section"
+            )
 
 
 def _params(section: str, values: dict[str, Any]) -> Params:
@@ -272,6 +312,7 @@ def _vehicle(data: dict[str, Any] | None, problem: str, plant: Params) -> Vehicl
             **data["rotors"],
             joint_torque_max_Nm=joint if has_joint else math.inf,
             lag_compensation=data["lag_compensation"],
+            thrust_feedback=data["thrust_feedback"],
         )
         vehicle.check_lift((plant.m + plant.M) * plant.g)
     except ParameterError as exc:
@@ -350,6 +391,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     else:
         reference = _reference(res["reference"], res["problem"])
     _check_consistency(raw, res, reference)
+    _check_engine_conditions(res)
     problem = res["problem"]
     plant_params = _params("plant", res["plant"])
     controller_params = _params("controller_model", res["controller_model"])
@@ -381,6 +423,8 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         robust=robust,
         robust_gains=robust_gains,
         vehicle=_vehicle(res.get("vehicle"), problem, plant_params),
+        sensors=_sensors(res.get("sensors")),
+        wind=_wind(res.get("wind"), x0),
         _resolved=res,
     )
 

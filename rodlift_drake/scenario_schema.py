@@ -15,6 +15,7 @@ from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import PROBLEMS as PROBLEM_OBJECTS
 from rodlift_drake.model.vehicle import LAYOUTS
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
+from rodlift_drake.model.wind import LEVELS as WIND_LEVELS
 from rodlift_drake.params import UNITS, paper
 from rodlift_drake.reference import PAPER_TILT_DEG
 from rodlift_drake.schema import Field, Optional, Section, Switch, Variant
@@ -589,6 +590,15 @@ SCHEMA = Section(
                         "(w + T w', w' its exact rate along the loop, from the rotors' "
                         "measured thrusts), so that the lagged rotors make the wrench it wants",
                     ),
+                    "thrust_feedback": Field(
+                        "number",
+                        0.0,
+                        "gain K of the lag compensation on the rotors' measured thrust error: "
+                        "the allocation is given w + T w' + K (w - A f), which divides what a "
+                        "wrong prediction of w' leaves by 1 + K (docs: guides/vehicle); "
+                        "needs the lag compensation",
+                        minimum=0.0,
+                    ),
                     "joint": Optional(
                         Section(
                             {
@@ -609,6 +619,96 @@ SCHEMA = Section(
                 },
                 "the real vehicle: rotors with limits and lag, the joint motor's limit; "
                 "absent, the paper's ideal vehicle (the wrench acts as commanded)",
+            )
+        ),
+        "sensors": Optional(
+            Section(
+                {
+                    "seed": Field("integer", 0, "seed of the noise sequence", minimum=0),
+                    "position_m": Field(
+                        "number",
+                        0.0,
+                        "standard deviation of the white noise on p and P, per axis",
+                        "m",
+                        minimum=0.0,
+                    ),
+                    "velocity_m_s": Field(
+                        "number",
+                        0.0,
+                        "standard deviation of the white noise on v and V, per axis",
+                        "m/s",
+                        minimum=0.0,
+                    ),
+                    "attitude_rad": Field(
+                        "number",
+                        0.0,
+                        "standard deviation, per axis, of the small rotation exp(S(delta)) "
+                        "that multiplies r and R (about a random axis)",
+                        "rad",
+                        minimum=0.0,
+                    ),
+                    "body_rate_rad_s": Field(
+                        "number",
+                        0.0,
+                        "standard deviation of the white noise on omega and Omega, per axis",
+                        "rad/s",
+                        minimum=0.0,
+                    ),
+                    "rate_hz": Field(
+                        "number",
+                        1000.0,
+                        "rate of the noise samples, each held until the next",
+                        "Hz",
+                        above=0.0,
+                    ),
+                },
+                "measurement noise on the state the controller reads (the metrics stay on "
+                "the true state); absent, the controller reads the exact state",
+            )
+        ),
+        "wind": Optional(
+            Section(
+                {
+                    "mean_m_s": Field(
+                        "vector",
+                        [0.0, 0.0, 0.0],
+                        "mean wind velocity, inertial frame",
+                        "m/s",
+                        size=3,
+                    ),
+                    "turbulence": Field(
+                        "choice",
+                        "none",
+                        "Dryden turbulence (MIL-F-8785C low altitude) at the UAV's initial "
+                        "height (at least 10 ft): none, light, moderate or severe",
+                        choices=WIND_LEVELS,
+                    ),
+                    "seed": Field("integer", 0, "seed of the turbulence", minimum=0),
+                    "drag": Section(
+                        {
+                            "uav_m2": Field(
+                                "number", 0.0, "drag area C_d A of the UAV", "m2", minimum=0.0
+                            ),
+                            "rod_m2": Field(
+                                "number", 0.0, "drag area C_d A of the rod", "m2", minimum=0.0
+                            ),
+                        },
+                        "quadratic drag -1/2 rho C_d A |v_rel| v_rel at each body's centre "
+                        "of mass, v_rel its velocity relative to the air",
+                    ),
+                    "air_density_kg_m3": Field(
+                        "number", 1.225, "air density rho", "kg/m3", above=0.0
+                    ),
+                    "rate_hz": Field(
+                        "number",
+                        100.0,
+                        "rate of the turbulence samples, each held until the next",
+                        "Hz",
+                        above=0.0,
+                    ),
+                },  # fmt: skip
+                "wind (mean plus turbulence) and the drag it makes on the UAV and the rod; "
+                "absent, still air",
             )
         ),
         "guards": Section(

@@ -24,11 +24,13 @@ import numpy as np
 from rodlift_drake import engines
 from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
+from rodlift_drake.model.forced import FORCE_SIZE, forced_plant_functions
 from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
 from rodlift_drake.model.native import compiled
 from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.vehicle import vehicle_kind
+from rodlift_drake.model.wind import drag_forces
 from rodlift_drake.outputs import check_output_directory, output_directory
 from rodlift_drake.result import SimulationResult, estimate_names, log_labels
 from rodlift_drake.scenario import Scenario, load_scenario
@@ -56,7 +58,10 @@ def derived_logs(
     model's functions (what the Diagram's blocks compute at the same state); with
     estimation also the estimates (``estimate_names``), from the constants the
     controller uses; with a vehicle the rotor commands, the rotors' thrusts, the
-    allocation's give-way flag and the input the plant received."""
+    allocation's give-way flag and the input the plant received. With sensors the
+    controller's quantities (u, y, the error, V, W, ...) are those at the measured
+    state x_meas (logged as ``meas``); with wind also the wind, and T includes the
+    drag (``_condition_logs``)."""
     laws = check_laws(sc.problem, sc.laws)
     kind = vehicle_kind(sc.vehicle)
     fn = run_outputs_function(sc.problem, laws, sc.cascade, sc.robust, kind)
@@ -70,10 +75,14 @@ def derived_logs(
         robust += [sc.vehicle.vector()]
         robust += [sc.reference.jet_rate_matrix(sc.problem, times)] if kind == "compensated" else []
         names += ("rotor_command", "rotor_thrust", "saturated", "u_applied")
+    # with sensors the controller's side is evaluated at the state it measured
+    seen = x if sc.sensors is None else sc.sensors.measured(times, x)
     values = mapped_numeric(outputs, n)(
-        x, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *robust
+        seen, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *robust
     )
     logs = {k: v.reshape(-1, n) for k, v in zip(names, values, strict=True)}
+    if sc.sensors is not None or sc.wind is not None:
+        logs.update(_condition_logs(sc, times, x, seen, logs))
     logs["error"] = logs["y"] - logs["y_star"]
     used = logs.pop("params_used")
     if sc.robust.any:
@@ -83,6 +92,39 @@ def derived_logs(
     if "estimated_k" in estimate_names(sc.problem, sc.robust):
         logs["estimated_k"] = flat_output_offset(used[0:1], used[2:3], used[7:8])
     return logs
+
+
+def _condition_logs(
+    sc: Scenario,
+    times: np.ndarray,
+    x: np.ndarray,
+    seen: np.ndarray,
+    logs: dict[str, np.ndarray],
+) -> dict[str, np.ndarray]:
+    """With sensors or wind: the measured state (``meas``), the wind, and the internal
+    force T at the true state with the input the plant received and the drag."""
+    out: dict[str, np.ndarray] = {}
+    if sc.sensors is not None:
+        out["meas"] = seen
+    applied = logs["u_applied"] if sc.vehicle is not None else logs["u"]
+    force = np.zeros((FORCE_SIZE, len(times)))
+    if sc.wind is not None:
+        w = sc.wind
+        out["wind"] = w.velocity(times)
+        force = drag_forces(x, out["wind"], w.air_density, w.drag_uav_m2, w.drag_rod_m2)
+    tension = mapped_numeric(forced_plant_functions(sc.problem)["T"], len(times))
+    out["tension"] = tension(x, applied, force, sc.plant_params.vector())[0].reshape(3, -1)
+    return out
+
+
+def _conditions_summary(sc: Scenario) -> dict[str, Any]:
+    """The seeds of the sensor noise and the turbulence, when they are on."""
+    seeds = {}
+    if sc.sensors is not None:
+        seeds["sensors"] = sc.sensors.seed
+    if sc.wind is not None:
+        seeds["wind"] = sc.wind.seed
+    return {"seeds": seeds} if seeds else {}
 
 
 def _summary(
@@ -103,6 +145,7 @@ def _summary(
         "metrics_constants": "plant (true) constants",
         "robust": {"integral": sc.robust.integral, "estimation": sc.robust.estimation},
         **_vehicle_summary(sc, logs),
+        **_conditions_summary(sc),
         **raw.stats,
         "aborted": raw.aborted,
     }

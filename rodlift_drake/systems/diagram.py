@@ -12,6 +12,12 @@
   |             +---------------------------------------------+                   |
   +-------------------------------------------------------------------------------+
 
+With a ``sensors`` section a Sensors block sits between the plant's x and every
+block of the controller (they read x_meas); with ``wind`` a WindVelocity block and
+a Drag block feed the drag forces into the plant's ``f_ext`` port
+(``rodlift_drake.systems.sensors``, ``rodlift_drake.systems.wind``). Without them
+the Diagram is the one above.
+
 The plant runs with the true constants; StateTransform, FlatnessReference,
 Controller and InputTransform with the constants the controller believes
 (``controller_params``, for mismatch studies). Loggers record x, u, y, y*,
@@ -33,15 +39,19 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import hover_state
 from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import Vehicle, hover_thrusts, vehicle_kind
+from rodlift_drake.model.wind import Wind
 from rodlift_drake.outputs import output_file
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference, StatelessController
 from rodlift_drake.systems.plant import Plant
+from rodlift_drake.systems.sensors import Sensors
 from rodlift_drake.systems.tracking_error import TrackingError
 from rodlift_drake.systems.transforms import InputTransform, StateTransform
 from rodlift_drake.systems.vehicle import Allocation, LagCompensation, Rotors
+from rodlift_drake.systems.wind import Drag, WindVelocity
 
 
 @dataclass
@@ -60,6 +70,8 @@ class ClosedLoopConfig:
     robust: RobustSpec = OFF
     robust_gains: np.ndarray | None = None
     vehicle: Vehicle | None = None  # None: the paper's ideal vehicle (u acts as commanded)
+    sensors: SensorNoise | None = None  # None: the controller reads the exact state
+    wind: Wind | None = None  # None: still air
 
 
 @dataclass
@@ -88,7 +100,21 @@ def build_closed_loop(
     problem, pc = config.problem, config.controller_params
     x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0))
+    forced = config.wind is not None
+    plant = builder.AddNamedSystem("plant", Plant(problem, config.plant_params, x0, forced))
+    x_port = plant.GetOutputPort("x")  # the state the controller's blocks read
+    extra_ports = {}
+    if config.sensors is not None:
+        sensors = builder.AddNamedSystem("sensors", Sensors(config.sensors))
+        builder.Connect(x_port, sensors.GetInputPort("x"))
+        x_port = extra_ports["meas"] = sensors.GetOutputPort("x_meas")
+    if forced:  # wind -> drag(x, wind) -> the plant's f_ext
+        wind = builder.AddNamedSystem("wind", WindVelocity(config.wind))
+        drag = builder.AddNamedSystem("drag", Drag(config.wind))
+        builder.Connect(plant.GetOutputPort("x"), drag.GetInputPort("x"))
+        builder.Connect(wind.GetOutputPort("wind"), drag.GetInputPort("wind"))
+        builder.Connect(drag.GetOutputPort("f_ext"), plant.GetInputPort("f_ext"))
+        extra_ports["wind"] = wind.GetOutputPort("wind")
     estimating = config.robust.estimation
     f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc, estimating))
     ref = builder.AddNamedSystem(
@@ -105,11 +131,11 @@ def build_closed_loop(
     if estimating:  # the estimate's constants feed f and ubar
         builder.Connect(ctrl.GetOutputPort("params"), f.GetInputPort("params"))
         builder.Connect(ctrl.GetOutputPort("params"), ubar.GetInputPort("params"))
-    builder.Connect(plant.GetOutputPort("x"), f.GetInputPort("x"))
+    builder.Connect(x_port, f.GetInputPort("x"))
     builder.Connect(f.GetOutputPort("y"), ctrl.GetInputPort("y"))
     builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
     builder.Connect(ctrl.GetOutputPort("v"), ubar.GetInputPort("v"))
-    builder.Connect(plant.GetOutputPort("x"), ubar.GetInputPort("x"))
+    builder.Connect(x_port, ubar.GetInputPort("x"))
     u_port = ubar.GetOutputPort("u")
     rotors = None
     if config.vehicle is not None:  # InputTransform -> Allocation -> Rotors -> Plant
@@ -124,7 +150,7 @@ def build_closed_loop(
             comp = builder.AddNamedSystem(
                 "lag_compensation", LagCompensation(problem, config.vehicle, *law)
             )
-            builder.Connect(plant.GetOutputPort("x"), comp.GetInputPort("x"))
+            builder.Connect(x_port, comp.GetInputPort("x"))
             builder.Connect(ref.GetOutputPort("jet"), comp.GetInputPort("jet"))
             builder.Connect(ref.GetOutputPort("jet_rate"), comp.GetInputPort("jet_rate"))
             if config.robust.any:
@@ -145,8 +171,9 @@ def build_closed_loop(
         builder.ExportOutput(f.GetOutputPort("y"), "y")
     else:
         builder.Connect(u_port, plant.GetInputPort("u"))
-        if not config.robust.any and config.vehicle is None:
-            # u = ubar(x, v(t, f(x))): the plant's state and t alone
+        blocks = (config.vehicle, config.sensors, config.wind)
+        if not config.robust.any and all(b is None for b in blocks):
+            # u = ubar(x, v(t, f(x))): the plant's state and t alone (no discrete states)
             plant.input_from_state()
     loggers = {}
     if with_loggers:
@@ -163,6 +190,7 @@ def build_closed_loop(
             "tension": plant.GetOutputPort("tension"),
             **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
             **({"rotor_thrust": rotors.GetOutputPort("rotor_thrust")} if rotors else {}),
+            **extra_ports,
         }
         unknown = sorted(set(logged) - set(ports))
         if unknown:
