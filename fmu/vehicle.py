@@ -20,7 +20,8 @@ with the rotors (``rodlift_drake.model.vehicle_functions``):
 Both take the vehicle's numbers as parameters ``vehicle.<field>``
 (``rodlift_drake.model.vehicle.VEHICLE_FIELDS``), except those the structure fixes:
 ``time_constant_s`` is no parameter without motor states (it is 0 there) and
-``joint_torque_max_Nm`` none where it is infinite or the problem has no joint motor;
+``joint_torque_max_Nm`` none where it is infinite or the problem has no joint motor,
+``thrust_feedback`` none without the lag compensation;
 the functions get those as constants.
 """
 
@@ -56,8 +57,9 @@ FIELD_UNITS = {
     "time_constant_s": "s",
     "joint_torque_max_Nm": "N.m",
     "first_rotor_deg": None,
+    "thrust_feedback": None,
 }
-FIELD_CHECKS = {"thrust_min_N": "nonneg", "first_rotor_deg": "finite"}
+FIELD_CHECKS = {"thrust_min_N": "nonneg", "first_rotor_deg": "finite", "thrust_feedback": "nonneg"}
 FIELD_DESCRIPTIONS = {
     "arm_m": "distance of each rotor from the UAV's centre of mass",
     "torque_per_thrust_m": "rotor drag torque per thrust k (k_m / k_f)",
@@ -67,6 +69,8 @@ FIELD_DESCRIPTIONS = {
     "joint_torque_max_Nm": "problem 1: the joint motor's torque limit, per axis",
     "first_rotor_deg": "angle of rotor 1 in the UAV body frame (45 layout x, 0 plus); "
     "rotor i is 90 deg (i - 1) further",
+    "thrust_feedback": "gain K of the lag compensation on the measured thrusts' error "
+    "(w + T w' + K (w - A f))",
 }
 
 
@@ -113,6 +117,8 @@ def vehicle_layout(sc) -> VehicleLayout | None:
     dropped = set()
     if motor_state_size(kind) == 0:
         dropped.add("time_constant_s")
+    if kind != "compensated":
+        dropped.add("thrust_feedback")
     if not joint or not math.isfinite(values["joint_torque_max_Nm"]):
         dropped.add("joint_torque_max_Nm")
     fields = tuple(f for f in VEHICLE_FIELDS if f not in dropped)

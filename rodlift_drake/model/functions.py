@@ -523,7 +523,8 @@ def compensation_function(
 ) -> ca.Function:
     """The rotor wrench a lag-compensating controller gives the allocation:
     (x, jet, jet_rate, gains, params[, xi, robust_gains], rotor_thrust, vehicle) ->
-    w + T w' (``rodlift_drake.model.vehicle.lead``), w the controller's (U, tau) and
+    w + T w' + K (w - A f) (``rodlift_drake.model.vehicle.lead``), w the controller's
+    (U, tau), f the rotors' measured thrusts, and
     w' its exact rate along the closed loop as the controller predicts it: the
     plant's field with the constants it uses now, driven by the rotors' thrusts
     (measured, as from the motors' speed telemetry) and the clipped joint torque,
@@ -552,7 +553,7 @@ def compensation_function(
     return ca.Function(
         f"compensation_{problem}{robust_tag(robust)}",
         [x, jet, jet_rate, gv, pc, *extra, f, vp],
-        [lead(u[0:4], w_dot, vp)],
+        [lead(u[0:4], w_dot, f, vp)],
         ["x", "jet", "jet_rate", "gains", "params", *extra_names, "rotor_thrust", "vehicle"],
         ["allocated"],
         OPTIONS,

@@ -54,6 +54,7 @@ VEHICLE_FIELDS = (
     "time_constant_s",
     "joint_torque_max_Nm",
     "first_rotor_deg",
+    "thrust_feedback",
 )
 VEHICLE_SIZE = len(VEHICLE_FIELDS)
 
@@ -70,6 +71,7 @@ class Vehicle:
     time_constant_s: float = 0.03
     joint_torque_max_Nm: float = math.inf
     lag_compensation: bool = True  # the controller leads its rotor wrench (``lead``)
+    thrust_feedback: float = 0.0  # gain K on the measured thrusts' error (``lead``)
 
     def __post_init__(self) -> None:
         if self.layout not in LAYOUTS:
@@ -98,6 +100,12 @@ class Vehicle:
                 "must be finite and >= 0 (0: no lag)",
             ),
             (
+                "thrust_feedback",
+                self.thrust_feedback,
+                0 <= self.thrust_feedback < math.inf,
+                "must be finite and >= 0 (0: the lead alone)",
+            ),
+            (
                 "joint.torque_max_Nm",
                 self.joint_torque_max_Nm,
                 self.joint_torque_max_Nm > 0,
@@ -107,6 +115,12 @@ class Vehicle:
         for key, value, holds, rule in checks:
             if not holds:
                 raise ParameterError(f"vehicle.{key} {rule}, got {value!r}")
+        if self.thrust_feedback > 0 and not (self.has_lag and self.lag_compensation):
+            raise ParameterError(
+                f"vehicle.thrust_feedback = {self.thrust_feedback:g} acts on the lagged "
+                "rotors' measured thrusts inside the lag compensation: it needs "
+                "rotors.time_constant_s > 0 and lag_compensation: true"
+            )
 
     @property
     def has_lag(self) -> bool:
@@ -123,6 +137,7 @@ class Vehicle:
                 self.time_constant_s,
                 self.joint_torque_max_Nm,
                 LAYOUTS[self.layout],
+                self.thrust_feedback,
             ]
         )
 
@@ -297,12 +312,20 @@ def motor_state_size(kind: str) -> int:
     return ROTORS if kind in ("lagged", "compensated") else 0
 
 
-def lead(wrench, wrench_rate, vp):
+def lead(wrench, wrench_rate, thrusts, vp):
     """The rotor wrench the allocation is given when the controller compensates the
-    motors' lag: w + T w', so that thrusts following f' = (c - f)/T from the command
-    c = A^-1 (w + T w') track A^-1 w exactly once their initial error has decayed
-    (e' = -e / T for e = f - A^-1 w, while no rotor is at a limit)."""
-    return wrench + VehicleSymbols(vp).time_constant_s * wrench_rate
+    motors' lag: w + T w' + K (w - A f), f the rotors' measured thrusts. Thrusts
+    following f' = (c - f)/T from the command c = A^-1 (that) have the error
+    e = A f - w obeying e' = -(1 + K) e / T + (w'_predicted - w') while no rotor is at
+    a limit: with an exact prediction of the wrench's rate the rotors make the wrench
+    the controller wants once their start has decayed, and K (``thrust_feedback``)
+    divides what a wrong prediction (a wrong rod mass or inertia) leaves by 1 + K."""
+    c = VehicleSymbols(vp)
+    return (
+        wrench
+        + c.time_constant_s * wrench_rate
+        + c.thrust_feedback * (wrench - wrench_of_thrusts(thrusts, vp))
+    )
 
 
 def actuate(u_command, motors, vp, kind: str, joint: bool, allocated=None) -> tuple:
