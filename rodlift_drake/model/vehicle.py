@@ -27,8 +27,9 @@ The joint motor's torque is clipped per axis to +-joint_torque_max.
 
 Every function works on CasADi SX (and DM): the Drake blocks, the fused engine and
 the FMU evaluate the same expressions. The clipping is piecewise smooth: its
-derivative is that of the active piece; at a corner (a rotor exactly at its limit)
-CasADi's ``if_else`` takes the piece of the branch whose condition is true there.
+derivative is that of the active piece. At a corner the allocation's ``if_else``
+takes the branch whose condition is true there, and the clip to the band (``fmin``,
+``fmax``) the mean of its two sides (half the unclipped derivative).
 """
 
 from __future__ import annotations
