@@ -120,3 +120,56 @@ def test_both_engines_compensate_alike():
     for key in ("position_error_final_m", "rod_attitude_error_tail_max_deg", "rotor_thrust_max_N"):
         a, b = runs["diagram"][key], runs["fused"][key]
         assert abs(a - b) <= 1e-7 * abs(a), (key, a, b)
+
+
+@pytest.mark.parametrize("feedback", [0.0, 5.0])
+def test_the_wrench_error_decays_at_one_plus_K_over_T(feedback):
+    """Independent route: the closed form e(t) = e(0) exp(-(1 + K) t / T) of the
+    compensated rotors' wrench error e = A f - w, which holds while no rotor is at a
+    limit and the controller's constants are the plant's (the nominal scenario: the
+    lead's prediction of w' is then exact). The motors start at hover, so e(0) is
+    XX
+    Measured: 1.3e-14 N (K = 0) and 8.7e-14 N (K = 5) against |e(0)| = 0.23 N."""
+    T = 0.03
+    data = {
+        "problem": "manipulator",
+        "duration": 0.15,
+        "engine": "fused",
+        "integrator": {"accuracy": 1e-12},
+        "output": {"log_period": 0.001},
+        "vehicle": {"thrust_feedback": feedback},
+    }
+    res = simulate(data)
+    v = Vehicle()
+    theta = np.deg2rad(45.0 + 90.0 * np.arange(4))
+    A = np.vstack(
+        [
+            np.ones(4),
+            v.arm_m * np.sin(theta),
+            -v.arm_m * np.cos(theta),
+            v.torque_per_thrust_m * np.array([1, -1, 1, -1]),
+        ]
+    )  # the mixer written out (the module's conventions)
+    f = np.array([res.column(f"rotor_thrust_{i}") for i in range(1, 5)])
+    w = np.array([res.column(k) for k in ("U", "tau_x", "tau_y", "tau_z")])
+    e = A @ f - w
+    t = res.times
+    assert res.summary["rotor_saturated_fraction"] == 0.0
+    assert np.abs(e[:, 0]).max() > 0.2  # the start is a real step
+    predicted = e[:, :1] * np.exp(-(1.0 + feedback) * t / T)
+    # integration round-off only: CVODES follows the exponential to ~1e-14 N
+    assert np.abs(e - predicted).max() < 5e-13
+
+
+def test_thrust_feedback_needs_the_lag_compensation():
+    """The key's rule, named in the error (exit 2 at the command line)."""
+    from rodlift_drake.errors import ScenarioError
+
+    for vehicle in (
+        {"thrust_feedback": 2.0, "lag_compensation": False},
+        {"thrust_feedback": 2.0, "rotors": {"time_constant_s": 0.0}},
+    ):
+        with pytest.raises(ScenarioError, match="vehicle.thrust_feedback"):
+            simulate({"problem": "manipulator", "duration": 0.1, "vehicle": vehicle})
+    with pytest.raises(ScenarioError, match="thrust_feedback"):
+        simulate({"problem": "manipulator", "duration": 0.1, "vehicle": {"thrust_feedback": -1}})
