@@ -173,3 +173,28 @@ def test_thrust_feedback_needs_the_lag_compensation():
             simulate({"problem": "manipulator", "duration": 0.1, "vehicle": vehicle})
     with pytest.raises(ScenarioError, match="thrust_feedback"):
         simulate({"problem": "manipulator", "duration": 0.1, "vehicle": {"thrust_feedback": -1}})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+def test_shipped_vehicle_scenarios_reproduce_their_results_and_meet_the_targets(problem):
+    """The robust controller under the paper's mismatch on the 1.7 kg carrier (30 ms
+    motors), against the shipped summary, and the ideal vehicle's targets over the
+    last 2 s: problem 1 at most 2 mm and 0.2 deg, problem 2 at most 3.5 mm (measured
+    0.244 mm and 0.127 deg; 3.1e-6 m); the estimate within 2 % of the true rod mass."""
+    import json
+    from pathlib import Path
+
+    diagrams = Path(__file__).resolve().parents[1] / "diagrams"
+    res = simulate(diagrams / f"vehicle_{problem}_robust.yaml").summary
+    shipped = json.loads(
+        (diagrams / "results" / f"vehicle_{problem}_robust" / "summary.json").read_text()
+    )
+    for key in ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m"):
+        assert res[key] == pytest.approx(shipped[key], rel=1e-6), key
+    assert res["rotor_saturated_fraction"] == shipped["rotor_saturated_fraction"] == 0.0
+    assert abs(res["estimated_m"] - 0.3) < 0.02 * 0.3
+    limit_m, limit_deg = {"manipulator": (2e-3, 0.2), "slung": (3.5e-3, None)}[problem]
+    assert res["position_error_tail_max_m"] <= limit_m
+    if limit_deg is not None:
+        assert res["rod_attitude_error_tail_max_deg"] <= limit_deg
