@@ -225,6 +225,7 @@ def test_readme_results_table_is_the_shipped_summaries():
     assert set(rows) == {
         "paper_manipulator_nominal", "paper_manipulator", "paper_manipulator_robust",
         "paper_slung_nominal", "paper_slung", "paper_slung_robust",
+        "vehicle_manipulator_robust", "vehicle_slung_robust",
     }  # fmt: skip
     for name, printed in rows.items():
         ref = shipped(name)
