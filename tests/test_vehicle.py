@@ -263,24 +263,6 @@ def test_a_flipping_reference_is_refused_for_its_body_rate():
         load_scenario(data).check_feasibility()
 
 
-@pytest.mark.parametrize(
-    ("argv", "what"),
-    [
-    ],
-)
-def test_commands_that_do_not_model_the_vehicle_refuse_it(tmp_path, capsys, argv, what):
-    """Not silently without its rotors: exit 2, naming the command, nothing written."""
-    import yaml
-
-    path = tmp_path / "v.yaml"
-    path.write_text(yaml.safe_dump({"problem": "slung", "duration": 1.0, "vehicle": {}}))
-    out = tmp_path / "out"
-    args = [a.format(s=path, o=out) for a in argv]
-    assert cli_main(args) == 2
-    assert what in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.yaml"]
-
-
 def test_a_campaign_varies_vehicle_keys():
     """The dotted paths reach into the vehicle section (created from the preset when
     the base has none): each case's scenario carries the varied value."""
