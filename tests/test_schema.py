@@ -38,7 +38,8 @@ def test_each_documented_key_loads_and_neighbours_are_refused(problem):
         if variant == "optional":  # a key of a section that is absent unless given
             if key.startswith("vehicle.joint") and problem == "slung":
                 continue  # problem 2 has no joint motor (refused: test_vehicle)
-            data["vehicle"] = {"joint": {}} if key.startswith("vehicle.joint") else {}
+            top = key.split(".")[0]  # vehicle, sensors, wind
+            data[top] = {"joint": {}} if key.startswith("vehicle.joint") else {}
         elif variant:  # a key of one `type` of a variant section
             data[section.split(".")[0]] = {"type": variant.removeprefix("type ")}
             if variant == "type full":  # its one key is required
