@@ -1,0 +1,21 @@
+# Vehicle limits, problem 1: the smallest rotor thrust, hence thrust-to-weight ratio T/W
+# = 4 thrust_max / ((m + M) g) with m + M = 1.7 kg, at which the paper's controller with
+# the paper's constants (the nominal scenario: under the paper's mismatch it misses 1 cm
+# already on the ideal vehicle, by 12.5 cm) still tracks the paper's reference (20 s)
+# within 1 cm for the centre of mass and 1 deg for the rod axis over the last 2 s. The
+# vehicle is the carrier_1_7kg preset (30 ms motor lag, lag compensation on) with
+# thrust_max_N on a grid that brackets the edge; below the reference's demand (the most
+# loaded rotor at the worst yaw) the check refuses a case before it runs (status error).
+name: vehicle_manipulator_thrust
+description: >-
+  Paper controller, paper's constants (problem 1), carrier_1_7kg with the rotors'
+  thrust_max_N 6.5-8.5 N; 20 s of the paper's reference.
+base: ../paper_manipulator_nominal.yaml
+engine: fused
+set:
+  vehicle.preset: carrier_1_7kg
+vary:
+  vehicle.rotors.thrust_max_N: {grid: [6.5, 6.7, 6.8, 6.81, 6.82, 6.83, 6.85, 6.9, 7, 7.5, 8.5]}
+success:
+  position_error_tail_max_m: {max: 0.01}
+  rod_attitude_error_tail_max_deg: {max: 1}
