@@ -174,3 +174,24 @@ def test_stability_refuses_a_reference_beyond_the_rotors(tmp_path, capsys):
     assert cli_main(["stability", str(path), "--out", str(tmp_path / "out")]) == 2
     assert "vehicle.rotors.thrust_max_N" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.yaml"]
+
+
+@pytest.mark.parametrize(
+    "section",
+    [{"sensors": {"position_m": 0.001}}, {"wind": {"mean_m_s": [3.0, 0.0, 0.0]}}],
+    ids=["sensors", "wind"],
+)
+def test_stability_refuses_noise_and_wind_naming_the_section(tmp_path, capsys, section):
+    """Not silently dropped, and no internal error: exit 2 naming the section,
+    nothing written."""
+    import yaml
+
+    from rodlift_drake.cli import main as cli_main
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"problem": "slung", "duration": 1.0, **section}))
+    out = tmp_path / "out"
+    assert cli_main(["stability", str(path), "--out", str(out)]) == 2
+    (key,) = section
+    assert f"{key}: the stability analysis" in capsys.readouterr().err
+    assert not out.exists()

@@ -67,7 +67,7 @@ from rodlift_drake.analysis.vehicle import (
     motor_frame,
     vehicle_equilibrium,
 )
-from rodlift_drake.errors import InvalidInput
+from rodlift_drake.errors import InvalidInput, ScenarioError
 from rodlift_drake.model.functions import robust_constants_function
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import state_labels
@@ -416,6 +416,12 @@ def stability(
     if not (opts.equilibrium_check_tolerance > 0):
         raise InvalidInput("equilibrium_check_tolerance must be > 0")
     sc = load_scenario(scenario)
+    for key in ("sensors", "wind"):  # refused, not dropped: their blocks are float-only
+        if getattr(sc, key) is not None:
+            raise ScenarioError(
+                f"{key}: the stability analysis linearizes the noise-free loop in still "
+                f"air; remove the {key} section to analyse it"
+            )
     sc.check_feasibility()  # the reference against the controller's model and the vehicle
     if out_dir is not None:
         check_output_directory(out_dir)
