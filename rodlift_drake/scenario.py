@@ -29,6 +29,7 @@ from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import OFF, ROBUST_FIELDS, ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import initial_state as robust_initial_state
+from rodlift_drake.model.sampling import SampledControl
 from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.model.vehicle import Vehicle
@@ -78,6 +79,7 @@ class Scenario:
     vehicle: Vehicle | None = None  # None: the paper's ideal vehicle
     sensors: SensorNoise | None = None  # None: the controller reads the exact state
     wind: Wind | None = None  # None: still air
+    control: SampledControl | None = None  # None: the continuous controller
     _resolved: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -158,6 +160,7 @@ class Scenario:
             vehicle=self.vehicle,
             sensors=self.sensors,
             wind=self.wind,
+            control=self.control,
         )
 
 
@@ -183,10 +186,22 @@ def _wind(data: dict[str, Any] | None, x0: np.ndarray) -> Wind | None:
     )
 
 
+def _control(data: dict[str, Any] | None) -> SampledControl | None:
+    """The control section as a ``SampledControl`` (None when absent)."""
+    if data is None:
+        return None
+    return SampledControl(rate_hz=float(data["rate_hz"]), delay_s=float(data["delay_s"]))
+
+
 def _check_engine_conditions(res: dict[str, Any]) -> None:
-    """The fused engine does not model sensor noise or wind yet."""
+    """The fused engine does not model sensor noise, wind or a sampled controller yet."""
     if res["engine"] != "fused":
         return
+    if res.get("control") is not None:
+        raise ScenarioError(
+            "control: engine fused does not model the sampled controller yet; use "
+            "engine: diagram, or remove the section"
+        )
     for key in ("sensors", "wind"):
         if res.get(key) is not None:
             raise ScenarioError(
@@ -425,6 +440,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         vehicle=_vehicle(res.get("vehicle"), problem, plant_params),
         sensors=_sensors(res.get("sensors")),
         wind=_wind(res.get("wind"), x0),
+        control=_control(res.get("control")),
         _resolved=res,
     )
 

@@ -711,6 +711,30 @@ SCHEMA = Section(
                 "absent, still air",
             )
         ),
+        "control": Optional(
+            Section(
+                {
+                    "rate_hz": Field(
+                        "number",
+                        250.0,
+                        "rate of the flight computer: the controller (and, with a vehicle, "
+                        "the allocation and the lag compensation) computed at each sample, "
+                        "the command held until the next (zero-order hold)",
+                        "Hz",
+                        above=0.0,
+                    ),
+                    "delay_s": Field(
+                        "number",
+                        0.0,
+                        "computation and transport delay from the sample to the actuators "
+                        "(it may exceed one period; any value, not rounded to periods)",
+                        "s",
+                        minimum=0.0,
+                    ),
+                },
+                "the sampled-data controller; absent, the continuous controller",
+            )
+        ),
         "guards": Section(
             {
                 "min_alignment": Field(

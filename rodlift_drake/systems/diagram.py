@@ -16,7 +16,10 @@ With a ``sensors`` section a Sensors block sits between the plant's x and every
 block of the controller (they read x_meas); with ``wind`` a WindVelocity block and
 a Drag block feed the drag forces into the plant's ``f_ext`` port
 (``rodlift_drake.systems.sensors``, ``rodlift_drake.systems.wind``). Without them
-the Diagram is the one above.
+the Diagram is the one above. With ``control`` a SampledController
+(``rodlift_drake.systems.sampling``) replaces the Controller, the InputTransform and,
+with a vehicle, the Allocation and the LagCompensation: it computes all of them at
+the sample times and feeds the held, delayed commands to the plant (or the Rotors).
 
 The plant runs with the true constants; StateTransform, FlatnessReference,
 Controller and InputTransform with the constants the controller believes
@@ -39,6 +42,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import hover_state
 from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.model.sampling import SampledControl
 from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import Vehicle, hover_thrusts, vehicle_kind
 from rodlift_drake.model.wind import Wind
@@ -47,6 +51,7 @@ from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference, StatelessController
 from rodlift_drake.systems.plant import Plant
+from rodlift_drake.systems.sampling import SampledController
 from rodlift_drake.systems.sensors import Sensors
 from rodlift_drake.systems.tracking_error import TrackingError
 from rodlift_drake.systems.transforms import InputTransform, StateTransform
@@ -72,6 +77,7 @@ class ClosedLoopConfig:
     vehicle: Vehicle | None = None  # None: the paper's ideal vehicle (u acts as commanded)
     sensors: SensorNoise | None = None  # None: the controller reads the exact state
     wind: Wind | None = None  # None: still air
+    control: SampledControl | None = None  # None: the continuous controller
 
 
 @dataclass
@@ -116,6 +122,10 @@ def build_closed_loop(
         builder.Connect(drag.GetOutputPort("f_ext"), plant.GetInputPort("f_ext"))
         extra_ports["wind"] = wind.GetOutputPort("wind")
     estimating = config.robust.estimation
+    if config.control is not None:
+        if exported_ports:  # linear models are of the continuous loop
+            raise InvalidInput("control: the sampled controller has no linearization ports")
+        return _build_sampled(config, builder, plant, x_port, extra_ports, with_loggers, logged)
     f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc, estimating))
     ref = builder.AddNamedSystem(
         "flatness_reference", FlatnessReference(problem, config.reference, pc)
@@ -171,7 +181,7 @@ def build_closed_loop(
         builder.ExportOutput(f.GetOutputPort("y"), "y")
     else:
         builder.Connect(u_port, plant.GetInputPort("u"))
-        blocks = (config.vehicle, config.sensors, config.wind)
+        blocks = (config.vehicle, config.sensors, config.wind, config.control)
         if not config.robust.any and all(b is None for b in blocks):
             # u = ubar(x, v(t, f(x))): the plant's state and t alone (no discrete states)
             plant.input_from_state()
@@ -202,6 +212,79 @@ def build_closed_loop(
             loggers[name] = sink
     diagram = builder.Build()
     diagram.set_name(f"rodlift_{problem}_closed_loop")
+    return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
+
+
+def _build_sampled(
+    config: ClosedLoopConfig,
+    builder: DiagramBuilder,
+    plant: Plant,
+    x_port,
+    extra_ports: dict,
+    with_loggers: bool,
+    logged: tuple[str, ...],
+) -> ClosedLoop:
+    """The rest of ``build_closed_loop`` with a sampled controller: x_meas ->
+    SampledController (<- FlatnessReference; <- Rotors' thrusts when it leads) ->
+    the plant's u, or the Rotors' commands with a vehicle. StateTransform stays for
+    the y and error loggers (and the diagnostics)."""
+    problem, pc = config.problem, config.controller_params
+    estimating = config.robust.estimation
+    f = builder.AddNamedSystem("state_transform", StateTransform(problem, pc, estimating))
+    ref = builder.AddNamedSystem(
+        "flatness_reference", FlatnessReference(problem, config.reference, pc)
+    )
+    law = (pc, config.gains, config.laws, config.cascade, config.robust, config.robust_gains)
+    ctrl = builder.AddNamedSystem(
+        "controller", SampledController(problem, *law, config.control, config.vehicle)
+    )
+    if estimating:
+        builder.Connect(ctrl.GetOutputPort("params"), f.GetInputPort("params"))
+    builder.Connect(x_port, f.GetInputPort("x"))
+    builder.Connect(x_port, ctrl.GetInputPort("x"))
+    builder.Connect(ref.GetOutputPort("jet"), ctrl.GetInputPort("jet"))
+    builder.Connect(f.GetOutputPort("y"), ctrl.GetInputPort("y"))
+    u_port = ctrl.GetOutputPort("u")
+    rotors = None
+    if config.vehicle is not None:  # the held rotor commands -> Rotors -> Plant
+        c = config.plant_params
+        rotors = builder.AddNamedSystem(
+            "rotors", Rotors(problem, config.vehicle, hover_thrusts(c.m, c.M, c.g))
+        )
+        if vehicle_kind(config.vehicle) == "compensated":
+            builder.Connect(ref.GetOutputPort("jet_rate"), ctrl.GetInputPort("jet_rate"))
+            builder.Connect(rotors.GetOutputPort("rotor_thrust"), ctrl.GetInputPort("rotor_thrust"))
+        builder.Connect(ctrl.GetOutputPort("rotor_command"), rotors.GetInputPort("rotor_command"))
+        if plant.get_input_port(0).size() > 4:
+            builder.Connect(ctrl.GetOutputPort("tau_m"), rotors.GetInputPort("tau_m"))
+        u_port = rotors.GetOutputPort("u")
+    builder.Connect(u_port, plant.GetInputPort("u"))
+    loggers = {}
+    if with_loggers:
+        error = builder.AddNamedSystem("tracking_error", TrackingError())
+        builder.Connect(f.GetOutputPort("y"), error.GetInputPort("y"))
+        builder.Connect(ref.GetOutputPort("y_star"), error.GetInputPort("y_star"))
+        ports = {
+            "x": plant.GetOutputPort("x"),
+            "u": ctrl.GetOutputPort("u"),
+            "y": f.GetOutputPort("y"),
+            "y_star": ref.GetOutputPort("y_star"),
+            "error": error.GetOutputPort("error"),
+            "lyapunov": ctrl.GetOutputPort("lyapunov"),
+            "tension": plant.GetOutputPort("tension"),
+            **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
+            **({"rotor_thrust": rotors.GetOutputPort("rotor_thrust")} if rotors else {}),
+            **extra_ports,
+        }
+        unknown = sorted(set(logged) - set(ports))
+        if unknown:
+            raise InvalidInput(f"logged: unknown signal(s) {unknown}; known: {list(ports)}")
+        for name in logged:
+            sink = LogVectorOutput(ports[name], builder, config.log_period)
+            sink.set_name(f"log_{name}")
+            loggers[name] = sink
+    diagram = builder.Build()
+    diagram.set_name(f"rodlift_{problem}_sampled_loop")
     return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
 
 

@@ -1,0 +1,245 @@
+"""The sampled-data controller (``rodlift_drake.model.sampling``,
+``rodlift_drake.systems.sampling``): the Diagram's sampled loop against a
+hand-written sampled-data loop (scipy's solve_ivp of the plant's vector field X
+(9b) between the switch times, the command from ``feedback_function`` held, the
+robust state by forward Euler, the commands through a list as the delay), with and
+without the 1.7 kg carrier; a fast rate without delay against the continuous loop
+(first order in the period); bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from scipy.integrate import solve_ivp
+
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.functions import (
+    check_laws,
+    compensation_function,
+    feedback_function,
+    plant_functions,
+    vehicle_functions,
+)
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.model.sampling import SampledControl
+from rodlift_drake.model.vehicle import hover_thrusts, vehicle_kind
+from rodlift_drake.scenario import load_scenario
+from rodlift_drake.systems.diagram import build_closed_loop
+
+ROBUST_P1 = "diagrams/paper_manipulator_robust.yaml"
+VEHICLE_P1 = "diagrams/vehicle_manipulator_robust.yaml"
+
+
+def _scenario(path: str, duration: float, control: dict | None):
+    data = {**load_scenario(path).resolved, "engine": "diagram", "duration": duration}
+    if control is not None:
+        data["control"] = control
+    return load_scenario(data)
+
+
+def _diagram_states(sc, times) -> tuple[np.ndarray, np.ndarray]:
+    """The plant's x and the controller's xi at ``times`` (each a step end: the
+    simulator is advanced to it), Drake's RK5 at accuracy 1e-11."""
+    loop = build_closed_loop(sc.closed_loop_config(), with_loggers=False)
+    sim = Simulator(loop.diagram)
+    integrator = ResetIntegratorFromFlags(sim, "runge_kutta5", 0.01)
+    integrator.set_target_accuracy(1e-11)
+    sim.Initialize()
+    root = sim.get_context()
+    plant_ctx = loop.plant.GetMyContextFromRoot(root)
+    ctrl_ctx = loop.controller.GetMyContextFromRoot(root)
+    xs, xis = [], []
+    for t in times:
+        sim.AdvanceTo(t)
+        xs.append(loop.plant.GetOutputPort("x").Eval(plant_ctx).copy())
+        xis.append(ctrl_ctx.get_continuous_state_vector().CopyToVector())
+    return np.array(xs), np.array(xis)
+
+
+def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
+    """The sampled-data loop written out: at t_k = k h the command from
+    ``feedback_function`` (and with a vehicle the lead and the allocation) at
+    (x(t_k), jet(t_k), xi_k); xi_{k+1} = xi_k + h xi_dot_k; the command of t_k in
+    force on [t_k + d, t_{k+1} + d) (u_0 before d); solve_ivp (DOP853, rtol 1e-12)
+    of X (9b) with the plant's constants, and the rotors' lag, between switch times."""
+    c: SampledControl = sc.control
+    h, d = c.period, c.delay_s
+    prob, laws = sc.problem, check_laws(sc.problem, sc.laws)
+    pc, pp, gv, rv = (
+        sc.controller_params.vector(),
+        sc.plant_params.vector(),
+        sc.gains,
+        sc.robust_gains,
+    )
+    fb = feedback_function(prob, laws, sc.cascade, True, sc.robust)
+    X = plant_functions(prob)["X"]
+    veh = sc.vehicle
+    kind = vehicle_kind(veh)
+    joint = problem_of(prob).has_joint_torque
+    if veh is not None:
+        vf = vehicle_functions(prob)
+        comp = compensation_function(prob, laws, sc.cascade, sc.robust)
+        vp = veh.vector()
+        f0 = hover_thrusts(sc.plant_params.m, sc.plant_params.M, sc.plant_params.g)
+
+    def compute(t, x, xi, thrust):
+        jet = sc.reference.jet_vector(prob, t)
+        out = fb(x, jet, gv, pc, xi, rv)
+        u, xi_dot = np.array(out[0]).ravel(), np.array(out[5]).ravel()
+        if veh is None:
+            return u, xi_dot
+        jet_rate = sc.reference.jet_rate_matrix(prob, np.array([t])).reshape(-1)
+        if kind == "compensated":
+            w = comp(x, jet, jet_rate, gv, pc, xi, rv, thrust, vp)
+            alloc = vf["allocate_led"](u, w, vp)
+        else:
+            alloc = vf["allocate"](u, vp)
+        cmd = np.array(alloc[0]).ravel()
+        tau = np.array(alloc[1]).ravel() if joint else np.zeros(0)
+        return np.concatenate([cmd, tau]), xi_dot
+
+    def rhs(_t, s, cmd):
+        x = s[:36]
+        if veh is None:
+            return np.array(X(x, cmd, pp)).ravel()
+        f = s[36:]
+        u = np.array(vf["plant_input"](f, cmd[4:], vp)).ravel()
+        fdot = np.array(vf["motors"](f, cmd[:4], vp)).ravel()
+        return np.concatenate([np.array(X(x, u, pp)).ravel(), fdot])
+
+    s = np.array(sc.x0, dtype=float)
+    if veh is not None:
+        s = np.concatenate([s, f0])
+    xi = sc.xi0()
+    t_end = float(times[-1])
+    n_samples = int(np.floor(t_end / h + 1e-9)) + 1
+    sample_t = h * np.arange(n_samples)
+    cmds = []
+    # events: (time, kind) with kind 0 a sample, 1 a switch; a switch at the time of a
+    # sample applies the command of that sample when the delay is 0
+    switch_t = sample_t + d
+    events = sorted(
+        [(t, 0, k) for k, t in enumerate(sample_t)] + [(t, 1, k) for k, t in enumerate(switch_t)],
+        key=lambda e: (round(e[0] / h * 1e6), e[1]),
+    )
+    t_now, applied = 0.0, None
+    out_x, out_xi = [], []
+    todo = list(times)
+    xi_rate = np.zeros_like(xi)
+
+    def advance(t_to):
+        nonlocal s, t_now, xi
+        while todo and todo[0] <= t_to + 1e-12:
+            tq = todo.pop(0)
+            if tq > t_now:
+                sol = solve_ivp(
+                    rhs, (t_now, tq), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied,)
+                )
+                s = sol.y[:, -1]
+                xi = xi + (tq - t_now) * xi_rate
+                t_now = tq
+            out_x.append(s[:36].copy())
+            out_xi.append(xi.copy())
+        if t_to > t_now:
+            sol = solve_ivp(
+                rhs, (t_now, t_to), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied,)
+            )
+            s = sol.y[:, -1]
+            xi = xi + (t_to - t_now) * xi_rate
+            t_now = t_to
+
+    for t_ev, kind_ev, k in events:
+        if t_ev > t_end + 1e-12:
+            break
+        if applied is not None:
+            advance(t_ev)
+        if kind_ev == 0:
+            thrust = s[36:] if veh is not None else None
+            cmd, rate = compute(t_ev, s[:36], xi, thrust)
+            cmds.append(cmd)
+            xi_rate = rate
+            if applied is None:
+                applied = cmd  # u_0 until the first command arrives
+        else:
+            applied = cmds[k]
+    advance(t_end)
+    return np.array(out_x), np.array(out_xi)
+
+
+@pytest.mark.parametrize(
+    ("path", "control", "tol"),
+    [
+        # 100 Hz, 13 ms: one whole period and a 3 ms remainder (two events per period)
+        (ROBUST_P1, {"rate_hz": 100.0, "delay_s": 0.013}, 1e-11),
+        # the carrier: the lead from the rotors' thrusts at the sample, held commands
+        # (slow: the hand loop calls CasADi on every right-hand side, 13 s)
+        pytest.param(
+            VEHICLE_P1, {"rate_hz": 250.0, "delay_s": 0.002}, 1e-9, marks=pytest.mark.slow
+        ),
+    ],
+)
+def test_sampled_diagram_against_hand_loop(path, control, tol):
+    """The Diagram's sampled loop (robust controller, the paper's mismatch) against
+    the hand-written sampled-data loop of ``_hand_loop`` over 1 s: x at 0.25 s steps
+    and xi. Both integrate the same piecewise-smooth loop (RK5 at 1e-11, DOP853 at
+    1e-12); measured max |dx| 2.8e-12, |dxi| 3.5e-13 (no vehicle), 2.9e-10 and
+    6.8e-11 (carrier); tolerance 1e-11 and 1e-9. The same loop without the delay ends
+    5.2e-2 (no vehicle) and 1.3e-2 (carrier) away."""
+    sc = _scenario(path, 1.0, control)
+    times = np.array([0.25, 0.5, 0.75, 1.0])
+    x_d, xi_d = _diagram_states(sc, times)
+    x_h, xi_h = _hand_loop(sc, times)
+    assert np.max(np.abs(x_d - x_h)) < tol
+    assert np.max(np.abs(xi_d - xi_h)) < tol
+    # the delay matters at this size: the loop without it is far off
+    sc0 = _scenario(path, 1.0, {**control, "delay_s": 0.0})
+    x_0, _ = _diagram_states(sc0, times[-1:])
+    assert np.max(np.abs(x_0[-1] - x_d[-1])) > 1e3 * tol
+
+
+def test_fast_rate_converges_to_continuous_loop_first_order():
+    """Rates 250, 500, 1000, 2000 Hz without delay against the continuous Diagram over
+    0.5 s (robust controller, the paper's mismatch): the state's distance at 0.5 s
+    halves with the period, first order as the zero-order hold's O(h) error in u says
+    (max |dx| 4.0e-3, 2.0e-3, 9.9e-4, 4.9e-4: orders 1.003, 1.001, 1.001)."""
+    times = np.array([0.5])
+    x_c, _ = _diagram_states(_scenario(ROBUST_P1, 0.5, None), times)
+    errs = []
+    for rate in (250.0, 500.0, 1000.0, 2000.0):
+        x_s, _ = _diagram_states(_scenario(ROBUST_P1, 0.5, {"rate_hz": rate}), times)
+        errs.append(np.max(np.abs(x_s[-1] - x_c[-1])))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(orders - 1.0) < 0.02), (errs, orders)
+
+
+@pytest.mark.parametrize(
+    ("control", "key"),
+    [
+        ({"rate_hz": 0.0}, "control.rate_hz"),
+        ({"rate_hz": -250.0}, "control.rate_hz"),
+        ({"rate_hz": 250.0, "delay_s": -0.001}, "control.delay_s"),
+        ({"rate_hz": 250.0, "jitter": 0.1}, "jitter"),
+    ],
+)
+def test_bad_control_section(control, key):
+    """Rate not positive, negative delay, unknown key: ScenarioError naming the key."""
+    data = {**load_scenario(ROBUST_P1).resolved, "engine": "diagram", "control": control}
+    with pytest.raises(ScenarioError, match=key):
+        load_scenario(data)
+
+
+def test_fused_engine_refuses_control():
+    """The fused engine does not sample: the scenario is refused, naming the section."""
+    data = {**load_scenario(ROBUST_P1).resolved, "engine": "fused", "control": {"rate_hz": 250}}
+    with pytest.raises(ScenarioError, match="control: engine fused"):
+        load_scenario(data)
+
+
+def test_delay_split():
+    """d = n h + r: 2 ms at 500 Hz is one whole period (no remainder from rounding),
+    13 ms at 100 Hz one period and 3 ms, 2 ms at 250 Hz none and 2 ms."""
+    assert SampledControl(500.0, 0.002).split_delay() == (1, 0.0)
+    n, r = SampledControl(100.0, 0.013).split_delay()
+    assert n == 1 and r == pytest.approx(0.003, abs=1e-15)
+    assert SampledControl(250.0, 0.002).split_delay() == (0, 0.002)
