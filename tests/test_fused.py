@@ -65,21 +65,29 @@ SHIPPED = sorted(
 #:     floors 2.5e-12, 2.5e-13, 3.0e-12; 5.6e-12, 1.3e-12, 3.9e-12; 3.6e-11, 3.0e-11, 5.8e-12
 #:   distance_y_final           rel paper_slung 2.3e-12 (1.8e-11 rel), 6.9e-14, 2.1e-12;
 #:     floors 1.8e-12, 1.7e-13, 2.1e-12; 4.4e-12, 9.5e-13, 3.1e-12; 3.4e-11, 2.8e-11, 6.3e-12
-TOL = {  # metric: (rel, floor manipulator, floor slung, floor robust)
-    "position_error_final_m": (5e-11, 8e-12, 3e-11, 2e-12),
-    "position_error_tail_max_m": (3e-11, 9e-13, 5e-12, 6e-12),
-    "position_error_tail_mean_m": (4e-11, 3e-12, 2e-11, 5e-12),
-    "rod_attitude_error_tail_max_deg": (4e-9, 1e-11, 4e-11, 5e-9),
-    "uav_attitude_error_tail_max_deg": (4e-9, 2e-10, 9e-11, 2e-10),
-    "distance_x_final": (6e-11, 1e-11, 2e-11, 2e-10),
-    "distance_y_final": (6e-11, 7e-12, 2e-11, 2e-10),
+TOL = {  # metric: (rel, floor manipulator, floor slung, floor robust, floor vehicle)
+    "position_error_final_m": (5e-11, 8e-12, 3e-11, 2e-12, 2.5e-10),
+    "position_error_tail_max_m": (3e-11, 9e-13, 5e-12, 6e-12, 6e-11),
+    "position_error_tail_mean_m": (4e-11, 3e-12, 2e-11, 5e-12, 4e-11),
+    "rod_attitude_error_tail_max_deg": (4e-9, 1e-11, 4e-11, 5e-9, 3e-10),
+    "uav_attitude_error_tail_max_deg": (4e-9, 2e-10, 9e-11, 2e-10, 3e-11),
+    "distance_x_final": (6e-11, 1e-11, 2e-11, 2e-10, 2.5e-10),
+    "distance_y_final": (6e-11, 7e-12, 2e-11, 2e-10, 2.5e-10),
 }
+#: The vehicle_* scenarios (the robust controller on the lag-compensated carrier) as
+#: measured |D - F|: vehicle_slung_robust 8.0e-11, 2.0e-11, 1.2e-11 m (final, tail max,
+#: tail mean), 3.5e-11 and 7.4e-12 deg, 7.6e-11 and 5.4e-11 (distances);
+#: vehicle_manipulator_robust at most 9.4e-11 deg (rod), the others below 1e-11. A
+#: Diagram run of them takes about a minute: slow tests.
 METRICS = tuple(TOL)
-FAMILIES = ("manipulator", "slung", "robust")
+FAMILIES = ("manipulator", "slung", "robust", "vehicle")
 
 
 def family(name: str) -> str:
-    """The floor's column of a scenario: the robust loops, else the problem."""
+    """The floor's column of a scenario: the real vehicle's, the robust loops, else the
+    problem."""
+    if name.startswith("vehicle_"):
+        return "vehicle"
     return "robust" if "robust" in name else ("slung" if "slung" in name else "manipulator")
 
 
@@ -90,7 +98,10 @@ def spread(name: str, key: str, a: float, b: float) -> float:
     return abs(a - b) / (floor + rel * max(abs(a), abs(b)))
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n.startswith("vehicle_") else n for n in SHIPPED],
+)
 def test_fused_engine_gives_the_diagram_metrics(name):
     """Every shipped scenario: the summary metrics of both engines agree to their
     integrators' accuracy (the table TOL)."""
