@@ -190,7 +190,12 @@ def _control(data: dict[str, Any] | None) -> SampledControl | None:
     """The control section as a ``SampledControl`` (None when absent)."""
     if data is None:
         return None
-    return SampledControl(rate_hz=float(data["rate_hz"]), delay_s=float(data["delay_s"]))
+    return SampledControl(
+        rate_hz=float(data["rate_hz"]),
+        delay_s=float(data["delay_s"]),
+        hold=data["hold"],
+        predict=bool(data["predict"]),
+    )
 
 
 def _check_engine_conditions(res: dict[str, Any]) -> None:

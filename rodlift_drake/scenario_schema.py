@@ -731,6 +731,20 @@ SCHEMA = Section(
                         "s",
                         minimum=0.0,
                     ),
+                    "hold": Field(
+                        "choice",
+                        "zero",
+                        "zero: each command held; first: extrapolated along the last two "
+                        "commands' slope (first-order hold)",
+                        choices=("zero", "first"),
+                    ),
+                    "predict": Field(
+                        "boolean",
+                        False,
+                        "compute each command at the state the controller's model predicts "
+                        "for the middle of its hold, delay + half a period ahead, from the "
+                        "commands already sent",
+                    ),
                 },
                 "the sampled-data controller; absent, the continuous controller",
             )

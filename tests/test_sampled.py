@@ -243,3 +243,41 @@ def test_delay_split():
     n, r = SampledControl(100.0, 0.013).split_delay()
     assert n == 1 and r == pytest.approx(0.003, abs=1e-15)
     assert SampledControl(250.0, 0.002).split_delay() == (0, 0.002)
+
+
+def test_predictor_against_solve_ivp():
+    """The predictor (``predict``: the state at t_k + d + h/2) against solve_ivp
+    (DOP853, rtol 1e-12) of X (9b) with the controller's constants and the commands
+    read from the block's buffer: 100 Hz, 13 ms, so that the horizon of 18 ms holds
+    the command of sample k-2 for 3 ms and that of k-1 after it (the newest one
+    stands in for u_k past t_k + d). Measured max |dx| 1.2e-11 (RK4 in 2.5 ms steps);
+    tolerance 5e-11, against 2.7e-2 that the prediction moves the state."""
+    sc = _scenario(ROBUST_P1, 1.0, {"rate_hz": 100.0, "delay_s": 0.013, "predict": True})
+    loop = build_closed_loop(sc.closed_loop_config(), with_loggers=False)
+    sim = Simulator(loop.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(0.5)  # a sample time; its update is not yet made
+    root = sim.get_context()
+    ctrl = loop.controller
+    ctx = ctrl.GetMyContextFromRoot(root)
+    x = ctrl.GetInputPort("x").Eval(ctx).copy()
+    xi = ctx.get_continuous_state_vector().CopyToVector()
+    laws = check_laws(sc.problem, sc.laws)
+    fb = feedback_function(sc.problem, laws, sc.cascade, True, sc.robust)
+    jet = sc.reference.jet_vector(sc.problem, 0.5)
+    out = fb(x, jet, sc.gains, sc.controller_params.vector(), xi, sc.robust_gains)
+    rate, pv = np.array(out[5]).ravel(), np.array(out[6]).ravel()
+    x_pred, xi_pred, _, t_law = ctrl._predict(ctx, x, xi, rate, None)
+    assert t_law == pytest.approx(0.518, abs=1e-12)
+    sent = ctx.get_discrete_state(1).value()  # the buffer, newest first: u_{k-1}, u_{k-2}
+    u1, u2 = sent[0:7], sent[7:14]
+    X = plant_functions(sc.problem)["X"]
+
+    def rhs(_t, s, u):
+        return np.array(X(s, u, pv)).ravel()
+
+    s = solve_ivp(rhs, (0.0, 0.003), x, "DOP853", rtol=1e-12, atol=1e-12, args=(u2,)).y[:, -1]
+    s = solve_ivp(rhs, (0.003, 0.018), s, "DOP853", rtol=1e-12, atol=1e-12, args=(u1,)).y[:, -1]
+    assert np.max(np.abs(x_pred - s)) < 5e-11
+    assert np.max(np.abs(s - x)) > 1e-2
+    assert np.max(np.abs(xi_pred - (xi + 0.018 * rate))) < 1e-15

@@ -30,13 +30,20 @@ HOLDS = ("zero", "first")
 class SampledControl:
     """A scenario's control section: the rate (Hz, > 0) and the delay (s, >= 0);
     ``hold``: ``zero`` (the command held) or ``first`` (extrapolated from the last two
-    commands, the first-order hold, kept for the studies in the docs); ``predict``:
-    the command computed at the state the controller's model predicts d ahead."""
+    commands, the first-order hold); ``predict``: the command computed at the state
+    the controller's model predicts for the middle of the interval the command will
+    be held over, t_k + d + h/2, from the commands already sent (docs: guides/conditions,
+    "Sampled control")."""
 
     rate_hz: float
     delay_s: float = 0.0
     hold: str = "zero"
     predict: bool = False
+    # for the studies of which part is sensitive (not scenario keys): the plant
+    # input's components computed continuously (ideal vehicle only), and xi
+    # integrated continuously on the measured state instead of by forward Euler
+    continuous_inputs: tuple[int, ...] = ()
+    continuous_xi: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):

@@ -238,6 +238,7 @@ def _build_sampled(
     ctrl = builder.AddNamedSystem(
         "controller", SampledController(problem, *law, config.control, config.vehicle)
     )
+    ctrl.set_reference(config.reference, problem)
     if estimating:
         builder.Connect(ctrl.GetOutputPort("params"), f.GetInputPort("params"))
     builder.Connect(x_port, f.GetInputPort("x"))

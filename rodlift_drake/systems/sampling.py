@@ -45,6 +45,7 @@ from rodlift_drake.model.functions import (
     compensation_function,
     controller_function,
     feedback_function,
+    plant_functions,
     robust_constants_function,
     vehicle_functions,
 )
@@ -136,6 +137,23 @@ class SampledController(LeafSystem):
             else:
                 self._allocate = CasadiEvaluator(fns["allocate"], (0,), {1: vehicle.vector()}).call
         self._nu = prob.input_size
+        if vehicle is not None and (control.continuous_inputs or control.hold == "first"):
+            if control.continuous_inputs:
+                raise InvalidInput("control: continuous_inputs needs the ideal vehicle")
+        if control.predict:  # the controller's model of the plant (and rotors)
+            self._X = CasadiEvaluator(plant_functions(problem)["X"], (0, 1, 2)).call
+            self._constants = (
+                CasadiEvaluator(robust_constants_function(problem, robust), (0,), {1: pv}).call
+                if robust.any
+                else (lambda _xi: [pv])
+            )
+            if vehicle is not None:
+                vfs = vehicle_functions(problem)
+                vpv = {2: vehicle.vector()}
+                self._plant_input = CasadiEvaluator(vfs["plant_input"], (0, 1), vpv).call
+                self._motors = (
+                    CasadiEvaluator(vfs["motors"], (0, 1), vpv).call if vehicle.has_lag else None
+                )
         # the held command: u, then with a vehicle (rotor_command, tau_m)
         self._nc = self._nu + (ROTORS + (3 if self._joint else 0) if vehicle is not None else 0)
         n, r = control.split_delay()
@@ -166,8 +184,13 @@ class SampledController(LeafSystem):
         held = {self.discrete_state_ticket(self._applied)}
         if control.hold == "first":
             held.add(self.time_ticket())
+        u_deps = set(held)
+        if control.continuous_inputs:
+            u_deps |= {self._x.ticket(), self._jet.ticket()}
+            if robust.any:
+                u_deps.add(self.xc_ticket())
         self.DeclareVectorOutputPort(
-            "u", self._nu, self._held(0, self._nu), prerequisites_of_calc=held
+            "u", self._nu, self._held(0, self._nu), prerequisites_of_calc=u_deps
         )
         if vehicle is not None:
             c0 = self._nu
@@ -207,17 +230,30 @@ class SampledController(LeafSystem):
         """(the command, the rate of xi) the flight computer computes at the
         context's time from its inputs and xi (empty rate without robust parts)."""
         x, jet = self._x.Eval(context), self._jet.Eval(context)
-        args = (x, jet, self._xi(context)) if self._robust else (x, jet)
+        xi = self._xi(context) if self._robust else None
+        rate = np.zeros(1)
+        thrust = self._thrust.Eval(context) if self._led else None
+        t_law = context.get_time()
+        if self.control.predict:  # the rate of xi stays that of the sample itself
+            if self._robust:
+                rate = np.array(self._feedback(x, jet, xi)[self._xi_dot_row])
+            x, xi, thrust, t_law = self._predict(context, x, xi, rate, thrust)
+            jet = self._jet_at(t_law)
+        args = (x, jet, xi) if self._robust else (x, jet)
         out = self._feedback(*args)
         u = np.array(out[0])
-        rate = np.array(out[self._xi_dot_row]) if self._robust else np.zeros(1)
+        if self._robust and not self.control.predict:
+            rate = np.array(out[self._xi_dot_row])
         if self.vehicle is None:
             return u, rate
         if self._led:
-            lead_args = [x, jet, self._jet_rate.Eval(context)]
+            jet_rate = self._jet_rate.Eval(context)
+            if self.control.predict:
+                jet_rate = self._jet_rate_at(t_law)
+            lead_args = [x, jet, jet_rate]
             if self._robust:
-                lead_args.append(args[2])
-            lead_args.append(self._thrust.Eval(context))
+                lead_args.append(xi)
+            lead_args.append(thrust)
             allocated = np.array(self._lead(*lead_args)[0])
             alloc = self._allocate(u, allocated)
         else:
@@ -226,6 +262,66 @@ class SampledController(LeafSystem):
         if self._joint:
             parts.append(np.asarray(alloc[1]))
         return np.concatenate(parts), rate
+
+    def set_reference(self, reference, problem: str) -> None:
+        """The reference as a function of time, for the predictor's law at t_k + d + h/2
+        (the block's jet input is the reference at t_k)."""
+        self._jet_at = lambda t: reference.jet_vector(problem, t)
+        self._jet_rate_at = lambda t: reference.jet_rate_matrix(problem, np.array([t])).reshape(-1)
+
+    def _predict(self, context, x, xi, rate, thrust):
+        """The state the controller's model (its constants now; the rotors' lag) reaches
+        at t_k + d + h/2 from the sample, driven by the commands already sent (each in
+        force from its sample time + d; the newest one for the last half period):
+        classical RK4, steps of at most h/4."""
+        h, d, nc = self._h, self.control.delay_s, self._nc
+        t0 = context.get_time()
+        horizon = d + 0.5 * h
+        sent = context.get_discrete_state(self._buffer).value()  # newest first: u_{k-1}, ...
+        slots = len(sent) // nc
+        # (copies: the evaluators' outputs are views, valid until their next call)
+        pv = np.array(self._constants(xi if xi is not None else np.zeros(0))[0])
+
+        def command_at(tau):  # the command in force at t0 + tau
+            j = int(np.floor((tau - d) / h + 1e-9))  # -1: u_{k-1}
+            i = min(max(-j - 1, 0), slots - 1)
+            return sent[i * nc : (i + 1) * nc]
+
+        def field(tau, x, f):
+            cmd = command_at(tau)
+            if self.vehicle is None:
+                return np.array(self._X(x, cmd, pv)[0]), None
+            rotor_cmd, tau_m = cmd[self._nu : self._nu + ROTORS], cmd[self._nu + ROTORS :]
+            if self._motors is None:
+                u = self._plant_input(rotor_cmd, tau_m)[0]
+                return np.array(self._X(x, u, pv)[0]), None
+            xd = np.array(self._X(x, self._plant_input(f, tau_m)[0], pv)[0])
+            return xd, np.array(self._motors(f, rotor_cmd)[0])
+
+        lagged = self.vehicle is not None and self._motors is not None
+        f = None
+        if lagged:
+            f = thrust if thrust is not None else np.zeros(ROTORS)
+        # steps end at the switch times d - k h inside the horizon, at most h/4 long
+        cuts = sorted(
+            {0.0, horizon, *[d - k * h for k in range(slots + 1) if 0 < d - k * h < horizon]}
+        )
+        tau = 0.0
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            m = max(1, int(np.ceil((b - a) / (0.25 * h) - 1e-9)))
+            dt = (b - a) / m
+            for _ in range(m):
+                mid = tau + 0.5 * dt  # the command is constant on the step (inside a cut)
+                k1x, k1f = field(mid, x, f)
+                k2x, k2f = field(mid, x + 0.5 * dt * k1x, None if f is None else f + 0.5 * dt * k1f)
+                k3x, k3f = field(mid, x + 0.5 * dt * k2x, None if f is None else f + 0.5 * dt * k2f)
+                k4x, k4f = field(mid, x + dt * k3x, None if f is None else f + dt * k3f)
+                x = x + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
+                if f is not None:
+                    f = f + dt / 6.0 * (k1f + 2 * k2f + 2 * k3f + k4f)
+                tau += dt
+        xi_pred = None if xi is None else xi + horizon * rate
+        return x, xi_pred, f if lagged else thrust, t0 + horizon
 
     def _push(self, context, discrete_state) -> None:
         cmd, rate = self.command(context)
@@ -270,6 +366,7 @@ class SampledController(LeafSystem):
 
     def _held(self, start: int, size: int):
         nc, first = self._nc, self.control.hold == "first"
+        live = list(self.control.continuous_inputs)
 
         def calc(context, output) -> None:
             a = context.get_discrete_state(self._applied).value()
@@ -277,13 +374,25 @@ class SampledController(LeafSystem):
             if first:  # extrapolate along the last two commands' slope
                 s = (context.get_time() - a[2 * nc]) / self._h
                 value = value + s * (value - a[nc + start : nc + start + size])
+            if live and start == 0:  # the studies: some components not sampled
+                value = value.copy()
+                value[live] = self._continuous(context)[0][live]
             output.SetFromVector(value)
 
         return calc
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        if self._robust:  # the rate computed at the last sample, held: forward Euler
-            derivatives.SetFromVector(context.get_discrete_state(self._rate).value())
+        if not self._robust:
+            return
+        if self.control.continuous_xi:  # the studies: xi on the continuous measurement
+            derivatives.SetFromVector(self._continuous(context)[self._xi_dot_row])
+            return
+        # the rate computed at the last sample, held: forward Euler at the rate
+        derivatives.SetFromVector(context.get_discrete_state(self._rate).value())
+
+    def _continuous(self, context):
+        x, jet = self._x.Eval(context), self._jet.Eval(context)
+        return self._feedback(*((x, jet, self._xi(context)) if self._robust else (x, jet)))
 
     def _calc_xi(self, context, output) -> None:
         output.SetFromVector(self._xi(context))
