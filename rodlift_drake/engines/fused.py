@@ -16,13 +16,24 @@ and absolute ``integrator.accuracy`` / 1000 (see ``TOLERANCE_RATIO``; 1e-13 by
 default); CVODES chooses its own steps (``integrator.max_step`` and ``scheme`` are
 the diagram engine's), the smallest allowed being ``guards.min_step_s``.
 
+With a ``vehicle`` the loop is compiled with ``gcc -O1`` up to a larger size
+(``VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS``), and with motor states (a lagged vehicle)
+whose error mode is fast (T / (1 + K) under 1 / ``FAST_MODE_RATE``) CVODES's steps
+are capped at ``STABLE_STEP_FRACTION`` of it, where the Adams formulas stay stable. Runs without a
+vehicle take the code path they always took, to the bit.
+
 Only the paper's reference family (``reference.type`` paper or hover) is fused;
 other references run on the ``diagram`` engine.
 """
 
 from __future__ import annotations
 
+import fcntl
 import functools
+import hashlib
+import os
+import shutil
+import subprocess
 import time
 
 import casadi as ca
@@ -39,7 +50,12 @@ from rodlift_drake.model.functions import (
     plant_functions,
 )
 from rodlift_drake.model.gains import GAIN_SIZE
-from rodlift_drake.model.native import compiled
+from rodlift_drake.model.native import (
+    COMPILE_FLAGS,
+    _build,
+    _cache_dir,
+    compiled,
+)
 from rodlift_drake.model.references import REFERENCE_SIZE
 from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec, robust_tag
 from rodlift_drake.model.robust import state_size as robust_state_size
@@ -115,6 +131,32 @@ NO_DERIVATIVE = {
     "enable_fd": True,
 }
 
+#: With motor states the loop has four fast real poles, the rotors' error modes: at
+#: -(1 + K)/T while no rotor is at a limit (T ``time_constant_s``, K
+#: ``thrust_feedback``; the lead makes A f - w decay so) and near -1/T without the
+#: compensation. The Adams formulas of orders 6-8 with functional iteration are
+#: stable there only for |h lambda| below about 0.6-1.2; left to itself, CVODES grows
+#: h past that, the corrector stops converging or the error test fails, h is cut and
+#: grows again (vehicle_manipulator_robust, K = 5: 11,507 steps and 32,567
+#: right-hand sides, 26 convergence failures). So the step is capped at this fraction
+#: of T / (1 + K): 3 ms there, 7,089 steps and 14,031 right-hand sides, and the run
+#: nearer its reference (the states' largest deviation from a run at tolerance 1e-15
+#: 9.2e-12 instead of 4.0e-11; 0.5 and 0.7 took 18,612 and 14,359 right-hand sides).
+#: The cap applies only to a mode faster than ``FAST_MODE_RATE``: with K = 0 and the
+#: preset's 30 ms (33 /s) a cap of 18 ms cut steps the accuracy allowed
+#: (paper_slung with the lag compensation: 6,659 right-hand sides against 6,118;
+#: paper_manipulator 4,498 against 4,473) and saved none.
+STABLE_STEP_FRACTION = 0.6
+FAST_MODE_RATE = 100.0
+#: A vehicle's loop is compiled with gcc -O1 up to this many instructions (the
+#: model's native code takes -O1 up to ``OPTIMIZE_MAX_SOURCE_BYTES`` of C, about
+#: 12,000 instructions): the lag compensation's lead makes problem 1's robust loop
+#: 24,262 instructions (584 kB of C), at -O0 2.4 times slower than at -O1 (same
+#: results to the bit), and -O1 compiles it once per machine in about 13 s of CPU.
+#: Problem 2's loops (34,767 instructions without the lead, 100,210 with it) stay at
+#: the model's choice, -O0.
+VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS = 30_000
+
 Laws = tuple[tuple[str, str], ...]
 
 
@@ -148,7 +190,8 @@ class FusedLoop:
         rhs = ca.Function(
             f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
         )
-        native = compiled(rhs, force=True)  # without its derivative: see NO_DERIVATIVE
+        # without its derivative: see NO_DERIVATIVE
+        native = compiled(rhs, force=True) if vehicle == "ideal" else _vehicle_compiled(rhs)
         tm, zm = ca.MX.sym("t"), ca.MX.sym("z", self.size)
         pm = ca.MX.sym("p", self.parameter_size)
         field = ca.Function("fused_field", [tm, zm, pm], [native(tm, zm, pm)], NO_DERIVATIVE)
@@ -164,10 +207,17 @@ class FusedLoop:
 
     @functools.cache  # noqa: B019 (one FusedLoop per kind lives for the process)
     def integrator(
-        self, samples: int, step: float, tol: float, min_step: float, max_steps: int
+        self,
+        samples: int,
+        step: float,
+        tol: float,
+        min_step: float,
+        max_steps: int,
+        max_step: float | None = None,
     ) -> ca.Function:
         """CVODES over ``samples`` log steps of length ``step`` from t = 0, with at
-        most ``max_steps`` steps per log step."""
+        most ``max_steps`` steps per log step, each at most ``max_step`` long (None:
+        no cap; see ``STABLE_STEP_FRACTION``)."""
         opts = {
             "abstol": tol,
             "reltol": tol,
@@ -179,8 +229,51 @@ class FusedLoop:
             "max_order": MAX_ORDER,
             "disable_internal_warnings": True,  # a failure is reported as the stop's reason
         }
+        if max_step is not None:
+            opts["max_step_size"] = max_step
         grid = step * np.arange(1, samples + 1)
         return ca.integrator("fused", "cvodes", self.dae, 0.0, grid, opts)
+
+
+def _vehicle_compiled(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled as ``rodlift_drake.model.native.compiled`` does (same cache,
+    same lock, the same library when it would take -O1 there too), but with -O1 up to
+    ``VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS``."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    if (
+        os.environ.get("RODLIFT_NATIVE", "1") == "0"
+        or compiler is None
+        or fn.n_instructions() > VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS
+    ):
+        return compiled(fn, force=True)
+    gen = ca.CodeGenerator(f"{fn.name()}.c")
+    gen.add(fn)
+    source = gen.dump()
+    flags = (*COMPILE_FLAGS, "-O1")
+    salt = f"{ca.__version__} {compiler} {' '.join(flags)}"
+    digest = hashlib.sha256((source + salt).encode()).hexdigest()[:20]
+    library = _cache_dir() / f"{fn.name()}_{digest}.so"
+    try:
+        if not library.exists():
+            library.parent.mkdir(parents=True, exist_ok=True)
+            with open(library.with_suffix(".lock"), "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                if not library.exists():  # another process may have built it meanwhile
+                    _build([compiler, *flags], source, library)
+        return ca.external(fn.name(), str(library))
+    except (OSError, subprocess.CalledProcessError, RuntimeError):
+        return compiled(fn, force=True)  # warns and falls back to the VM if it fails too
+
+
+def stable_step(scenario: Scenario) -> float | None:
+    """The step cap of a vehicle whose motor states have a mode faster than
+    ``FAST_MODE_RATE`` (``STABLE_STEP_FRACTION``), else None."""
+    v = scenario.vehicle
+    if motor_state_size(vehicle_kind(v)) == 0:
+        return None
+    k = v.thrust_feedback if v.lag_compensation else 0.0
+    mode = v.time_constant_s / (1.0 + k)  # the rotors' error mode's time constant
+    return STABLE_STEP_FRACTION * mode if mode * FAST_MODE_RATE < 1.0 else None
 
 
 @functools.cache
@@ -220,6 +313,7 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade, sc.robust, kind)
     tol = max((sc.integrator["accuracy"] or DEFAULT_ACCURACY) * TOLERANCE_RATIO, 1e-15)
     settings = (tol, sc.guards["min_step_s"])
+    max_step = stable_step(sc)
     times = _log_times(sc.duration, sc.log_period)
     # (samples per CVODES call, steps per sample): a chunk, a retry piece, one sample
     period = sc.log_period
@@ -246,7 +340,7 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
 
     def advance(t0: float, z0: np.ndarray, steps: np.ndarray, max_steps: int) -> np.ndarray:
         """States at t0 + steps (equal steps) from z0 at t0."""
-        integ = loop.integrator(len(steps), float(steps[0]), *settings, max_steps)
+        integ = loop.integrator(len(steps), float(steps[0]), *settings, max_steps, max_step)
         p[0] = t0
         try:
             out = np.asarray(integ(x0=z0, p=p)["xf"]).reshape(loop.size, -1)
@@ -292,7 +386,8 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     wall = time.perf_counter() - start
     report.done()
     stats = {
-        "integrator": "cvodes (adams, functional iteration)",
+        "integrator": "cvodes (adams, functional iteration)"
+        + ("" if max_step is None else f", steps of at most {max_step:.3g} s"),
         "integrator_accuracy": sc.integrator["accuracy"],
         "cvodes_tolerance": tol,
         **stats,
