@@ -24,6 +24,7 @@ from rodlift_drake.analysis import cli as analysis_cli
 from rodlift_drake.campaign import cli as campaign_cli
 from rodlift_drake.cli_common import ArgumentParser, Formatter, positive_int, written_files
 from rodlift_drake.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, RodliftError, SimulationAborted
+from rodlift_drake.planning import cli as planning_cli
 from rodlift_drake.verify import cli as verify_cli
 
 #: The embedded default, paper_manipulator_nominal: problem 1 with the paper's Sec. 7
@@ -218,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     analysis_cli.add_parsers(sub, parents)
     campaign_cli.add_parsers(sub, parents)
     verify_cli.add_parsers(sub, parents)
+    planning_cli.add_parsers(sub, parents)
     _register_plugins(sub, parents)
     return parser
 

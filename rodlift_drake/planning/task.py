@@ -1,0 +1,257 @@
+"""The planning task file of ``rodlift plan TASK.yaml``: its schema and validation.
+
+A task names a base scenario (the constants, the controller and the vehicle, a path
+relative to the task file), the start and the goal of the flat outputs at rest
+(problem 1: the centre of mass p of rod and UAV and the rod axis r, as a
+``waypoints`` reference takes them), optional via points, the duration (``free``:
+the least time within the limits), the limits, the bodies and the obstacles
+(axis-aligned boxes). ``load_task`` validates it against ``TASK_SCHEMA`` (the
+scenario schema's machinery) and refuses with ``ScenarioError`` naming the key:
+a box with min > max, a start or a goal whose bodies are inside an obstacle or
+closer to one than ``clearance_m``, a negative radius, a rod shorter than the
+distance l from the joint to its centre of mass.
+
+The bodies: the rod is the segment from the joint (the UAV's centre of mass, which
+the paper puts at the joint) along -r of ``length_m`` with ``radius_m``; the plant
+puts the rod's centre of mass at the distance l from the joint (the preset's l =
+0.5 m), so a uniform rod has length 2 l (the shipped tasks: 1.0 m). The UAV is a
+sphere of ``radius_m`` at its centre of mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.schema import Field, Section, check_mapping, load_yaml, resolve_section
+
+_POSE = Section(
+    {
+        "p": Field("vector", None, "the centre of mass of rod and UAV", "m", size=3, required=True),
+        "r": Field("vector", [0.0, 0.0, 1.0], "the rod axis (non-zero; problem 1)", size=3),
+    },
+    "a pose of the flat outputs, at rest",
+)
+
+TASK_SCHEMA = Section(
+    {
+        "name": Field("string", None, "the task's name (default: the file's stem)"),
+        "problem": Field("string", None, "the problem (as the base scenario's)", required=True),
+        "base": Field(
+            "string", None, "the base scenario, relative to the task file", required=True
+        ),
+        "start": _POSE,
+        "goal": _POSE,
+        "via": Field(
+            "records",
+            [],
+            "points to pass (in order, no times: the planner places them)",
+            item=Section(
+                {
+                    "p": Field("vector", None, "centre of mass", "m", size=3, required=True),
+                    "r": Field("vector", None, "rod axis (optional)", size=3),
+                }
+            ),
+        ),
+        "limits": Section(
+            {
+                "uav_tilt_max_deg": Field(
+                    "number", 40.0, "UAV thrust axis from vertical", "deg", above=0, below=90
+                ),
+                "rod_tilt_max_deg": Field(
+                    "number", 85.0, "rod axis from vertical", "deg", above=0, below=90
+                ),
+                "speed_max_m_s": Field(
+                    "number", 2.0, "speed of the UAV and of the rod's centre", "m/s", above=0
+                ),
+                "rotor_margin_N": Field(
+                    "number",
+                    0.5,
+                    "kept from both rotor limits by the plan (tracking headroom)",
+                    "N",
+                    minimum=0,
+                ),
+                "joint_torque_margin_Nm": Field(
+                    "number", 0.2, "kept below the joint motor's limit", "N m", minimum=0
+                ),
+            }
+        ),
+        "bodies": Section(
+            {
+                "rod": Section(
+                    {
+                        "length_m": Field(
+                            "number", None, "from the joint along -r", "m", required=True
+                        ),
+                        "radius_m": Field("number", 0.02, "the rod's radius", "m"),
+                    }
+                ),
+                "uav": Section({"radius_m": Field("number", 0.25, "the UAV's sphere", "m")}),
+            }
+        ),
+        "obstacles": Field(
+            "records",
+            [],
+            "axis-aligned boxes",
+            item=Section(
+                {
+                    "min": Field("vector", None, "lower corner", "m", size=3, required=True),
+                    "max": Field("vector", None, "upper corner", "m", size=3, required=True),
+                }
+            ),
+        ),
+        "clearance_m": Field("number", 0.05, "kept from every box", "m", minimum=0),
+        "planner": Section(
+            {
+                "points": Field(
+                    "integer", 7, "free waypoints between start and goal", minimum=1, below=40
+                ),
+                "samples": Field("integer", 80, "times the constraints are imposed at", minimum=4),
+                "rod_points": Field(
+                    "integer", 21, "points along the rod the clearance is imposed at", minimum=2
+                ),
+                "duration_guess_s": Field(
+                    "number",
+                    0.0,
+                    "initial guess of a free duration (0: from the distance)",
+                    "s",
+                    minimum=0,
+                ),
+                "allowance_m": Field(
+                    "number", 0.01, "asked beyond clearance_m at the samples", "m", minimum=0
+                ),
+                "refinements": Field(
+                    "integer", 2, "re-solves with a larger allowance if short", minimum=0
+                ),
+                "max_iterations": Field("integer", 500, "IPOPT's iteration limit", minimum=1),
+                "hold_s": Field(
+                    "number",
+                    3.0,
+                    "the flown scenario's time at the goal after the plan",
+                    "s",
+                    minimum=0,
+                ),
+            }
+        ),
+    }
+)
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated task (``load_task``)."""
+
+    name: str
+    problem: str
+    base: Path
+    start: dict[str, np.ndarray]
+    goal: dict[str, np.ndarray]
+    via: list[dict[str, np.ndarray | None]]
+    duration: float | None  # None: free (minimum time)
+    limits: dict[str, float]
+    rod_length: float
+    rod_radius: float
+    uav_radius: float
+    boxes: list[tuple[np.ndarray, np.ndarray]]
+    clearance: float
+    planner: dict[str, Any]
+    raw: dict[str, Any] = field(default_factory=dict, repr=False)
+
+
+def _unit(where: str, vec: list[float]) -> np.ndarray:
+    v = np.asarray(vec, float)
+    n = float(np.linalg.norm(v))
+    if not n > 1e-9:
+        raise ScenarioError(f"{where}: must be a non-zero vector, got {vec!r}")
+    return v / n
+
+
+def _duration(value: Any) -> float | None:
+    if value is None or value == "free":
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"duration: expected 'free' or a number of seconds, got {value!r}")
+    if not (0 < value < math.inf):
+        raise ScenarioError(f"duration: must be finite and > 0 s, got {value!r}")
+    return float(value)
+
+
+def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task:
+    """Validate a task mapping; ``where`` the folder ``base`` is relative to."""
+    data = check_mapping("", data)
+    duration = _duration(data.get("duration"))
+    res = resolve_section("", {k: v for k, v in data.items() if k != "duration"}, TASK_SCHEMA, {})
+    try:
+        prob = problem_of(res["problem"])
+    except Exception as exc:  # the problems module's own message
+        raise ScenarioError(f"problem: {exc}") from None
+    base = Path(res["base"])
+    if not base.is_absolute() and where is not None:
+        base = where / base
+    if not base.is_file():
+        raise ScenarioError(f"base: scenario file not found: {base}")
+    poses = {}
+    for key in ("start", "goal"):
+        poses[key] = {"p": np.asarray(res[key]["p"]), "r": _unit(f"{key}.r", res[key]["r"])}
+    via = []
+    for i, point in enumerate(res["via"]):
+        r = None if point["r"] is None else _unit(f"via.{i}.r", point["r"])
+        if r is not None and not prob.has_axis_reference:
+            raise ScenarioError(f"via.{i}.r: problem {prob.name!r} has no axis reference")
+        via.append({"p": np.asarray(point["p"]), "r": r})
+    rod, uav = res["bodies"]["rod"], res["bodies"]["uav"]
+    for key, value in (
+        ("bodies.rod.length_m", rod["length_m"]),
+        ("bodies.rod.radius_m", rod["radius_m"]),
+        ("bodies.uav.radius_m", uav["radius_m"]),
+    ):
+        if not value >= 0:
+            raise ScenarioError(f"{key}: must be >= 0, got {value!r}")
+    if not rod["length_m"] > 0:
+        raise ScenarioError(f"bodies.rod.length_m: must be > 0, got {rod['length_m']!r}")
+    boxes = []
+    for i, box in enumerate(res["obstacles"]):
+        lo, hi = np.asarray(box["min"]), np.asarray(box["max"])
+        for k in range(3):
+            if not lo[k] < hi[k]:
+                raise ScenarioError(
+                    f"obstacles.{i}: min[{k}] = {lo[k]:g} must be below max[{k}] = {hi[k]:g}"
+                )
+        boxes.append((lo, hi))
+    return Task(
+        name=res["name"] or name,
+        problem=prob.name,
+        base=base,
+        start=poses["start"],
+        goal=poses["goal"],
+        via=via,
+        duration=duration,
+        limits=dict(res["limits"]),
+        rod_length=float(rod["length_m"]),
+        rod_radius=float(rod["radius_m"]),
+        uav_radius=float(uav["radius_m"]),
+        boxes=boxes,
+        clearance=float(res["clearance_m"]),
+        planner=dict(res["planner"]),
+        raw=data,
+    )
+
+
+def load_task(path: str | Path) -> Task:
+    """Read and validate a task file (``ScenarioError`` naming the key)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"task file not found: {path}")
+    data = load_yaml(path)
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a mapping of keys, got {type(data).__name__}")
+    return parse_task(data, path.parent, path.stem)
+
+
+__all__ = ["TASK_SCHEMA", "Task", "load_task", "parse_task"]
