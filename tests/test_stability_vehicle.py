@@ -178,10 +178,14 @@ def test_stability_refuses_a_reference_beyond_the_rotors(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "section",
-    [{"sensors": {"position_m": 0.001}}, {"wind": {"mean_m_s": [3.0, 0.0, 0.0]}}],
-    ids=["sensors", "wind"],
+    [
+        {"sensors": {"position_m": 0.001}},
+        {"wind": {"mean_m_s": [3.0, 0.0, 0.0]}},
+        {"control": {"rate_hz": 250.0}},
+    ],
+    ids=["sensors", "wind", "control"],
 )
-def test_stability_refuses_noise_and_wind_naming_the_section(tmp_path, capsys, section):
+def test_stability_refuses_noise_wind_and_sampling_naming_the_section(tmp_path, capsys, section):
     """Not silently dropped, and no internal error: exit 2 naming the section,
     nothing written."""
     import yaml

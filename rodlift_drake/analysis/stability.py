@@ -416,11 +416,11 @@ def stability(
     if not (opts.equilibrium_check_tolerance > 0):
         raise InvalidInput("equilibrium_check_tolerance must be > 0")
     sc = load_scenario(scenario)
-    for key in ("sensors", "wind"):  # refused, not dropped: their blocks are float-only
+    for key in ("sensors", "wind", "control"):  # refused, not dropped: float-only blocks
         if getattr(sc, key) is not None:
             raise ScenarioError(
-                f"{key}: the stability analysis linearizes the noise-free loop in still "
-                f"air; remove the {key} section to analyse it"
+                f"{key}: the stability analysis linearizes the continuous, noise-free loop "
+                f"in still air; remove the {key} section to analyse it"
             )
     sc.check_feasibility()  # the reference against the controller's model and the vehicle
     if out_dir is not None:
