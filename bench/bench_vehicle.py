@@ -145,6 +145,8 @@ in N included):
 | Adams, Newton, the motor block df'/df of the Jacobian only | 56,628 | 64,039 | 1.4e-11 * |
 | BDF (order <= 5), Newton, difference Jacobian | 6,553 | 6,762 and 353 Jacobians | 4.8e-10 * |
 | BDF, Newton, exact Jacobian, tol 1e-12 / 1e-11 | 4,490 / 3,250 | 4,653 / 3,359 | 1.9e-9 / 8e-9 * |
+| BDF, Newton, the motor block only, tol 1e-13 | 6,841 | 7,091 and 370 Jacobians | 1.8e-10 |
+| the same at tolerance 3e-14 / 1e-14 | 7,981 / 9,853 | 8,254 / 10,125 | 7.4e-11 / 2.3e-11 |
 
 Newton iteration takes fewer steps than the cap but does not pay: the exact Jacobian
 of the loop with the lead (a derivative of a derivative of the controller) is a
@@ -153,8 +155,11 @@ finite-difference one the run takes 3.1 s (against 0.6-1.3 s for the capped run 
 the same loaded machine); the motor block
 alone leaves out df'/dz, (1 + K)/T times the controller's gains, which the
 iteration needs. BDF, stable at any step, is limited to order 5: at the engine's
-tolerance it needs about as many steps as the capped Adams run and lands 50 times
-farther from the reference; at looser tolerances, fewer steps, farther still. An
+tolerance it needs about as many steps as the capped Adams run and lands 20 times
+farther from the reference (with the motor block as its Jacobian, enough for BDF's
+iteration, about the capped Adams run's time); at 1e-14 it takes 1.5 times the
+capped run's time (5 alternating runs: 0.87 s against 0.59 s) and is still 2.5 times
+farther; at looser tolerances, fewer steps, farther still. An
 L-stable method of high order (an extrapolation method such as SEULEX, or an
 exponential integrator for the motors' linear error mode) is not among CasADi's
 integrators. On paper_slung (K = 0) the steps rise less (1.57-1.66 times); its ideal
