@@ -46,6 +46,7 @@ DOCS = {
 M, JXY, UAV = "controller_model.m", "controller_model.jxy", "controller_model.M"
 MF, JF = f"{M}:factor", f"{JXY}:factor"
 ROD, TILT = "initial_state.rod_tilt_deg", "initial_state.uav_tilt_deg"
+VT, VL = "vehicle.rotors.thrust_max_N", "vehicle.rotors.time_constant_s"
 POS, ROD_ERR = "position_error_tail_max_m", "rod_attitude_error_tail_max_deg"
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 
@@ -588,8 +589,8 @@ def _robust_theory_wrong(c: Check) -> None:
 
 def _paper_limits(c: Check) -> None:
     for path in sorted(CAMPAIGNS.glob("*.yaml")):
-        if "robust" in path.stem:
-            continue
+        if "robust" in path.stem or path.stem.startswith("vehicle_"):
+            continue  # the robust and the vehicle campaigns have their own limits
         success = load_campaign(path).success
         c.same(
             {(POS, 0.05), (ROD_ERR, 5.0)},
@@ -600,6 +601,8 @@ def _paper_limits(c: Check) -> None:
 
 def _durations(c: Check) -> None:
     for path in sorted(RESULTS.glob("*/results.parquet")):
+        if path.parent.name.startswith("vehicle_"):
+            continue  # tests/test_vehicle_campaigns.py
         rows = table(path.parent.name)
         want = 20.0 if path.parent.name.startswith("manipulator") else 30.0
         c.same({want}, {r["requested_duration_s"] for r in rows}, f"{path.parent.name}: duration")
@@ -910,6 +913,15 @@ TABLE = {
     "slung_attraction": (64, {ROD: (0, 30), TILT: (0, 30)}),
     "manipulator_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
     "slung_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
+    # the vehicle campaigns (tests/test_vehicle_campaigns.py): vehicle keys in N and s
+    "vehicle_manipulator_thrust": (11, {VT: (6.5, 8.5)}),
+    "vehicle_manipulator_lag": (19, {VL: (0.0, 0.4)}),
+    "vehicle_slung_thrust": (14, {VT: (4.3, 8.5)}),
+    "vehicle_slung_lag": (15, {VL: (0.0, 0.1)}),
+    "vehicle_manipulator_robust_thrust": (12, {VT: (6.3, 8.5)}),
+    "vehicle_manipulator_robust_lag": (11, {VL: (0.0, 0.3)}),
+    "vehicle_slung_robust_thrust": (13, {VT: (4.3, 8.5)}),
+    "vehicle_slung_robust_lag": (11, {VL: (0.0, 0.3)}),
 }
 #: each campaign's row of the README table, after its file name
 README_ROWS = {
@@ -924,6 +936,18 @@ README_ROWS = {
     "manipulator_robust_untuned": "| 1, robust controller | `m` 0.5x-1.5x, `jxy` 0.5x-1.5x, UAV "
     "mass `M` 0.95x-1.05x, grid | 6 x 5 x 3 |",
     "slung_robust_untuned": "| 2, robust controller | the same | 6 x 5 x 3 |",
+    "vehicle_manipulator_thrust": "| 1, paper controller (paper's constants), `carrier_1_7kg` "
+    "vehicle | rotor `thrust_max_N` 6.5-8.5 N, grid | 11 |",
+    "vehicle_manipulator_lag": "| 1, the same | motor `time_constant_s` 0-0.4 s, grid | 19 |",
+    "vehicle_slung_thrust": "| 2, paper controller (paper's constants), `carrier_1_7kg` vehicle "
+    "| `thrust_max_N` 4.3-8.5 N, grid | 14 |",
+    "vehicle_slung_lag": "| 2, the same | `time_constant_s` 0-0.1 s, grid | 15 |",
+    "vehicle_manipulator_robust_thrust": "| 1, robust controller (paper's mismatch), "
+    "`carrier_1_7kg` vehicle | `thrust_max_N` 6.3-8.5 N, grid | 12 |",
+    "vehicle_manipulator_robust_lag": "| 1, the same | `time_constant_s` 0-0.3 s, grid | 11 |",
+    "vehicle_slung_robust_thrust": "| 2, robust controller (paper's mismatch), `carrier_1_7kg` "
+    "vehicle | `thrust_max_N` 4.3-8.5 N, grid | 13 |",
+    "vehicle_slung_robust_lag": "| 2, the same | `time_constant_s` 0-0.3 s, grid | 11 |",
 }
 NAMES = sorted(p.stem for p in CAMPAIGNS.glob("*.yaml"))
 
@@ -956,7 +980,7 @@ def test_shipped_campaign_loads_and_every_case_is_a_valid_scenario(name):
         assert sc.problem == campaign.problem and sc.name == case.name
     assert set(campaign.vary) == set(ranges)
     for path, (low, high) in ranges.items():
-        if path in (ROD, TILT):
+        if path in (ROD, TILT, VT, VL):
             got = [case.values[path] for case in cases]
         else:
             truth_value = getattr(plant, path.split(".")[1])
