@@ -919,7 +919,7 @@ TABLE = {
     "vehicle_slung_thrust": (14, {VT: (4.3, 8.5)}),
     "vehicle_slung_lag": (15, {VL: (0.0, 0.1)}),
     "vehicle_manipulator_robust_thrust": (12, {VT: (6.3, 8.5)}),
-    "vehicle_manipulator_robust_lag": (11, {VL: (0.0, 0.3)}),
+    "vehicle_manipulator_robust_lag": (10, {VL: (0.005, 0.3)}),
     "vehicle_slung_robust_thrust": (13, {VT: (4.3, 8.5)}),
     "vehicle_slung_robust_lag": (11, {VL: (0.0, 0.3)}),
 }
@@ -942,11 +942,11 @@ README_ROWS = {
     "vehicle_slung_thrust": "| 2, paper controller (paper's constants), `carrier_1_7kg` vehicle "
     "| `thrust_max_N` 4.3-8.5 N, grid | 14 |",
     "vehicle_slung_lag": "| 2, the same | `time_constant_s` 0-0.1 s, grid | 15 |",
-    "vehicle_manipulator_robust_thrust": "| 1, robust controller (paper's mismatch), "
-    "`carrier_1_7kg` vehicle | `thrust_max_N` 6.3-8.5 N, grid | 12 |",
-    "vehicle_manipulator_robust_lag": "| 1, the same | `time_constant_s` 0-0.3 s, grid | 11 |",
-    "vehicle_slung_robust_thrust": "| 2, robust controller (paper's mismatch), `carrier_1_7kg` "
-    "vehicle | `thrust_max_N` 4.3-8.5 N, grid | 13 |",
+    "vehicle_manipulator_robust_thrust": "| 1, robust controller (paper's mismatch) as "
+    "`vehicle_manipulator_robust.yaml` | `thrust_max_N` 6.3-8.5 N, grid | 12 |",
+    "vehicle_manipulator_robust_lag": "| 1, the same | `time_constant_s` 0.005-0.3 s, grid | 10 |",
+    "vehicle_slung_robust_thrust": "| 2, robust controller (paper's mismatch) as "
+    "`vehicle_slung_robust.yaml` | `thrust_max_N` 4.3-8.5 N, grid | 13 |",
     "vehicle_slung_robust_lag": "| 2, the same | `time_constant_s` 0-0.3 s, grid | 11 |",
 }
 NAMES = sorted(p.stem for p in CAMPAIGNS.glob("*.yaml"))

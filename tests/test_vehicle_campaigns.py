@@ -52,10 +52,10 @@ VEHICLE = {
     "vehicle_manipulator_lag": ("paper_manipulator_nominal", LAG, "1"),
     "vehicle_slung_thrust": ("paper_slung_nominal", THRUST, "2"),
     "vehicle_slung_lag": ("paper_slung_nominal", LAG, "2"),
-    "vehicle_manipulator_robust_thrust": ("paper_manipulator_robust", THRUST, "1"),
-    "vehicle_manipulator_robust_lag": ("paper_manipulator_robust", LAG, "1"),
-    "vehicle_slung_robust_thrust": ("paper_slung_robust", THRUST, "2"),
-    "vehicle_slung_robust_lag": ("paper_slung_robust", LAG, "2"),
+    "vehicle_manipulator_robust_thrust": ("vehicle_manipulator_robust", THRUST, "1"),
+    "vehicle_manipulator_robust_lag": ("vehicle_manipulator_robust", LAG, "1"),
+    "vehicle_slung_robust_thrust": ("vehicle_slung_robust", THRUST, "2"),
+    "vehicle_slung_robust_lag": ("vehicle_slung_robust", LAG, "2"),
 }
 LIMITS = {
     "1": {POS: {"max": 0.01}, ROD: {"max": 1.0}},
@@ -64,8 +64,8 @@ LIMITS = {
 CONTROLLERS = {
     "paper_manipulator_nominal": "paper's, paper's constants",
     "paper_slung_nominal": "paper's, paper's constants",
-    "paper_manipulator_robust": "robust, paper's mismatch",
-    "paper_slung_robust": "robust, paper's mismatch",
+    "vehicle_manipulator_robust": "robust, paper's mismatch",
+    "vehicle_slung_robust": "robust, paper's mismatch",
 }
 
 
@@ -263,7 +263,10 @@ def test_campaign_is_what_the_page_says(name):
     campaign = load_campaign(CAMPAIGNS / f"{name}.yaml")
     raw = yaml.safe_load((CAMPAIGNS / f"{name}.yaml").read_text())
     assert raw["base"] == f"../{base}.yaml" and raw["engine"] == "fused"
-    assert raw["set"] == {"vehicle.preset": "carrier_1_7kg"}
+    # the paper's scenarios get the preset from the campaign, the vehicle_* bases carry it
+    assert raw.get("set", {}) == (
+        {} if base.startswith("vehicle_") else {"vehicle.preset": "carrier_1_7kg"}
+    )
     assert set(campaign.vary) == {key}
     assert campaign.success == LIMITS[problem]
     duration = {"1": 20.0, "2": 30.0}[problem]
@@ -395,32 +398,63 @@ def _p2_lag_steep() -> bool:
     )
 
 
+MRL, SRT, SRL = (
+    "vehicle_manipulator_robust_lag",
+    "vehicle_slung_robust_thrust",
+    "vehicle_slung_robust_lag",
+)
+
+
 def _robust_p1_thrust() -> bool:
-    ran = _ran(MRT)
-    return min(r[THRUST] for r in ran) == 6.5 and all(
-        r["status"] == "aborted" and r["message"].startswith("the tracked point is 50") for r in ran
+    stopped = [r for r in _ran(MRT) if r["status"] == "aborted"]
+    fractions = [100 * r["rotor_saturated_fraction"] for r in stopped]
+    first = smallest_thrust_meeting(table(MRT))
+    meeting = [r for r in table(MRT) if r[THRUST] >= first[THRUST]]
+    return (
+        {r[THRUST] for r in stopped} == {6.5, 6.51, 6.55, 6.6}
+        and all(r["message"].startswith("the tracked point is 50") for r in stopped)
+        and rounds_to(min(fractions), "37")
+        and rounds_to(max(fractions), "55")
+        and rounds_to(min(r["estimated_m"] for r in stopped), "2.8")
+        and rounds_to(max(r["estimated_m"] for r in stopped), "2.9")
+        and first[THRUST] == 6.7
+        and all(rounds_to(1e3 * r[POS], "0.244") and rounds_to(r[ROD], "0.127") for r in meeting)
+        and rounds_to(100 * first["rotor_saturated_fraction"], "2.2")
     )
 
 
 def _robust_p2_thrust() -> bool:
-    ran = _ran("vehicle_slung_robust_thrust")
-    domain = [r for r in ran if r["message"].startswith("r^T n")]
+    ran = _ran(SRT)
+    stopped = [r for r in ran if r["status"] == "aborted"]
+    first = smallest_thrust_meeting(table(SRT))
     return (
-        min(r[THRUST] for r in ran) == 4.34
-        and max(r[THRUST] for r in ran) == 8.5
-        and all(r["status"] == "aborted" and r["duration_s"] < 5 for r in ran)
-        and len(domain) == len(ran) - 1
+        {r[THRUST] for r in stopped} == {4.34, 4.35, 4.37, 4.4, 4.45, 4.5}
+        and all(r["rotor_saturated_fraction"] > 0.5 for r in stopped)
+        and first[THRUST] == 4.6
+        and all(r[POS] < 1e-5 for r in ran if r[THRUST] >= 4.6)
+        and rounds_to(1e6 * first[POS], "4.5")
     )
 
 
 def _robust_lags() -> bool:
-    for name in ("vehicle_manipulator_robust_lag", "vehicle_slung_robust_lag"):
-        rows = table(name)
-        if not all((r["status"] == "ok") == (r[LAG] <= 0.01) for r in rows):
-            return False
-        if not all(r["status"] == "aborted" for r in rows if r[LAG] >= 0.02):
-            return False
-    return True
+    (at_30ms,), (at_100ms,) = (_rows(MRL, t, t) for t in (0.03, 0.1))
+    (edge,) = _rows(MRL, 0.2, 0.2)
+    p1 = (
+        all(r["status"] == "ok" for r in _rows(MRL, high=0.2))
+        and all(r["status"] == "aborted" for r in _rows(MRL, low=0.21))
+        and rounds_to(1e3 * edge[POS], "4.72")
+        and rounds_to(edge[ROD], "0.74")
+        and rounds_to(1e3 * at_30ms[POS], "0.244")
+        and rounds_to(1e3 * at_100ms[POS], "0.87")
+    )
+    (first_out,) = _rows(SRL, 0.1, 0.1)
+    p2 = (
+        all(r["status"] == "ok" and r[POS] <= 5.2e-6 for r in _rows(SRL, high=0.07))
+        and all(r["status"] == "aborted" for r in _rows(SRL, low=0.08))
+        and first_out["message"].startswith("r^T n")
+        and first_out["duration_s"] < 2.35
+    )
+    return p1 and p2
 
 
 #: (id, sentence, the check of what it states against the tables)
@@ -463,19 +497,26 @@ CLAIMS = [
     ),
     (
         "robust-p1-thrust",
-        "every case the check admits, from 6.5 N to 8.5 N, is stopped 50 m off its reference",
+        "In problem 1, from 6.5 to 6.6 N the rotors saturate during 37-55 % of the run, the "
+        "estimate m̂ runs to 2.8-2.9 kg and the guard stops the run 50 m off; from 6.7 N "
+        "(T/W 1.61) every case ends 0.244 mm and 0.127° off, as with 8.5 N, with commands "
+        "clipped during 2.2 % of the run at 6.7 N.",
         _robust_p1_thrust,
     ),
     (
         "robust-p2-thrust",
-        "In problem 2, every case the check admits, from 4.34 N to 8.5 N, is stopped within "
-        "5 s, in all but one as the rod leaves r^T n > 0.",
+        "In problem 2, from 4.34 to 4.5 N the start saturates the rotors for more than half "
+        "of the run and the runs stop; from 4.6 N (T/W 1.10) every case meets the limits by "
+        "three orders of magnitude (4.5 µm at 4.6 N).",
         _robust_p2_thrust,
     ),
     (
         "robust-lags",
-        "In both problems the robust controller meets the limits with motor lags up to 10 ms "
-        "and is stopped from 20 ms on.",
+        "In problem 1 the thrust feedback keeps the robust controller within the limits up "
+        "to 0.2 s (4.72 mm, 0.74°); the error grows smoothly with the time constant (0.244 "
+        "mm at 30 ms, 0.87 mm at 0.1 s), and at 0.3 s the run diverges. In problem 2 the "
+        "estimates hold the tracked point within 5.2 µm up to 70 ms; at 0.1 s the start "
+        "transient takes the rod out of r^T n > 0 within 2.3 s.",
         _robust_lags,
     ),
 ]

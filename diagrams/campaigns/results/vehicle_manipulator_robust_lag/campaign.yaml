@@ -3,9 +3,9 @@
 # are for the record.
 name: vehicle_manipulator_robust_lag
 description: Robust controller, paper's mismatch (problem 1), carrier_1_7kg with the
-  motors' time constant 0-0.3 s; 20 s of the paper's reference.
+  motors' time constant 5 ms-0.3 s; 20 s of the paper's reference.
 base:
-  name: paper_manipulator_robust
+  name: vehicle_manipulator_robust
   problem: manipulator
   engine: fused
   duration: 20.0
@@ -19,6 +19,10 @@ base:
     uav_attitude: backstepping
     rod_axis: backstepping
     cascade: true
+  gains:
+    uav_attitude:
+      kp: 6.0
+      kd: 3.4641016151377544
   reference:
     type: paper
     radius: 2.0
@@ -38,15 +42,16 @@ base:
   robust:
     integral: true
     estimation: true
-set:
-  vehicle.preset: carrier_1_7kg
+  vehicle:
+    preset: carrier_1_7kg
+    thrust_feedback: 5.0
+set: {}
 cases: 1
 seed: 0
 engine: fused
 vary:
   vehicle.rotors.time_constant_s:
     grid:
-    - 0
     - 0.005
     - 0.01
     - 0.02
@@ -62,7 +67,7 @@ success:
     max: 0.01
   rod_attitude_error_tail_max_deg:
     max: 1.0
-total_cases: 11
+total_cases: 10
 versions:
   python: 3.11.7
   rodlift-drake: 0.1.0

@@ -5,7 +5,7 @@ name: vehicle_manipulator_robust_thrust
 description: Robust controller, paper's mismatch (problem 1), carrier_1_7kg with the
   rotors' thrust_max_N 6.3-8.5 N; 20 s of the paper's reference.
 base:
-  name: paper_manipulator_robust
+  name: vehicle_manipulator_robust
   problem: manipulator
   engine: fused
   duration: 20.0
@@ -19,6 +19,10 @@ base:
     uav_attitude: backstepping
     rod_axis: backstepping
     cascade: true
+  gains:
+    uav_attitude:
+      kp: 6.0
+      kd: 3.4641016151377544
   reference:
     type: paper
     radius: 2.0
@@ -38,8 +42,10 @@ base:
   robust:
     integral: true
     estimation: true
-set:
-  vehicle.preset: carrier_1_7kg
+  vehicle:
+    preset: carrier_1_7kg
+    thrust_feedback: 5.0
+set: {}
 cases: 1
 seed: 0
 engine: fused

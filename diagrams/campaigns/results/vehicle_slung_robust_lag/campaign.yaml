@@ -5,7 +5,7 @@ name: vehicle_slung_robust_lag
 description: Robust controller, paper's mismatch (problem 2), carrier_1_7kg with the
   motors' time constant 0-0.3 s; 30 s of the paper's reference.
 base:
-  name: paper_slung_robust
+  name: vehicle_slung_robust
   problem: slung
   engine: fused
   duration: 30.0
@@ -36,10 +36,10 @@ base:
   guards:
     min_alignment: 0.05
   robust:
-    integral: true
     estimation: true
-set:
-  vehicle.preset: carrier_1_7kg
+  vehicle:
+    preset: carrier_1_7kg
+set: {}
 cases: 1
 seed: 0
 engine: fused
