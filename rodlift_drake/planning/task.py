@@ -2,8 +2,9 @@
 
 A task names a base scenario (the constants, the controller and the vehicle, a path
 relative to the task file), the start and the goal of the flat outputs at rest
-(problem 1: the centre of mass p of rod and UAV and the rod axis r, as a
-``waypoints`` reference takes them), optional via points, the duration (``free``:
+(problem 1: the reference's p*, the rod's centre of mass, and the rod axis r*, as a
+``waypoints`` reference takes them; the centre of mass of rod and UAV that the
+controller tracks is p* + l M/(m+M) r*, (31)), optional via points, the duration (``free``:
 the least time within the limits), the limits, the bodies and the obstacles
 (axis-aligned boxes). ``load_task`` validates it against ``TASK_SCHEMA`` (the
 scenario schema's machinery) and refuses with ``ScenarioError`` naming the key:
@@ -33,7 +34,14 @@ from rodlift_drake.schema import Field, Section, check_mapping, load_yaml, resol
 
 _POSE = Section(
     {
-        "p": Field("vector", None, "the centre of mass of rod and UAV", "m", size=3, required=True),
+        "p": Field(
+            "vector",
+            None,
+            "the reference's p* (problem 1: the rod's centre)",
+            "m",
+            size=3,
+            required=True,
+        ),
         "r": Field("vector", [0.0, 0.0, 1.0], "the rod axis (non-zero; problem 1)", size=3),
     },
     "a pose of the flat outputs, at rest",
@@ -54,7 +62,7 @@ TASK_SCHEMA = Section(
             "points to pass (in order, no times: the planner places them)",
             item=Section(
                 {
-                    "p": Field("vector", None, "centre of mass", "m", size=3, required=True),
+                    "p": Field("vector", None, "the reference's p*", "m", size=3, required=True),
                     "r": Field("vector", None, "rod axis (optional)", size=3),
                 }
             ),
@@ -114,7 +122,7 @@ TASK_SCHEMA = Section(
                 ),
                 "samples": Field("integer", 80, "times the constraints are imposed at", minimum=4),
                 "rod_points": Field(
-                    "integer", 21, "points along the rod the clearance is imposed at", minimum=2
+                    "integer", 15, "points along the rod the clearance is imposed at", minimum=2
                 ),
                 "duration_guess_s": Field(
                     "number",
@@ -124,7 +132,7 @@ TASK_SCHEMA = Section(
                     minimum=0,
                 ),
                 "allowance_m": Field(
-                    "number", 0.01, "asked beyond clearance_m at the samples", "m", minimum=0
+                    "number", 0.012, "asked beyond clearance_m at the samples", "m", minimum=0
                 ),
                 "refinements": Field(
                     "integer", 2, "re-solves with a larger allowance if short", minimum=0
