@@ -25,7 +25,12 @@ from rodlift_drake import engines
 from rodlift_drake.errors import ScenarioError, SimulationAborted
 from rodlift_drake.metrics import summary_metrics
 from rodlift_drake.model.forced import FORCE_SIZE, forced_plant_functions
-from rodlift_drake.model.functions import check_laws, mapped_numeric, run_outputs_function
+from rodlift_drake.model.functions import (
+    check_laws,
+    mapped_numeric,
+    run_outputs_function,
+    vehicle_functions,
+)
 from rodlift_drake.model.native import compiled
 from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import problem_of
@@ -52,6 +57,7 @@ def derived_logs(
     x: np.ndarray,
     xi: np.ndarray | None = None,
     motors: np.ndarray | None = None,
+    held: dict[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """u, y, y*, y - y*, (V, W, W_stated) and T at every sample of x (and of the
     controller state xi, and the motors' thrusts of a lagged vehicle), from the
@@ -61,7 +67,11 @@ def derived_logs(
     allocation's give-way flag and the input the plant received. With sensors the
     controller's quantities (u, y, the error, V, W, ...) are those at the measured
     state x_meas (logged as ``meas``); with wind also the wind, and T includes the
-    drag (``_condition_logs``)."""
+    drag (``_condition_logs``). With a sampled controller (``control``) ``held`` holds
+    the commands in force at the samples (``RawRun.held``): u, the rotor commands and
+    the give-way flag are those, not the continuous law's at the logged state, and the
+    plant's input and T follow from them (``_held_logs``); y, the error, V, W stay the
+    controller's quantities at the logged state (the continuous law's diagnostics)."""
     laws = check_laws(sc.problem, sc.laws)
     kind = vehicle_kind(sc.vehicle)
     fn = run_outputs_function(sc.problem, laws, sc.cascade, sc.robust, kind)
@@ -81,7 +91,9 @@ def derived_logs(
         seen, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *robust
     )
     logs = {k: v.reshape(-1, n) for k, v in zip(names, values, strict=True)}
-    if sc.sensors is not None or sc.wind is not None:
+    if held is not None:
+        logs.update(_held_logs(sc, held, motors))
+    if sc.sensors is not None or sc.wind is not None or held is not None:
         logs.update(_condition_logs(sc, times, x, seen, logs))
     logs["error"] = logs["y"] - logs["y_star"]
     used = logs.pop("params_used")
@@ -94,6 +106,29 @@ def derived_logs(
     return logs
 
 
+def _held_logs(
+    sc: Scenario, held: dict[str, np.ndarray], motors: np.ndarray | None
+) -> dict[str, np.ndarray]:
+    """A sampled run's commands: u as held (the flight computer's wrench), and with a
+    vehicle the held rotor commands and give-way flag, the rotors' thrusts (the lagged
+    motors' states, else the commands) and the input the plant received from them
+    and the held joint torque."""
+    out = {"u": held["u"]}
+    if sc.vehicle is None:
+        return out
+    commands = held["rotor_command"]
+    thrusts = motors if sc.vehicle.has_lag else commands
+    n = commands.shape[1]
+    joint = problem_of(sc.problem).has_joint_torque
+    tau_m = held["tau_m"] if joint else np.zeros((0, n))
+    plant_input = mapped_numeric(vehicle_functions(sc.problem)["plant_input"], n)
+    applied = plant_input(thrusts, tau_m, sc.vehicle.vector())[0].reshape(-1, n)
+    out.update(
+        rotor_command=commands, rotor_thrust=thrusts, saturated=held["saturated"], u_applied=applied
+    )
+    return out
+
+
 def _condition_logs(
     sc: Scenario,
     times: np.ndarray,
@@ -101,8 +136,9 @@ def _condition_logs(
     seen: np.ndarray,
     logs: dict[str, np.ndarray],
 ) -> dict[str, np.ndarray]:
-    """With sensors or wind: the measured state (``meas``), the wind, and the internal
-    force T at the true state with the input the plant received and the drag."""
+    """With sensors, wind or a sampled controller: the measured state (``meas``), the
+    wind, and the internal force T at the true state with the input the plant
+    received and the drag."""
     out: dict[str, np.ndarray] = {}
     if sc.sensors is not None:
         out["meas"] = seen
@@ -210,7 +246,7 @@ def simulate(
         check_output_directory(out_dir)
     sc.check_feasibility()
     raw = engines.run(sc, progress)
-    logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x, raw.xi, raw.motors)}
+    logs = {"x": raw.x, **derived_logs(sc, raw.times, raw.x, raw.xi, raw.motors, raw.held)}
     result = _result(sc, raw, logs)
     if out_dir is not None:
         write_outputs(result, out_dir)
@@ -230,9 +266,10 @@ def simulate_summary(
     raw = engines.run(sc, False)
     if sc.vehicle is None:  # the derived logs at the last sample only
         last_xi = None if raw.xi is None else raw.xi[:, -1:]
-        last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:], last_xi)
+        last_held = None if raw.held is None else {k: v[:, -1:] for k, v in raw.held.items()}
+        last = derived_logs(sc, raw.times[-1:], raw.x[:, -1:], last_xi, held=last_held)
     else:  # the rotor metrics need every sample
-        last = derived_logs(sc, raw.times, raw.x, raw.xi, raw.motors)
+        last = derived_logs(sc, raw.times, raw.x, raw.xi, raw.motors, raw.held)
     kept = ("lyapunov", *estimate_names(sc.problem, sc.robust))
     if sc.vehicle is not None:
         kept += ("rotor_thrust", "saturated", "u_applied")

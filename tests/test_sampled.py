@@ -57,12 +57,16 @@ def _diagram_states(sc, times) -> tuple[np.ndarray, np.ndarray]:
     return np.array(xs), np.array(xis)
 
 
-def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
+def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """The sampled-data loop written out: at t_k = k h the command from
     ``feedback_function`` (and with a vehicle the lead and the allocation) at
     (x(t_k), jet(t_k), xi_k); xi_{k+1} = xi_k + h xi_dot_k; the command of t_k in
     force on [t_k + d, t_{k+1} + d) (u_0 before d); solve_ivp (DOP853, rtol 1e-12)
-    of X (9b) with the plant's constants, and the rotors' lag, between switch times."""
+    of X (9b) with the plant's constants, and the rotors' lag, between switch times.
+    Returns x and xi at ``times`` and the commands in force there (rows, N): u, and
+    with a vehicle rotor_command, tau_m (problem 1), saturated and the plant's input
+    u_applied from the rotors' thrusts at that time. A time within 1e-12 of a switch
+    sees the command switched there."""
     c: SampledControl = sc.control
     h, d = c.period, c.delay_s
     prob, laws = sc.problem, check_laws(sc.problem, sc.laws)
@@ -84,11 +88,12 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
         f0 = hover_thrusts(sc.plant_params.m, sc.plant_params.M, sc.plant_params.g)
 
     def compute(t, x, xi, thrust):
+        """(what the plant or the rotors receive, the rate of xi, what is logged)"""
         jet = sc.reference.jet_vector(prob, t)
         out = fb(x, jet, gv, pc, xi, rv)
         u, xi_dot = np.array(out[0]).ravel(), np.array(out[5]).ravel()
         if veh is None:
-            return u, xi_dot
+            return u, xi_dot, {"u": u}
         jet_rate = sc.reference.jet_rate_matrix(prob, np.array([t])).reshape(-1)
         if kind == "compensated":
             w = comp(x, jet, jet_rate, gv, pc, xi, rv, thrust, vp)
@@ -97,7 +102,10 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
             alloc = vf["allocate"](u, vp)
         cmd = np.array(alloc[0]).ravel()
         tau = np.array(alloc[1]).ravel() if joint else np.zeros(0)
-        return np.concatenate([cmd, tau]), xi_dot
+        logged = {"u": u, "rotor_command": cmd, "saturated": np.array(alloc[2]).ravel()}
+        if joint:
+            logged["tau_m"] = tau
+        return np.concatenate([cmd, tau]), xi_dot, logged
 
     def rhs(_t, s, cmd):
         x = s[:36]
@@ -124,26 +132,35 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
         key=lambda e: (round(e[0] / h * 1e6), e[1]),
     )
     t_now, applied = 0.0, None
-    out_x, out_xi = [], []
+    out_x, out_xi, out_held = [], [], []
     todo = list(times)
     xi_rate = np.zeros_like(xi)
 
-    def advance(t_to):
+    def record():
+        held = dict(applied[1])
+        if veh is not None:  # the rotors' thrusts now (lagged) and the held joint torque
+            f = s[36:] if veh.has_lag else applied[0][:4]
+            held["u_applied"] = np.array(vf["plant_input"](f, applied[0][4:], vp)).ravel()
+        out_x.append(s[:36].copy())
+        out_xi.append(xi.copy())
+        out_held.append(held)
+
+    def advance(t_to, final=False):
+        """To t_to, recording the times before it (up to it at the end)."""
         nonlocal s, t_now, xi
-        while todo and todo[0] <= t_to + 1e-12:
+        while todo and (todo[0] <= t_to + 1e-12 if final else todo[0] < t_to - 1e-12):
             tq = todo.pop(0)
             if tq > t_now:
                 sol = solve_ivp(
-                    rhs, (t_now, tq), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied,)
+                    rhs, (t_now, tq), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied[0],)
                 )
                 s = sol.y[:, -1]
                 xi = xi + (tq - t_now) * xi_rate
                 t_now = tq
-            out_x.append(s[:36].copy())
-            out_xi.append(xi.copy())
+            record()
         if t_to > t_now:
             sol = solve_ivp(
-                rhs, (t_now, t_to), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied,)
+                rhs, (t_now, t_to), s, method="DOP853", rtol=1e-12, atol=1e-12, args=(applied[0],)
             )
             s = sol.y[:, -1]
             xi = xi + (t_to - t_now) * xi_rate
@@ -156,15 +173,16 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray]:
             advance(t_ev)
         if kind_ev == 0:
             thrust = s[36:] if veh is not None else None
-            cmd, rate = compute(t_ev, s[:36], xi, thrust)
-            cmds.append(cmd)
+            cmd, rate, logged = compute(t_ev, s[:36], xi, thrust)
+            cmds.append((cmd, logged))
             xi_rate = rate
             if applied is None:
-                applied = cmd  # u_0 until the first command arrives
+                applied = cmds[0]  # u_0 until the first command arrives
         else:
             applied = cmds[k]
-    advance(t_end)
-    return np.array(out_x), np.array(out_xi)
+    advance(t_end, final=True)
+    held = {key: np.array([r[key] for r in out_held]).T for key in out_held[0]}
+    return np.array(out_x), np.array(out_xi), held
 
 
 @pytest.mark.parametrize(
@@ -189,7 +207,7 @@ def test_sampled_diagram_against_hand_loop(path, control, tol):
     sc = _scenario(path, 1.0, control)
     times = np.array([0.25, 0.5, 0.75, 1.0])
     x_d, xi_d = _diagram_states(sc, times)
-    x_h, xi_h = _hand_loop(sc, times)
+    x_h, xi_h, _ = _hand_loop(sc, times)
     assert np.max(np.abs(x_d - x_h)) < tol
     assert np.max(np.abs(xi_d - xi_h)) < tol
     # the delay matters at this size: the loop without it is far off
@@ -281,3 +299,58 @@ def test_predictor_against_solve_ivp():
     assert np.max(np.abs(x_pred - s)) < 5e-11
     assert np.max(np.abs(s - x)) > 1e-2
     assert np.max(np.abs(xi_pred - (xi + 0.018 * rate))) < 1e-15
+
+
+@pytest.mark.parametrize(
+    ("path", "control"),
+    [
+        # 100 Hz, 13 ms: the switches (3 ms after the samples) never fall on a log time
+        (ROBUST_P1, {"rate_hz": 100.0, "delay_s": 0.013}),
+        # 250 Hz, 4 ms: one whole period, every other log time is a switch time
+        (ROBUST_P1, {"rate_hz": 250.0, "delay_s": 0.004}),
+        # the carrier: held rotor commands, the give-way flag, the plant's input
+        pytest.param(VEHICLE_P1, {"rate_hz": 250.0, "delay_s": 0.002}, marks=pytest.mark.slow),
+    ],
+)
+def test_sampled_logs_are_the_held_commands(path, control):
+    """``simulate``'s log of a sampled run (the diagram engine, steps ending at every
+    log time, the commands in force read from the flight computer's block after the
+    updates due then) against the hand-written sampled loop's held commands at the
+    log times (``_hand_loop``), 0.3 s: u, and on the carrier the rotor commands, the
+    give-way flag and the plant's input u_applied; x too. Measured max |du| 6.1e-13
+    (100 Hz), 4.6e-14 (250 Hz), |dx| 8.3e-13, 5.6e-14 (the scenario's RK5 at 1e-10
+    against DOP853 at 1e-12); carrier |du| 6.5e-10, |drotor_command| 6.9e-9,
+    |du_applied| 7.0e-10, |dx| 5.0e-9, the flag equal; tolerance 3e-12 (2e-8
+    carrier). The continuous law at the logged states (what the logs showed before)
+    is 0.082, 0.024 and 0.017 away (asserted above 1e-4)."""
+    from rodlift_drake.simulation import simulate
+
+    sc = _scenario(path, 0.3, control)
+    res = simulate(sc)
+    x_h, _, held = _hand_loop(sc, res.times)
+    tol = 2e-8 if sc.vehicle is not None else 3e-12
+    assert np.max(np.abs(res.logs["x"] - x_h.T)) < tol
+    assert np.max(np.abs(res.logs["u"] - held["u"])) < tol
+    if sc.vehicle is not None:
+        for key in ("rotor_command", "saturated", "u_applied"):
+            assert np.max(np.abs(res.logs[key] - held[key])) < tol, key
+    # the continuous law at the logged states is not what was flown
+    laws = check_laws(sc.problem, sc.laws)
+    law = feedback_function(sc.problem, laws, sc.cascade, True, sc.robust)
+    jets = sc.reference.jet_matrix(sc.problem, res.times)
+    cont = np.array(
+        [
+            np.array(
+                law(
+                    res.logs["x"][:, i],
+                    jets[:, i],
+                    sc.gains,
+                    sc.controller_params.vector(),
+                    res.logs["xi"][:, i],
+                    sc.robust_gains,
+                )[0]
+            ).ravel()
+            for i in range(len(res.times))
+        ]
+    ).T
+    assert np.max(np.abs(cont - held["u"])) > 1e-4

@@ -23,6 +23,9 @@ class RawRun:
     aborted: str | None = None
     xi: np.ndarray | None = None  # (n_xi, N): the controller's state, if it has one
     motors: np.ndarray | None = None  # (4, N): a lagged vehicle's rotor thrusts
+    # a sampled controller's commands in force at the samples (name -> (rows, N)):
+    # u, and with a vehicle rotor_command, tau_m (problem 1), saturated
+    held: dict[str, np.ndarray] | None = None
 
 
 class Progress:

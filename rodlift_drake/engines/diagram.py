@@ -14,6 +14,14 @@ error O(h^6): on the paper runs it stays below the integration error, measured
 against DOP853 at rtol 1e-13). The guards check the samples too, so a run stops at
 the first sample, logged or step end, outside the envelope. An error-controlled
 integrator is refused steps shorter than ``guards.min_step_s``.
+
+With discrete updates (a sampled controller, sensor noise, held turbulence) the
+loop's derivative jumps at the update times, where Drake ends a step; an
+interpolant through step ends would span the jumps. The engine then ends a step at
+every log time as well (``AdvanceTo`` each of them) and records the state there,
+exact; with a sampled controller also the commands in force
+(``SampledController.held_commands``), after the updates due at that time
+(``AdvancePendingEvents``: the command switched at t_k + d is in force at t_k + d).
 """
 
 from __future__ import annotations
@@ -121,6 +129,47 @@ class _StepLog:
         return self.grid[: self.done], y, self.t[-1], self.y[-1]
 
 
+class _ExactLog:
+    """The Diagram's continuous state (and a sampled controller's commands in force)
+    recorded at the log times, where the engine ends a step, and at the last step
+    end (a run that stops)."""
+
+    def __init__(self, loop, root, sampled: bool):
+        self.root, self.sampled = root, sampled
+        self.controller = loop.controller
+        self.controller_context = loop.controller.GetMyContextFromRoot(root) if sampled else None
+        self.t: list[float] = []
+        self.y: list[np.ndarray] = []
+        self.held: list[dict[str, np.ndarray]] = []
+        self.last: tuple | None = None
+
+    def _now(self) -> tuple:
+        held = self.controller.held_commands(self.controller_context) if self.sampled else None
+        return self.root.get_time(), self.root.get_continuous_state_vector().CopyToVector(), held
+
+    def step_end(self) -> None:
+        self.last = self._now()
+
+    def record(self, t_log: float | None = None) -> None:
+        t, y, held = self._now()
+        self.t.append(t if t_log is None else t_log)
+        self.y.append(y)
+        self.held.append(held)
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray] | None]:
+        """(times, states (N, n), the commands in force (name -> (rows, N)) or None),
+        the last step end appended if the run stopped after the last log time."""
+        if self.last is not None and (not self.t or self.last[0] > self.t[-1] + 1e-12):
+            self.t.append(self.last[0])
+            self.y.append(self.last[1])
+            self.held.append(self.last[2])
+        times, states = np.array(self.t), np.vstack(self.y)
+        if not self.sampled:
+            return times, states, None
+        held = {k: np.array([h[k] for h in self.held]).T for k in self.held[0]}
+        return times, states, held
+
+
 def _state_slices(loop) -> dict[str, slice]:
     """Where the plant's and the controller's states sit in the Diagram's state."""
     slices, start = {}, 0
@@ -150,17 +199,25 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     plant_x = loop.plant.GetOutputPort("x")
     derivatives = loop.diagram.EvalTimeDerivatives
     samples = int(np.floor(sc.duration / sc.log_period * (1 + 1e-12))) + 1
-    log = _StepLog(sc.log_period * np.arange(samples))  # those up to the stop are made
+    grid = sc.log_period * np.arange(samples)
+    # discrete updates (a sampled controller, sensor noise, held turbulence) make the
+    # loop's derivative jump: the log samples are then states at the exact log times
+    exact = root.num_discrete_state_groups() > 0
+    log = _StepLog(grid)  # those up to the stop are made
+    at_times = _ExactLog(loop, root, sc.control is not None)
     reason: list[str] = []
 
     def monitor(root_context) -> EventStatus:
         t = root_context.get_time()
         report(t)
-        log.add(
-            t,
-            root_context.get_continuous_state_vector().CopyToVector(),
-            derivatives(root_context).CopyToVector(),  # from the cache: RK5's last stage
-        )
+        if exact:
+            at_times.step_end()
+        else:
+            log.add(
+                t,
+                root_context.get_continuous_state_vector().CopyToVector(),
+                derivatives(root_context).CopyToVector(),  # from the cache: RK5's last stage
+            )
         why = guards.check(t, plant_x.Eval(plant_context))
         if why is None:
             return EventStatus.Succeeded()
@@ -172,15 +229,33 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     start = time.perf_counter()
     try:
         simulator.Initialize()
-        if not reason:  # a start outside the envelope is not integrated at all
+        if not reason and exact:  # steps end at every log time and at every update
+            at_times.record()
+            ends = grid[1:] if grid[-1] >= sc.duration - 1e-12 else [*grid[1:], sc.duration]
+            switch = loop.controller.switch_just_after if sc.control is not None else None
+            for t_log in ends:
+                # a command switching at the log time up to rounding is in force there
+                late = switch(t_log) if switch is not None else None
+                simulator.AdvanceTo(t_log if late is None else late)
+                if reason:
+                    break
+                # the updates due now (the command switched at t_k + d is in force at
+                # t_k + d); the next step would make them at the same time anyway
+                simulator.AdvancePendingEvents()
+                at_times.record(t_log)
+        elif not reason:  # a start outside the envelope is not integrated at all
             simulator.AdvanceTo(sc.duration)
     except RuntimeError as exc:
         if "minimum" not in str(exc).lower():
             raise
         reason.append(guards.step_collapsed(root.get_time()))
-    times, states, t_end, state_end = log.samples()
-    if t_end > (times[-1] if times.size else -np.inf) + 1e-12:  # the end, always
-        times, states = np.append(times, t_end), np.vstack([states, state_end])
+    held = None
+    if exact:
+        times, states, held = at_times.samples()
+    else:
+        times, states, t_end, state_end = log.samples()
+        if t_end > (times[-1] if times.size else -np.inf) + 1e-12:  # the end, always
+            times, states = np.append(times, t_end), np.vstack([states, state_end])
     parts = _state_slices(loop)
     z = states[:, parts[loop.plant.get_name()]].T
     x = mapped_numeric(plant_functions(sc.problem)["x_of_z"], z.shape[1])(
@@ -195,6 +270,7 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
         times, x = times[:keep], x[:, :keep]
         xi = None if xi is None else xi[:, :keep]
         motors = None if motors is None else motors[:, :keep]
+        held = None if held is None else {k: v[:, :keep] for k, v in held.items()}
         reason.insert(0, why)
     wall = time.perf_counter() - start
     report.done()
@@ -204,4 +280,4 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
         "steps": int(integrator.get_num_steps_taken()),
         "derivative_evaluations": int(integrator.get_num_derivative_evaluations()),
     }
-    return RawRun(times, x, wall, stats, reason[0] if reason else None, xi, motors)
+    return RawRun(times, x, wall, stats, reason[0] if reason else None, xi, motors, held)

@@ -29,6 +29,10 @@ xi(t_k)), forward Euler at the sample rate, which is what a flight computer's
 integrators do; keeping it a continuous state lets the engines read it where they
 read the continuous controller's.
 
+The logs read the commands in force from the block (``held_commands``: u, the
+rotor commands, the joint torque and the allocation's give-way flag, held with
+the command), not the continuous law at the logged state.
+
 Float only (no AutoDiffXd: the linearizations need the continuous controller).
 ``lyapunov`` is a diagnostic for the loggers: (V, W, W_stated) of the continuous law
 at the current y, jet and xi (what the Controller block outputs).
@@ -154,8 +158,10 @@ class SampledController(LeafSystem):
                 self._motors = (
                     CasadiEvaluator(vfs["motors"], (0, 1), vpv).call if vehicle.has_lag else None
                 )
-        # the held command: u, then with a vehicle (rotor_command, tau_m)
-        self._nc = self._nu + (ROTORS + (3 if self._joint else 0) if vehicle is not None else 0)
+        # the held command: u, then with a vehicle (rotor_command, tau_m, the
+        # allocation's give-way flag, for the logs)
+        self._ntau = 3 if self._joint else 0
+        self._nc = self._nu + (ROTORS + self._ntau + 1 if vehicle is not None else 0)
         n, r = control.split_delay()
         self._n, self._r, self._h = n, r, control.period
         self._x = self.DeclareVectorInputPort("x", STATE_SIZE)
@@ -261,7 +267,38 @@ class SampledController(LeafSystem):
         parts = [u, np.asarray(alloc[0])]
         if self._joint:
             parts.append(np.asarray(alloc[1]))
+        parts.append(np.asarray(alloc[2]).reshape(1))
         return np.concatenate(parts), rate
+
+    def switch_just_after(self, t: float) -> float | None:
+        """The time of a switch of the held command that falls within 1e-12 (relative,
+        at least 1e-12 s) after ``t``, as Drake computes it (offset + m period), or
+        None: a log time that is a switch time up to rounding sees the new command
+        once the engine steps to it (the states differ by rounding)."""
+        offset = self._h if self._r == 0.0 else self._r
+        m = np.floor((t - offset) / self._h)
+        for k in (m, m + 1, m + 2):
+            ev = offset + k * self._h
+            if 0.0 < ev - t <= 1e-12 * max(1.0, abs(t)):
+                return float(ev)
+        return None
+
+    def held_commands(self, context) -> dict[str, np.ndarray]:
+        """The commands in force at the context's time, what the actuators receive
+        (after the delay, with the hold): ``u`` and, with a vehicle, ``rotor_command``,
+        ``tau_m`` (problem 1) and ``saturated`` (1 where the allocation of the
+        command in force gave way). After the discrete updates due at that time
+        (``Simulator.AdvancePendingEvents``), the command of [t_k + d, t_{k+1} + d)
+        at t_k + d itself."""
+        out = {"u": self.GetOutputPort("u").Eval(context).copy()}
+        if self.vehicle is None:
+            return out
+        out["rotor_command"] = self.GetOutputPort("rotor_command").Eval(context).copy()
+        if self._joint:
+            out["tau_m"] = self.GetOutputPort("tau_m").Eval(context).copy()
+        a = context.get_discrete_state(self._applied).value()
+        out["saturated"] = a[self._nc - 1 : self._nc].copy()
+        return out
 
     def set_reference(self, reference, problem: str) -> None:
         """The reference as a function of time, for the predictor's law at t_k + d + h/2
@@ -291,7 +328,8 @@ class SampledController(LeafSystem):
             cmd = command_at(tau)
             if self.vehicle is None:
                 return np.array(self._X(x, cmd, pv)[0]), None
-            rotor_cmd, tau_m = cmd[self._nu : self._nu + ROTORS], cmd[self._nu + ROTORS :]
+            c0 = self._nu + ROTORS
+            rotor_cmd, tau_m = cmd[self._nu : c0], cmd[c0 : c0 + self._ntau]
             if self._motors is None:
                 u = self._plant_input(rotor_cmd, tau_m)[0]
                 return np.array(self._X(x, u, pv)[0]), None
