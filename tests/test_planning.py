@@ -46,12 +46,14 @@ def _surface_points(lo: np.ndarray, hi: np.ndarray, n: int) -> np.ndarray:
 
 def test_segment_distance_against_brute_force_sampling():
     """Brute force: 801 points along each segment against a 201 x 201 grid on each face
-    of the box (the least pairwise distance; a point inside the box has a negative
-    distance, its depth, the least distance to the face grid). Measured: 4.2e-3 m at
+    of the box (the least pairwise distance, by a k-d tree; a point inside the box has a negative
+    distance, its depth, the least distance to the face grid). Measured: 1.5e-3 m at
     most, the grids' spacing (1 cm on the faces, up to 0.7 cm on the segments) with
     the sampled minimum always above the exact one."""
     rng = np.random.default_rng(3)
-    surface = _surface_points(LO, HI, 201)
+    from scipy.spatial import cKDTree
+
+    surface = cKDTree(_surface_points(LO, HI, 201))
     a = rng.uniform(-1.5, 2.5, (40, 3))
     b = rng.uniform(-1.5, 2.5, (40, 3))
     exact, s = segment_box_distance(a, b, LO, HI)
@@ -60,8 +62,7 @@ def test_segment_distance_against_brute_force_sampling():
     for i in range(len(a)):
         q = a[i] + s_grid[:, None] * (b[i] - a[i])
         inside = np.all((q > LO) & (q < HI), axis=1)
-        # least distance of each sampled point to the face grid, in chunks
-        d = np.array([np.min(np.linalg.norm(surface - p, axis=1)) for p in q])
+        d = surface.query(q)[0]  # each sampled point's least distance to the face grid
         d = np.where(inside, -d, d)
         brute = d.min()
         inside_cases += bool(inside.any())
@@ -71,7 +72,7 @@ def test_segment_distance_against_brute_force_sampling():
         q_star = a[i] + s[i] * (b[i] - a[i])
         assert box_signed_distance(q_star, LO, HI) == pytest.approx(exact[i], abs=1e-12)
     assert 3 <= inside_cases < len(a)  # both kinds covered
-    assert max(errors) < 8e-3  # measured 4.2e-3
+    assert max(errors) < 4e-3  # measured 1.5e-3
 
 
 def test_clearance_constraint_is_the_squared_distance_and_c1():
@@ -211,8 +212,8 @@ def test_a_small_plan_solves_and_meets_its_limits_densely(small_plan):
     of its own evaluation (``WaypointReference``, not the planner's basis): the exact
     golden-section clearance of the rod and the UAV to both boxes, the scenario's own
     feasibility check (``check_demand``: rotors, joint, body rates; the paper's
-    conditions), and the tilts and speeds of the state h(y*). Measured: T 3.6 s,
-    clearance 0.050 m, rod tilt 55 deg, rotor margin 1.9 N."""
+    conditions), and the tilts and speeds of the state h(y*). Measured: T 2.6 s,
+    clearance 0.051 m, rod tilt 49 deg, rotor margin 1.15 N."""
     task, sc, result = small_plan
     assert result.status == "solved"
     c = result.check

@@ -497,6 +497,17 @@ def poses(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x[_P].T, x[_AXIS].T
 
 
+def clearance_of_states(task: Task, x: np.ndarray) -> dict[str, float]:
+    """The least exact clearance of the rod and of the UAV to the task's boxes along
+    states x (36 x N: a plan's x* or a flown log's true state), and its sample."""
+    joint, axis = poses(x)
+    c = body_clearance(joint, axis, task.boxes, task.rod_length, task.rod_radius, task.uav_radius)
+    rod, uav = c["rod"].min(axis=1), c["uav"].min(axis=1)
+    both = np.minimum(rod, uav)
+    k = int(np.argmin(both))
+    return {"min": float(both[k]), "index": k, "rod": float(rod.min()), "uav": float(uav.min())}
+
+
 def check_plan(task: Task, sc: Scenario, result: Plan) -> dict[str, Any]:
     """The plan's reference evaluated densely (``CHECK_RATE_HZ``): the least clearance
     of each body (exact signed distances), the rotors' margin to their band, the joint
@@ -507,22 +518,12 @@ def check_plan(task: Task, sc: Scenario, result: Plan) -> dict[str, Any]:
     pv = sc.controller_params.vector()
     out: dict[str, Any] = {"samples": n}
     if task.boxes:
-        c = body_clearance(
-            x[_P].T,
-            x[_AXIS].T,
-            task.boxes,
-            task.rod_length,
-            task.rod_radius,
-            task.uav_radius,
-        )
-        rod, uav = c["rod"].min(axis=1), c["uav"].min(axis=1)
-        both = np.minimum(rod, uav)
-        k = int(np.argmin(both))
+        c = clearance_of_states(task, x)
         out.update(
-            min_clearance_m=float(both[k]),
-            min_clearance_t_s=float(times[k]),
-            min_clearance_rod_m=float(rod.min()),
-            min_clearance_uav_m=float(uav.min()),
+            min_clearance_m=c["min"],
+            min_clearance_t_s=float(times[c["index"]]),
+            min_clearance_rod_m=c["rod"],
+            min_clearance_uav_m=c["uav"],
         )
     need = demand(task.problem, ref, sc.gains, pv, times, sc.vehicle)
     if sc.vehicle is not None:
@@ -573,6 +574,7 @@ __all__ = [
     "Plan",
     "binding",
     "check_plan",
+    "clearance_of_states",
     "plan",
     "planned_reference",
     "planned_states",
