@@ -152,7 +152,8 @@ class _Geometry:
     def static_clearance(self, p: np.ndarray, r: np.ndarray) -> tuple[float, str]:
         jet = np.zeros(self.size)
         jet[0:3] = p
-        jet[self.size // 2 : self.size // 2 + 3] = r
+        if problem_of(self.task.problem).has_axis_reference:
+            jet[self.size // 2 : self.size // 2 + 3] = r
         x = np.asarray(self.state(jet, self.pv)).reshape(-1)
         c = body_clearance(
             x[_P],
@@ -176,11 +177,6 @@ def _check_task(task: Task, sc: Scenario, geo: _Geometry) -> None:
     if task.problem != sc.problem:
         raise ScenarioError(
             f"problem: the task is {task.problem!r} but its base {task.base} is {sc.problem!r}"
-        )
-    if not problem_of(task.problem).has_axis_reference:
-        raise ScenarioError(
-            f"problem: planning problem {task.problem!r} (the rod's swing from the tracked "
-            "point) is not implemented yet; only problems with an axis reference are"
         )
     l_rod = float(sc.plant_params.vector()[7])
     if not task.rod_length >= l_rod:
@@ -267,6 +263,8 @@ def _raw_jets(basis: np.ndarray, p_all, d_all, inv_t) -> Any:
     order = basis.shape[0] - 1
     scale = [inv_t**k for k in range(order + 1)]
     p_parts = [scale[k] * (p_all @ basis[k].T) for k in range(order + 1)]
+    if d_all is None:  # no axis reference: the rod's swing follows from p* by flatness
+        return ca.vertcat(*p_parts)
     d_parts = [scale[k] * (d_all @ basis[k].T) for k in range(order + 1)]
     return ca.vertcat(*p_parts, *d_parts)
 
@@ -279,11 +277,15 @@ def sample_function(
     that the flatness map is evaluated once for the state and the demand."""
     prob = problem_of(task.problem)
     order = prob.jet_order
-    raw = ca.SX.sym("jet", 6 * (order + 1))
+    raw = ca.SX.sym("jet", prob.jet_size)
     pv = sc.controller_params.vector()
-    jet = ca.vertcat(raw[: 3 * (order + 1)], unit_jet(raw[3 * (order + 1) :], order))
+    if prob.has_axis_reference:
+        jet = ca.vertcat(raw[: 3 * (order + 1)], unit_jet(raw[3 * (order + 1) :], order))
+    else:
+        jet = raw
+    fns = transform_functions(task.problem)
     y_star, _ = flatness_function(task.problem, 1, 1)(jet, pv)
-    x = transform_functions(task.problem)["h"](y_star, pv)
+    x = fns["h"](y_star, pv)
     lim = task.limits
     rows: list[tuple[Any, float, float]] = [
         (x[_THRUST_Z], math.cos(math.radians(lim["uav_tilt_max_deg"])), math.inf),
@@ -295,6 +297,8 @@ def sample_function(
     vp = vehicle.vector() if vehicle is not None else np.ones(VEHICLE_SIZE)
     thrusts, joint, rate = demand_function(task.problem)(jet, sc.gains, pv, vp)
     rows.append((rate, -math.inf, RATE_FRACTION * sc.guards["max_body_rate_rad_s"]))
+    if "alignment" in fns:  # r^T n of (56), kept above twice the guards' bound
+        rows.append((fns["alignment"](x), 2 * sc.guards["min_alignment"], math.inf))
     if vehicle is not None:
         margin = max(lim["rotor_margin_N"], sc.feasibility["rotor_margin_N"])
         rows.append((thrusts[0], vehicle.thrust_min_N + margin, math.inf))
@@ -302,7 +306,15 @@ def sample_function(
         cap = vehicle.joint_torque_max_Nm - lim["joint_torque_margin_Nm"]
         rows += [(joint[i], -math.inf, cap) for i in range(joint.shape[0])]
     if task.boxes:
-        g = _clearance_function(task, allowance)(x[_P], x[_AXIS])
+        placed = x
+        if not task.planner["swing"]:  # the bodies as if at rest at p*: the swing ignored
+            rest = ca.vertcat(jet[0:3], ca.DM.zeros(prob.jet_size - 3))
+            if prob.has_axis_reference:
+                rest[3 * (order + 1) : 3 * (order + 1) + 3] = jet[
+                    3 * (order + 1) : 3 * (order + 1) + 3
+                ]
+            placed = fns["h"](flatness_function(task.problem, 1, 1)(rest, pv)[0], pv)
+        g = _clearance_function(task, allowance)(placed[_P], placed[_AXIS])
         rows += [(g[i], 0.0, math.inf) for i in range(g.shape[0])]
     expr = ca.vertcat(*[r[0] for r in rows])
     lower = np.array([r[1] for r in rows])[:, None]
@@ -364,7 +376,8 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
     p_guess, r_guess = _initial_guess(task, geo, n)
     if warm is not None:
         p_guess = np.array([pt["p"] for pt in warm.points])
-        r_guess = np.array([pt["r"] for pt in warm.points])
+        if prob.has_axis_reference:
+            r_guess = np.array([pt["r"] for pt in warm.points])
     for i, slot in enumerate(slots):
         if slot.startswith("via."):
             v = task.via[int(slot[4:])]
@@ -373,9 +386,16 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
                 r_guess[i] = v["r"]
 
     opti = ca.Opti()
+    axis_ref = prob.has_axis_reference
     p_cols, d_cols, free_d = [], [], []
     for i, slot in enumerate(slots):
-        if slot == "free":
+        if slot == "free" and not axis_ref:
+            pv_i = opti.variable(3)
+            opti.set_initial(pv_i, p_guess[i])
+            p_cols.append(pv_i)
+        elif not axis_ref:
+            p_cols.append(ca.DM(p_guess[i]))
+        elif slot == "free":
             pv_i, dv_i = opti.variable(3), opti.variable(3)
             opti.set_initial(pv_i, p_guess[i])
             opti.set_initial(dv_i, r_guess[i])
@@ -392,7 +412,8 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
         else:
             p_cols.append(ca.DM(p_guess[i]))
             d_cols.append(ca.DM(r_guess[i]))
-    p_all, d_all = ca.horzcat(*p_cols), ca.horzcat(*d_cols)
+    p_all = ca.horzcat(*p_cols)
+    d_all = ca.horzcat(*d_cols) if axis_ref else None
     distance = float(np.sum(np.linalg.norm(np.diff(np.array(_guess_path(task)), axis=0), axis=1)))
     if task.duration is None:
         t_var = opti.variable()
@@ -411,7 +432,9 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
     opti.subject_to(jets == raw_jet)
     values_at = fn.map(n_s)(jets)
     opti.subject_to(opti.bounded(np.tile(lower, (1, n_s)), values_at, np.tile(upper, (1, n_s))))
-    snap = (ca.sumsqr(p_all @ basis[4].T) + ca.sumsqr(d_all @ basis[4].T)) / n_s
+    snap = ca.sumsqr(p_all @ basis[4].T) / n_s
+    if axis_ref:
+        snap += ca.sumsqr(d_all @ basis[4].T) / n_s
     if task.duration is None:
         opti.minimize(duration + SMOOTHNESS_WEIGHT * snap)
     else:
@@ -440,13 +463,13 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
     solve_time = time.perf_counter() - start
     t_final = float(values(duration)) if task.duration is None else float(task.duration)
     p_val = np.asarray(values(p_all)).reshape(3, n)
-    d_val = np.asarray(values(d_all)).reshape(3, n)
-    d_val = d_val / np.linalg.norm(d_val, axis=0)
     times = np.linspace(0.0, t_final, n)
-    points = [
-        {"t": float(times[i]), "p": p_val[:, i].tolist(), "r": d_val[:, i].tolist()}
-        for i in range(n)
-    ]
+    points = [{"t": float(times[i]), "p": p_val[:, i].tolist()} for i in range(n)]
+    if axis_ref:
+        d_val = np.asarray(values(d_all)).reshape(3, n)
+        d_val = d_val / np.linalg.norm(d_val, axis=0)
+        for i in range(n):
+            points[i]["r"] = d_val[:, i].tolist()
     result = Plan(
         status=status,
         duration=t_final,

@@ -42,7 +42,7 @@ _POSE = Section(
             size=3,
             required=True,
         ),
-        "r": Field("vector", [0.0, 0.0, 1.0], "the rod axis (non-zero; problem 1)", size=3),
+        "r": Field("vector", None, "the rod axis (non-zero; problem 1, default e3)", size=3),
     },
     "a pose of the flat outputs, at rest",
 )
@@ -137,6 +137,12 @@ TASK_SCHEMA = Section(
                 "refinements": Field(
                     "integer", 2, "re-solves with a larger allowance if short", minimum=0
                 ),
+                "swing": Field(
+                    "boolean",
+                    True,
+                    "place the bodies by the flatness maps (false: at rest at p*, the "
+                    "rod's swing ignored; to show what the swing does)",
+                ),
                 "max_iterations": Field("integer", 500, "IPOPT's iteration limit", minimum=1),
                 "hold_s": Field(
                     "number",
@@ -206,7 +212,10 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         raise ScenarioError(f"base: scenario file not found: {base}")
     poses = {}
     for key in ("start", "goal"):
-        poses[key] = {"p": np.asarray(res[key]["p"]), "r": _unit(f"{key}.r", res[key]["r"])}
+        r = res[key]["r"]
+        if r is not None and not prob.has_axis_reference:
+            raise ScenarioError(f"{key}.r: problem {prob.name!r} has no axis reference")
+        poses[key] = {"p": np.asarray(res[key]["p"]), "r": _unit(f"{key}.r", r or [0, 0, 1.0])}
     via = []
     for i, point in enumerate(res["via"]):
         r = None if point["r"] is None else _unit(f"via.{i}.r", point["r"])
