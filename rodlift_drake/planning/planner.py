@@ -41,6 +41,7 @@ the planned scenario's own feasibility check runs on it.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -340,6 +341,15 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
     allowance = task.planner["allowance_m"]
     result = _solve(task, sc, geo, allowance, None)
     spent, iterations = result.solve_time, result.iterations
+    if result.status != "solved" and task.duration is None:
+        # the least time failed from the guess: first a fixed, slower duration (twice
+        # the guess), then the least time from there
+        slow = dataclasses.replace(task, duration=2.0 * _duration_guess(task))
+        result = _solve(slow, sc, geo, allowance, None)
+        spent, iterations = spent + result.solve_time, iterations + result.iterations
+        if result.status == "solved":
+            result = _solve(task, sc, geo, allowance, result)
+            spent, iterations = spent + result.solve_time, iterations + result.iterations
     for _ in range(task.planner["refinements"]):
         short = task.clearance - result.check.get("min_clearance_m", math.inf)
         if result.status != "solved" or short <= REFINE_TOLERANCE_M:
@@ -350,6 +360,16 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
     result.solve_time, result.iterations = spent, iterations
     result.allowance = allowance
     return result
+
+
+def _duration_guess(task: Task) -> float:
+    """``planner.duration_guess_s``, or 2.5 times the path's length at the speed limit
+    (at least 2 s)."""
+    path = np.array(_guess_path(task))
+    distance = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    return task.planner["duration_guess_s"] or max(
+        2.0, 2.5 * distance / task.limits["speed_max_m_s"]
+    )
 
 
 def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Plan | None) -> Plan:
@@ -414,10 +434,9 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
             d_cols.append(ca.DM(r_guess[i]))
     p_all = ca.horzcat(*p_cols)
     d_all = ca.horzcat(*d_cols) if axis_ref else None
-    distance = float(np.sum(np.linalg.norm(np.diff(np.array(_guess_path(task)), axis=0), axis=1)))
     if task.duration is None:
         t_var = opti.variable()
-        guess = opts["duration_guess_s"] or max(2.0, 2.5 * distance / task.limits["speed_max_m_s"])
+        guess = _duration_guess(task)
         opti.set_initial(t_var, guess if warm is None else warm.duration)
         opti.subject_to(opti.bounded(0.2, t_var, 1000.0))
         duration = t_var
