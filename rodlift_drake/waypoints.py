@@ -4,14 +4,15 @@ A scenario's ``reference: {type: waypoints, points: [{t, p, r?}, ...], ends}`` (
 ``waypoint_reference`` from Python) becomes a ``WaypointReference``, a
 ``TrajectoryReference`` whose flat outputs are ``MinimumSnapSpline`` curves:
 
-- p*(t) (problem 1: the centre of mass p_cm* of rod and UAV; problem 2: the tracked
-  point p - jxy/(l m) r e3)
-  through every given p at its time;
+- p*(t) (problem 1: the rod's centre of mass p*, as in the paper's family; the
+  controller tracks p_cm* = p* + l M/(m + M) r* (31); problem 2: the tracked point
+  p - jxy/(l m) r e3) through every given p at its time;
 - problem 1: an axis curve d(t) through every given r (normalised first), used as
   r* = d/|d| with its exact jet (``TrajectoryReference``).
 
 The curves are smooth to the order the control laws need, K = ``jet_order`` of the
-problem: (32a) asks p_cm* and r* in C^4 (problem 1), (62a) asks p* in C^6 (problem 2).
+problem: (32a) asks p_cm* and r* in C^4 (problem 1; p_cm* is as smooth as p* and r*),
+(62a) asks p* in C^6 (problem 2).
 
 What is minimised, exactly. A ``MinimumSnapSpline`` of order K has one polynomial of
 degree 2K+1 per interval between consecutive points (degree 9 for K = 4, 13 for
