@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from rodlift_drake.campaign import sweep
 from rodlift_drake.campaign.runner import Execution, execute, warm_up_scenario
 from rodlift_drake.campaign.spec import engine_available, load_campaign
-from rodlift_drake.campaign import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "diagrams" / "campaigns" / "manipulator_mismatch.yaml"

@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -43,6 +42,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from bench_speed import machine  # noqa: E402
 
 import rodlift_drake.engines.fused as fused_engine  # noqa: E402
 from rodlift_drake.engines.fused import (  # noqa: E402
@@ -193,26 +194,6 @@ CVODES's functional iteration never evaluates (its C source was 4-5 times as lar
 paper_manipulator's compensated loop 723 kB, then over the -O1 limit; now 156 kB at
 -O1, 0.70 of its former run time, the same states to the bit).
 """
-
-
-def machine() -> dict:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    from importlib.metadata import version
-
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-        "casadi": version("casadi"),
-        "load_average_at_start": os.getloadavg(),
-    }
 
 
 def variants(name: str) -> dict[str, tuple[Scenario, bool]]:

@@ -28,12 +28,7 @@ other references run on the ``diagram`` engine.
 
 from __future__ import annotations
 
-import fcntl
 import functools
-import hashlib
-import os
-import shutil
-import subprocess
 import time
 
 import casadi as ca
@@ -50,12 +45,7 @@ from rodlift_drake.model.functions import (
     plant_functions,
 )
 from rodlift_drake.model.gains import GAIN_SIZE
-from rodlift_drake.model.native import (
-    COMPILE_FLAGS,
-    _build,
-    _cache_dir,
-    compiled,
-)
+from rodlift_drake.model.native import compiled
 from rodlift_drake.model.references import REFERENCE_SIZE
 from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec, robust_tag
 from rodlift_drake.model.robust import state_size as robust_state_size
@@ -191,7 +181,8 @@ class FusedLoop:
             f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
         )
         # without its derivative: see NO_DERIVATIVE
-        native = compiled(rhs, force=True) if vehicle == "ideal" else _vehicle_compiled(rhs)
+        limit = None if vehicle == "ideal" else VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS
+        native = compiled(rhs, force=True, optimize_max_instructions=limit)
         tm, zm = ca.MX.sym("t"), ca.MX.sym("z", self.size)
         pm = ca.MX.sym("p", self.parameter_size)
         field = ca.Function("fused_field", [tm, zm, pm], [native(tm, zm, pm)], NO_DERIVATIVE)
@@ -233,36 +224,6 @@ class FusedLoop:
             opts["max_step_size"] = max_step
         grid = step * np.arange(1, samples + 1)
         return ca.integrator("fused", "cvodes", self.dae, 0.0, grid, opts)
-
-
-def _vehicle_compiled(fn: ca.Function) -> ca.Function:
-    """``fn`` compiled as ``rodlift_drake.model.native.compiled`` does (same cache,
-    same lock, the same library when it would take -O1 there too), but with -O1 up to
-    ``VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS``."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    if (
-        os.environ.get("RODLIFT_NATIVE", "1") == "0"
-        or compiler is None
-        or fn.n_instructions() > VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS
-    ):
-        return compiled(fn, force=True)
-    gen = ca.CodeGenerator(f"{fn.name()}.c")
-    gen.add(fn)
-    source = gen.dump()
-    flags = (*COMPILE_FLAGS, "-O1")
-    salt = f"{ca.__version__} {compiler} {' '.join(flags)}"
-    digest = hashlib.sha256((source + salt).encode()).hexdigest()[:20]
-    library = _cache_dir() / f"{fn.name()}_{digest}.so"
-    try:
-        if not library.exists():
-            library.parent.mkdir(parents=True, exist_ok=True)
-            with open(library.with_suffix(".lock"), "w") as lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-                if not library.exists():  # another process may have built it meanwhile
-                    _build([compiler, *flags], source, library)
-        return ca.external(fn.name(), str(library))
-    except (OSError, subprocess.CalledProcessError, RuntimeError):
-        return compiled(fn, force=True)  # warns and falls back to the VM if it fails too
 
 
 def stable_step(scenario: Scenario) -> float | None:

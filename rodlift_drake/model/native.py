@@ -39,23 +39,32 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("RODLIFT_CACHE", Path.home() / ".cache" / "rodlift"))
 
 
-_COMPILED: dict[tuple[int, bool, bool], tuple[ca.Function, ca.Function]] = {}
+_COMPILED: dict[tuple, tuple[ca.Function, ca.Function]] = {}
 
 
-def compiled(fn: ca.Function, forward: bool = False, force: bool = False) -> ca.Function:
+def compiled(
+    fn: ca.Function,
+    forward: bool = False,
+    force: bool = False,
+    optimize_max_instructions: int | None = None,
+) -> ca.Function:
     """``fn`` as a native external function when worthwhile and possible, else ``fn``;
     the same object for the same ``fn`` within a process.
 
     ``forward``: also compile its first-order forward derivative (CasADi's
     ``fwd1_`` convention), which CasADi's integrators ask of their right-hand side.
-    ``force``: compile even a small function."""
-    key = (id(fn), forward, force)
+    ``force``: compile even a small function. ``optimize_max_instructions``: also
+    give -O1 to a source beyond ``OPTIMIZE_MAX_SOURCE_BYTES`` if ``fn`` has at most
+    this many instructions (a caller that knows its function is worth the compile)."""
+    key = (id(fn), forward, force, optimize_max_instructions)
     if key not in _COMPILED:  # keeps fn alive, so its id stays unique
-        _COMPILED[key] = (fn, _compiled(fn, forward, force))
+        _COMPILED[key] = (fn, _compiled(fn, forward, force, optimize_max_instructions))
     return _COMPILED[key][1]
 
 
-def _compiled(fn: ca.Function, forward: bool, force: bool) -> ca.Function:
+def _compiled(
+    fn: ca.Function, forward: bool, force: bool, optimize_max_instructions: int | None
+) -> ca.Function:
     if os.environ.get("RODLIFT_NATIVE", "1") == "0" or (
         not force and fn.n_instructions() < NATIVE_MIN_INSTRUCTIONS
     ):
@@ -68,7 +77,10 @@ def _compiled(fn: ca.Function, forward: bool, force: bool) -> ca.Function:
     if forward:
         gen.add(fn.forward(1))
     source = gen.dump()
-    flags = (*COMPILE_FLAGS, "-O1" if len(source) <= OPTIMIZE_MAX_SOURCE_BYTES else "-O0")
+    optimize = len(source) <= OPTIMIZE_MAX_SOURCE_BYTES or (
+        optimize_max_instructions is not None and fn.n_instructions() <= optimize_max_instructions
+    )
+    flags = (*COMPILE_FLAGS, "-O1" if optimize else "-O0")
     salt = f"{ca.__version__} {compiler} {' '.join(flags)}"
     digest = hashlib.sha256((source + salt).encode()).hexdigest()[:20]
     library = _cache_dir() / f"{fn.name()}_{digest}.so"

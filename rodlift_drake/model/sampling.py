@@ -14,13 +14,15 @@ is not a multiple of the period is honoured exactly, not rounded to one). Before
 the first command arrives (t < d) the actuators hold u_0, the command at the initial
 state, as if the computer had flown the vehicle there before t = 0.
 
-Pure Python.
+Also the timing the held noise and turbulence samples share (``held_sample_index``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 #: Holds of the command between samples (``first``: the research option, see docs).
 HOLDS = ("zero", "first")
@@ -70,4 +72,13 @@ class SampledControl:
         return n, r
 
 
-__all__ = ["HOLDS", "SampledControl"]
+def held_sample_index(t: np.ndarray | float, rate_hz: float) -> np.ndarray:
+    """The index of the sample in force at the times t, for samples held at rate_hz:
+    sample k on (k, k + 1] / rate_hz and sample 0 on [0, 1 / rate_hz] (at a sample
+    time, the one the step that ends there used, as the Diagram's loggers see it;
+    1e-9 of a period absorbs the rounding of the times)."""
+    k = np.ceil(np.asarray(t, dtype=float) * rate_hz - 1e-9).astype(np.int64) - 1
+    return np.maximum(k, 0)
+
+
+__all__ = ["HOLDS", "SampledControl", "held_sample_index"]

@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from rodlift_drake.model.sampling import held_sample_index
+
 #: One sample's numbers: n_p, n_P, n_v, n_V, delta_r, delta_R, n_w, n_W (3 each).
 SAMPLE_SIZE = 24
 BLOCK = 4096
@@ -89,12 +91,8 @@ class SensorNoise:
         return out[0] if scalar else out
 
     def index(self, t: np.ndarray | float) -> np.ndarray:
-        """The sample in force at the times t: sample k on (k, k + 1] / rate_hz and
-        sample 0 on [0, 1 / rate_hz] (at a sample time, the one the step that ends
-        there used, as the Diagram's loggers see it; 1e-9 of a period absorbs the
-        rounding of the times)."""
-        k = np.ceil(np.asarray(t, dtype=float) * self.rate_hz - 1e-9).astype(np.int64) - 1
-        return np.maximum(k, 0)
+        """The sample in force at the times t (``held_sample_index``)."""
+        return held_sample_index(t, self.rate_hz)
 
     def measured(self, times: np.ndarray, x: np.ndarray) -> np.ndarray:
         """x_meas (36, N) at the times (N) of the true states x (36, N)."""

@@ -56,6 +56,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rodlift_drake.model.sampling import held_sample_index
+
 if TYPE_CHECKING:  # scipy.signal takes ~0.8 s to import: only when a filter is built
     import scipy.signal
 
@@ -238,12 +240,8 @@ class Wind:
         return samples[:count]
 
     def index(self, t: np.ndarray | float) -> np.ndarray:
-        """The sample in force at the times t: sample k on (k, k + 1] / rate_hz and
-        sample 0 on [0, 1 / rate_hz] (at a sample time, the one the step that ends
-        there used, as the Diagram's loggers see it; 1e-9 of a period absorbs the
-        rounding of the times)."""
-        k = np.ceil(np.asarray(t, dtype=float) * self.rate_hz - 1e-9).astype(np.int64) - 1
-        return np.maximum(k, 0)
+        """The sample in force at the times t (``held_sample_index``)."""
+        return held_sample_index(t, self.rate_hz)
 
     def velocity(self, t: np.ndarray | float) -> np.ndarray:
         """The wind velocity (3, len(t)) (or (3,) at a single time), held between

@@ -187,29 +187,8 @@ def build_closed_loop(
             plant.input_from_state()
     loggers = {}
     if with_loggers:
-        error = builder.AddNamedSystem("tracking_error", TrackingError())
-        builder.Connect(f.GetOutputPort("y"), error.GetInputPort("y"))
-        builder.Connect(ref.GetOutputPort("y_star"), error.GetInputPort("y_star"))
-        ports = {
-            "x": plant.GetOutputPort("x"),
-            "u": ubar.GetOutputPort("u"),
-            "y": f.GetOutputPort("y"),
-            "y_star": ref.GetOutputPort("y_star"),
-            "error": error.GetOutputPort("error"),
-            "lyapunov": ctrl.GetOutputPort("lyapunov"),
-            "tension": plant.GetOutputPort("tension"),
-            **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
-            **({"rotor_thrust": rotors.GetOutputPort("rotor_thrust")} if rotors else {}),
-            **extra_ports,
-        }
-        unknown = sorted(set(logged) - set(ports))
-        if unknown:
-            raise InvalidInput(f"logged: unknown signal(s) {unknown}; known: {list(ports)}")
-        for name in logged:
-            port = ports[name]
-            sink = LogVectorOutput(port, builder, config.log_period)
-            sink.set_name(f"log_{name}")
-            loggers[name] = sink
+        parts = (plant, f, ref, ctrl, rotors, ubar.GetOutputPort("u"))
+        loggers = _add_loggers(builder, config, parts, extra_ports, logged)
     diagram = builder.Build()
     diagram.set_name(f"rodlift_{problem}_closed_loop")
     return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
@@ -262,28 +241,8 @@ def _build_sampled(
     builder.Connect(u_port, plant.GetInputPort("u"))
     loggers = {}
     if with_loggers:
-        error = builder.AddNamedSystem("tracking_error", TrackingError())
-        builder.Connect(f.GetOutputPort("y"), error.GetInputPort("y"))
-        builder.Connect(ref.GetOutputPort("y_star"), error.GetInputPort("y_star"))
-        ports = {
-            "x": plant.GetOutputPort("x"),
-            "u": ctrl.GetOutputPort("u"),
-            "y": f.GetOutputPort("y"),
-            "y_star": ref.GetOutputPort("y_star"),
-            "error": error.GetOutputPort("error"),
-            "lyapunov": ctrl.GetOutputPort("lyapunov"),
-            "tension": plant.GetOutputPort("tension"),
-            **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
-            **({"rotor_thrust": rotors.GetOutputPort("rotor_thrust")} if rotors else {}),
-            **extra_ports,
-        }
-        unknown = sorted(set(logged) - set(ports))
-        if unknown:
-            raise InvalidInput(f"logged: unknown signal(s) {unknown}; known: {list(ports)}")
-        for name in logged:
-            sink = LogVectorOutput(ports[name], builder, config.log_period)
-            sink.set_name(f"log_{name}")
-            loggers[name] = sink
+        parts = (plant, f, ref, ctrl, rotors, ctrl.GetOutputPort("u"))
+        loggers = _add_loggers(builder, config, parts, extra_ports, logged)
     diagram = builder.Build()
     diagram.set_name(f"rodlift_{problem}_sampled_loop")
     return ClosedLoop(diagram=diagram, plant=plant, controller=ctrl, loggers=loggers)
@@ -312,3 +271,40 @@ def render_block_diagram(diagram: Diagram, path: str | Path, max_depth: int = 1)
         if proc.returncode != 0:
             raise ToolError(f"Graphviz dot failed: {proc.stderr.decode(errors='replace').strip()}")
     return target
+
+
+def _add_loggers(
+    builder: DiagramBuilder,
+    config: ClosedLoopConfig,
+    parts: tuple,
+    extra_ports: dict,
+    logged: tuple[str, ...],
+) -> dict:
+    """The TrackingError block and a LogVectorOutput per ``logged`` signal, for either
+    loop: ``parts`` = (plant, state transform, flatness reference, controller, rotors
+    or None, the port of the controller's wrench u)."""
+    plant, f, ref, ctrl, rotors, u_port = parts
+    error = builder.AddNamedSystem("tracking_error", TrackingError())
+    builder.Connect(f.GetOutputPort("y"), error.GetInputPort("y"))
+    builder.Connect(ref.GetOutputPort("y_star"), error.GetInputPort("y_star"))
+    ports = {
+        "x": plant.GetOutputPort("x"),
+        "u": u_port,
+        "y": f.GetOutputPort("y"),
+        "y_star": ref.GetOutputPort("y_star"),
+        "error": error.GetOutputPort("error"),
+        "lyapunov": ctrl.GetOutputPort("lyapunov"),
+        "tension": plant.GetOutputPort("tension"),
+        **({"xi": ctrl.GetOutputPort("xi")} if config.robust.any else {}),
+        **({"rotor_thrust": rotors.GetOutputPort("rotor_thrust")} if rotors else {}),
+        **extra_ports,
+    }
+    unknown = sorted(set(logged) - set(ports))
+    if unknown:
+        raise InvalidInput(f"logged: unknown signal(s) {unknown}; known: {list(ports)}")
+    loggers = {}
+    for name in logged:
+        sink = LogVectorOutput(ports[name], builder, config.log_period)
+        sink.set_name(f"log_{name}")
+        loggers[name] = sink
+    return loggers
