@@ -2,9 +2,9 @@
 ``rodlift_drake.systems.sampling``): the Diagram's sampled loop against a
 hand-written sampled-data loop (scipy's solve_ivp of the plant's vector field X
 (9b) between the switch times, the command from ``feedback_function`` held, the
-robust state by forward Euler, the commands through a list as the delay), with and
-without the 1.7 kg carrier; a fast rate without delay against the continuous loop
-(first order in the period); bad input."""
+robust state by linearly implicit Euler with a difference Jacobian, the commands
+through a list as the delay), with and without the 1.7 kg carrier; a fast rate
+without delay against the continuous loop (first order in the period); bad input."""
 
 from __future__ import annotations
 
@@ -57,10 +57,23 @@ def _diagram_states(sc, times) -> tuple[np.ndarray, np.ndarray]:
     return np.array(xs), np.array(xis)
 
 
+def _implicit_euler_rate(f, xi: np.ndarray, h: float) -> np.ndarray:
+    """(xi_{k+1} - xi_k) / h of the linearly implicit Euler step xi_k + h (I - h J)^{-1}
+    f(xi_k), with J by central differences of f (step 1e-6; not CasADi's Jacobian)."""
+    f0 = f(xi)
+    J = np.empty((xi.size, xi.size))
+    for i in range(xi.size):
+        e = np.zeros_like(xi)
+        e[i] = 1e-6
+        J[:, i] = (f(xi + e) - f(xi - e)) / 2e-6
+    return np.linalg.solve(np.eye(xi.size) - h * J, f0)
+
+
 def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """The sampled-data loop written out: at t_k = k h the command from
     ``feedback_function`` (and with a vehicle the lead and the allocation) at
-    (x(t_k), jet(t_k), xi_k); xi_{k+1} = xi_k + h xi_dot_k; the command of t_k in
+    (x(t_k), jet(t_k), xi_k); xi_{k+1} = xi_k + h (I - h J_k)^{-1} xi_dot_k (J_k by
+    differences, ``_implicit_euler_rate``); the command of t_k in
     force on [t_k + d, t_{k+1} + d) (u_0 before d); solve_ivp (DOP853, rtol 1e-12)
     of X (9b) with the plant's constants, and the rotors' lag, between switch times.
     Returns x and xi at ``times`` and the commands in force there (rows, N): u, and
@@ -92,6 +105,9 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]
         jet = sc.reference.jet_vector(prob, t)
         out = fb(x, jet, gv, pc, xi, rv)
         u, xi_dot = np.array(out[0]).ravel(), np.array(out[5]).ravel()
+        xi_dot = _implicit_euler_rate(
+            lambda z: np.array(fb(x, jet, gv, pc, z, rv)[5]).ravel(), xi, h
+        )
         if veh is None:
             return u, xi_dot, {"u": u}
         jet_rate = sc.reference.jet_rate_matrix(prob, np.array([t])).reshape(-1)

@@ -14,15 +14,36 @@ is not a multiple of the period is honoured exactly, not rounded to one). Before
 the first command arrives (t < d) the actuators hold u_0, the command at the initial
 state, as if the computer had flown the vehicle there before t = 0.
 
+The robust controller's state xi (integrals, estimates) is advanced from sample to
+sample by one linearly implicit (Rosenbrock) Euler step of its own law
+(``xi_update_function``):
+
+    xi_{k+1} = xi_k + h (I - h J_k)^{-1} xi_dot(x(t_k), t_k, xi_k),
+    J_k = d xi_dot / d xi at (x(t_k), t_k, xi_k),
+
+the measured state held. It is backward Euler of the part of xi' that is linear in
+xi and first-order accurate like forward Euler, but stable at any period for every
+decaying mode of J: problem 2's offset estimate has d kappa'/d kappa = -gamma |Phi|^2,
+for which forward Euler needs h gamma |Phi|^2 < 2 (the step's factor
+1 / (1 + h gamma |Phi|^2) stays in (0, 1]); its filters (rate -lambda) and the cubic
+leaks outside their bands likewise.
+
 Also the timing the held noise and turbulence samples share (``held_sample_index``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import casadi as ca
+
+    from rodlift_drake.model.robust import RobustSpec
 
 #: Holds of the command between samples (``first``: the research option, see docs).
 HOLDS = ("zero", "first")
@@ -43,9 +64,11 @@ class SampledControl:
     predict: bool = False
     # for the studies of which part is sensitive (not scenario keys): the plant
     # input's components computed continuously (ideal vehicle only), and xi
-    # integrated continuously on the measured state instead of by forward Euler
+    # integrated continuously on the measured state instead of by its discrete step,
+    # or by forward Euler instead of the linearly implicit step
     continuous_inputs: tuple[int, ...] = ()
     continuous_xi: bool = False
+    euler_xi: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):
@@ -81,4 +104,47 @@ def held_sample_index(t: np.ndarray | float, rate_hz: float) -> np.ndarray:
     return np.maximum(k, 0)
 
 
-__all__ = ["HOLDS", "SampledControl", "held_sample_index"]
+@functools.cache
+def xi_update_function(
+    problem: str,
+    laws: tuple[tuple[str, str], ...],
+    cascade: bool,
+    robust: RobustSpec,
+) -> ca.Function:
+    """The flight computer's update of the robust controller's state over one period,
+    ``(x, jet, gains, params, xi, robust_gains, h) -> (xi_next, xi_rate, xi_dot)``:
+    one linearly implicit Euler step of the controller's own law with the measured
+    state and the reference of the sample held (module docstring),
+
+        xi_next = xi + h (I - h J)^{-1} xi_dot,    J = d xi_dot / d xi,
+
+    where xi_dot is ``feedback_function``'s (the continuous law's rate, at the same
+    inputs) and J its exact Jacobian in xi at fixed x and jet. ``xi_rate`` =
+    (xi_next - xi) / h, the rate to hold over the period (xi linear between the
+    samples, xi_next at the next one); ``xi_dot`` the continuous law's rate itself.
+    The same function for every engine's sampled loop. h -> 0 gives forward Euler."""
+    import casadi as ca
+
+    from rodlift_drake.model.functions import OPTIONS, feedback_function
+    from rodlift_drake.model.robust import robust_tag
+
+    if not robust.any:
+        raise ValueError("xi_update_function: the controller has no state without robust parts")
+    fb = feedback_function(problem, laws, cascade, True, robust)
+    ins = [ca.SX.sym(fb.name_in(i), fb.sparsity_in(i)) for i in range(fb.n_in())]
+    h = ca.SX.sym("h")
+    xi = ins[4]
+    xi_dot = fb(*ins)[fb.index_out("xi_dot")]
+    J = ca.jacobian(xi_dot, xi)
+    rate = ca.solve(ca.SX.eye(xi.numel()) - h * J, xi_dot)
+    return ca.Function(
+        f"xi_update_{problem}{robust_tag(robust)}",
+        [*ins, h],
+        [xi + h * rate, rate, xi_dot],
+        [*(fb.name_in(i) for i in range(fb.n_in())), "h"],
+        ["xi_next", "xi_rate", "xi_dot"],
+        OPTIONS,
+    )
+
+
+__all__ = ["HOLDS", "SampledControl", "held_sample_index", "xi_update_function"]

@@ -23,11 +23,13 @@ the sample times shifted by the remainder, where the held output switches; the
 integrator stops at both and sees a smooth plant between them.
 
 The robust controller's state xi (integrals, estimates) stays a continuous state
-of this block, but its rate is the one computed at the last sample, held: xi is
-then linear between samples and xi(t_{k+1}) = xi(t_k) + h xi_dot(x(t_k), t_k,
-xi(t_k)), forward Euler at the sample rate, which is what a flight computer's
-integrators do; keeping it a continuous state lets the engines read it where they
-read the continuous controller's.
+of this block, but its rate is the one of the flight computer's step over the
+period, computed at the last sample and held: xi is then linear between samples
+and xi(t_{k+1}) = xi_next(x(t_k), t_k, xi(t_k)), the linearly implicit Euler step
+of ``rodlift_drake.model.sampling.xi_update_function`` (stable at the sample rate
+for the estimator's stiff modes, where forward Euler is not); keeping it a
+continuous state lets the engines read it where they read the continuous
+controller's.
 
 The logs read the commands in force from the block (``held_commands``: u, the
 rotor commands, the joint torque and the allocation's give-way flag, held with
@@ -57,7 +59,7 @@ from rodlift_drake.model.plant import STATE_SIZE
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import initial_state as robust_initial_state
-from rodlift_drake.model.sampling import SampledControl
+from rodlift_drake.model.sampling import SampledControl, xi_update_function
 from rodlift_drake.model.vehicle import ROTORS, Vehicle, vehicle_kind
 from rodlift_drake.params import Params
 from rodlift_drake.systems.casadi_bridge import CasadiEvaluator
@@ -118,6 +120,12 @@ class SampledController(LeafSystem):
             feedback_function(problem, key, cascade, True, robust), varying, fixed
         ).call
         self._xi_dot_row = 5  # feedback outputs: u, V, W, position_error, rTn, xi_dot, params
+        if robust.any:  # the flight computer's step of xi over a period (model.sampling)
+            self._xi_update = CasadiEvaluator(
+                xi_update_function(problem, key, cascade, robust),
+                (0, 1, 4),
+                {2: gv, 3: pv, 5: rv, 6: control.period},
+            ).call
         self._diag = CasadiEvaluator(
             controller_function(problem, key, cascade, ("V", "W", "W_stated"), robust),
             varying,
@@ -240,16 +248,14 @@ class SampledController(LeafSystem):
         rate = np.zeros(1)
         thrust = self._thrust.Eval(context) if self._led else None
         t_law = context.get_time()
-        if self.control.predict:  # the rate of xi stays that of the sample itself
-            if self._robust:
-                rate = np.array(self._feedback(x, jet, xi)[self._xi_dot_row])
+        if self._robust:  # xi's step over the period, at the sample itself
+            rate = self.xi_rate(x, jet, xi)
+        if self.control.predict:
             x, xi, thrust, t_law = self._predict(context, x, xi, rate, thrust)
             jet = self._jet_at(t_law)
         args = (x, jet, xi) if self._robust else (x, jet)
         out = self._feedback(*args)
         u = np.array(out[0])
-        if self._robust and not self.control.predict:
-            rate = np.array(out[self._xi_dot_row])
         if self.vehicle is None:
             return u, rate
         if self._led:
@@ -269,6 +275,14 @@ class SampledController(LeafSystem):
             parts.append(np.asarray(alloc[1]))
         parts.append(np.asarray(alloc[2]).reshape(1))
         return np.concatenate(parts), rate
+
+    def xi_rate(self, x: np.ndarray, jet: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """The rate of xi held over the period from a sample at (x, jet, xi): the
+        linearly implicit Euler step's (``xi_update_function``), or with the study
+        option ``euler_xi`` forward Euler's, xi_dot itself."""
+        if self.control.euler_xi:
+            return np.array(self._feedback(x, jet, xi)[self._xi_dot_row])
+        return np.array(self._xi_update(x, jet, xi)[1])
 
     def switch_just_after(self, t: float) -> float | None:
         """The time of a switch of the held command that falls within 1e-12 (relative,
