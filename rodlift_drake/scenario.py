@@ -199,20 +199,16 @@ def _control(data: dict[str, Any] | None) -> SampledControl | None:
 
 
 def _check_engine_conditions(res: dict[str, Any]) -> None:
-    """The fused engine does not model sensor noise, wind or a sampled controller yet."""
+    """What the fused engine does not model under flight conditions: the delay
+    predictor (``control.predict``)."""
     if res["engine"] != "fused":
         return
-    if res.get("control") is not None:
+    control = res.get("control")
+    if control is not None and control.get("predict"):
         raise ScenarioError(
-            "control: engine fused does not model the sampled controller yet; use "
-            "engine: diagram, or remove the section"
+            "control.predict: engine fused does not model the delay predictor; use "
+            "engine: diagram, or set predict: false"
         )
-    for key in ("sensors", "wind"):
-        if res.get(key) is not None:
-            raise ScenarioError(
-                f"{key}: engine fused does not model sensor noise or wind yet; use "
-                "engine: diagram, or remove the section"
-            )
 
 
 def _params(section: str, values: dict[str, Any]) -> Params:

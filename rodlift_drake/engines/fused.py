@@ -267,8 +267,13 @@ def _log_times(duration: float, period: float) -> np.ndarray:
 
 def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     """Integrate ``scenario``'s closed loop with the fused engine; stop at the first
-    guard that trips."""
+    guard that trips. Under flight conditions (``control``, ``sensors``, ``wind``) the
+    loop of ``rodlift_drake.engines.fused_conditions``."""
     sc = scenario
+    if sc.control is not None or sc.sensors is not None or sc.wind is not None:
+        from rodlift_drake.engines.fused_conditions import run_conditioned
+
+        return run_conditioned(sc, progress)
     p = _parameters(sc)
     kind = vehicle_kind(sc.vehicle)
     loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade, sc.robust, kind)

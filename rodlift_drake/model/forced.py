@@ -5,6 +5,9 @@ Signatures (``f`` = (F_u, F_r), 6 numbers, inertial frame):
   X(x, u, f, pv), T(x, u, f, pv), zdot(z, u, f, pv)
 The plant without forces keeps ``model.functions.plant_functions``; these are only
 built when a scenario applies forces (wind drag), so every other run is unchanged.
+
+``drag_function``: the wind's drag on the two bodies as a CasADi function, for the
+compiled loops (the same forces as ``rodlift_drake.model.wind.drag_forces``).
 """
 
 from __future__ import annotations
@@ -49,3 +52,27 @@ def forced_plant_functions(system: str) -> dict[str, ca.Function]:
             OPTIONS,
         ),
     }
+
+
+@functools.lru_cache(maxsize=1)
+def drag_function() -> ca.Function:
+    """(x, wind, rho, cda_uav, cda_rod) -> (F_u, F_r): the quadratic drag
+    -1/2 rho C_d A |v_rel| v_rel on the UAV (v_rel = V - wind) and the rod
+    (v_rel = v - wind) at their centres of mass, inertial frame (the forces of
+    ``rodlift_drake.model.wind.drag_forces``, symbolically)."""
+    x = ca.SX.sym("x", plant.STATE_SIZE)
+    wind = ca.SX.sym("wind", 3)
+    rho, cda_uav, cda_rod = ca.SX.sym("rho"), ca.SX.sym("cda_uav"), ca.SX.sym("cda_rod")
+    rel_uav, rel_rod = x[30:33] - wind, x[24:27] - wind
+    force = ca.vertcat(
+        -0.5 * rho * cda_uav * ca.norm_2(rel_uav) * rel_uav,
+        -0.5 * rho * cda_rod * ca.norm_2(rel_rod) * rel_rod,
+    )
+    return ca.Function(
+        "drag",
+        [x, wind, rho, cda_uav, cda_rod],
+        [force],
+        ["x", "wind", "rho", "cda_uav", "cda_rod"],
+        ["f"],
+        OPTIONS,
+    )

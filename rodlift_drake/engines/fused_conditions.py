@@ -1,0 +1,664 @@
+"""The ``fused`` engine under flight conditions: a sampled controller (``control``),
+sensor noise (``sensors``) and wind (``wind``), with or without a ``vehicle``.
+
+Not part of the paper (continuous control in still air). The loop is what the
+Diagram engine integrates (``rodlift_drake.systems.sampling``,
+``rodlift_drake.systems.sensors``, ``rodlift_drake.systems.wind``), compiled into one
+native function and run with no Python call per step:
+
+- **Segments.** Every time the loop's right-hand side jumps is a breakpoint: the
+  controller's sample times t_k = k h and, with a delay d = n h + r (r > 0), the
+  switch times t_k + r (``rodlift_drake.model.sampling``); the turbulence's sample
+  times; without ``control`` the noise's sample times; the log times. They are
+  computed as Drake computes periodic events (offset + k period in floating point),
+  so the fused run takes the same noise sample at the same controller sample as
+  the Diagram, also where a noise update and a controller sample fall one rounding
+  apart. Between breakpoints the plant (and a lagged vehicle's motors) is
+  integrated by classical Runge-Kutta 4 in ``substeps`` equal steps per segment,
+  each at most ``SAMPLED_SUBSTEP_S`` (``CONTINUOUS_SUBSTEP_S`` for the continuous
+  controller on held noise, whose loop is faster than the plant alone).
+- **At a sample** (``control``): the measured state x_meas = the noise of
+  ``model.sensors`` applied to x(t_k) (its offsets and rotations, taken from
+  ``model.sensors.measure``), the reference at t_k, the whole feedback u =
+  ubar_x(v_cl(t, f([x]))) (``model.functions.feedback_function``) and with a vehicle
+  the allocation (with the lag compensation's lead from the rotors' thrusts at t_k);
+  the command enters the ring buffer of n + 1 commands; at the switch times the
+  one n periods old comes into force, held (``zero``) or extrapolated along the last
+  two (``first``). The controller state xi changes at the rate of the flight
+  computer's step over the period, held (``_xi_rate``, the one call site of
+  ``model.sampling.xi_update_function``): linear between samples, as in the Diagram.
+  Before t = d the actuators hold u_0. The sample is evaluated only at sample
+  segments (a CasADi ``Switch``: the C code branches).
+- **Wind**: the drag -1/2 rho C_d A |v_rel| v_rel on each body
+  (``model.forced.drag_function``) with the wind sample in force over the segment
+  (``model.wind.Wind.sample``: the same seeded sequence as the Diagram's) into the
+  plant with external forces (``model.forced``).
+- **Without ``control``**: the continuous controller on the held noisy measurement
+  (and the wind's drag), the same right-hand side as the Diagram's blocks.
+
+The segments go through one compiled ``mapaccum`` of ``CHUNK_SEGMENTS`` segments per
+call; the guards check the logged samples after each call. Logs: the plant state at
+the log times (a segment ends at each), xi, the motors, and the commands in force
+(after the updates due at that time, as the Diagram's ``held_commands``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from rodlift_drake.engines.base import Progress, RawRun
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.guards import Guards
+from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
+from rodlift_drake.model.forced import drag_function, forced_plant_functions
+from rodlift_drake.model.functions import (
+    OPTIONS,
+    check_laws,
+    compensation_function,
+    feedback_function,
+    jet_rate_split,
+    mapped_numeric,
+    plant_functions,
+    reference_jet_function,
+    vehicle_functions,
+)
+from rodlift_drake.model.gains import GAIN_SIZE
+from rodlift_drake.model.native import compiled
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.model.references import REFERENCE_SIZE
+from rodlift_drake.model.robust import ROBUST_SIZE, RobustSpec
+from rodlift_drake.model.robust import state_size as robust_state_size
+from rodlift_drake.model.sampling import xi_update_function
+from rodlift_drake.model.sensors import measure
+from rodlift_drake.model.vehicle import (
+    ROTORS,
+    VEHICLE_SIZE,
+    actuate,
+    hover_thrusts,
+    motor_state_size,
+    vehicle_kind,
+)
+from rodlift_drake.params import PARAM_SIZE
+from rodlift_drake.scenario import Scenario
+
+#: The longest Runge-Kutta 4 step of the plant between breakpoints with a sampled
+#: controller (the plant under a held command is slow: see the engines guide for the
+#: measured error), and of the continuous controller's loop on held noise or wind.
+SAMPLED_SUBSTEP_S = 2e-3
+CONTINUOUS_SUBSTEP_S = 2.5e-4
+#: Segments per compiled call (the guards check the logs between calls).
+CHUNK_SEGMENTS = 512
+#: Breakpoints closer than this (relative, at least absolute) are one time: a log
+#: time a switch follows within it sees the new command (as the Diagram's
+#: ``SampledController.switch_just_after``).
+SAME_TIME = 1e-12
+#: Where x_meas differs from x: the additive parts (p, P, v, V, omega, Omega) and the
+#: rotations (r, R), row-major, in ``model.sensors.measure``'s layout.
+_ADDITIVE = np.r_[0:3, 12:15, 24:27, 30:33, 27:30, 33:36]
+_ROTATIONS = (slice(3, 12), slice(15, 24))
+NOISE_PARTS = 18 + 9 + 9
+
+
+def drake_periodic_times(period: float, offset: float, t_end: float) -> np.ndarray:
+    """The times of a periodic event up to t_end as Drake's simulator computes them:
+    offset + k period in floating point (k = 0, 1, ...)."""
+    count = int(math.floor((t_end - offset) / period)) + 2 if t_end >= offset else 0
+    times = offset + np.arange(count, dtype=float) * period
+    return times[times <= t_end * (1 + 1e-15) + 1e-300]
+
+
+def noise_parts(samples: np.ndarray) -> np.ndarray:
+    """(36, K): the additive offsets (18) and the rotations exp(S(delta_r)),
+    exp(S(delta_R)) (9 each, row-major) of noise samples (K, 24), as
+    ``model.sensors.measure`` applies them (read from it at the identity state:
+    x_meas = x + offset on the vector parts, r E_r, R E_R on the rotations)."""
+    samples = np.atleast_2d(samples)
+    identity = np.zeros((36, len(samples)))
+    identity[[3, 7, 11, 15, 19, 23]] = 1.0
+    m = measure(identity, samples.T)
+    return np.vstack([m[_ADDITIVE], m[_ROTATIONS[0]], m[_ROTATIONS[1]]])
+
+
+IDENTITY_PARTS = noise_parts(np.zeros((1, 24)))[:, 0]
+
+
+def measured_sx(x: ca.SX, parts: ca.SX) -> ca.SX:
+    """x_meas of x (36) with ``noise_parts`` (36), symbolically."""
+    out = [x[i] for i in range(36)]
+    for j, i in enumerate(_ADDITIVE):
+        out[i] = x[i] + parts[j]
+    for sl, start in zip(_ROTATIONS, (18, 27), strict=True):
+        rot = ca.reshape(x[sl], 3, 3).T  # row-major storage
+        e = ca.reshape(parts[start : start + 9], 3, 3).T
+        prod = ca.reshape((rot @ e).T, 9, 1)
+        for k, i in enumerate(range(sl.start, sl.stop)):
+            out[i] = prod[k]
+    return ca.vertcat(*out)
+
+
+@dataclass(frozen=True)
+class Kind:
+    """What a conditioned loop is compiled for (one compile per kind and machine)."""
+
+    problem: str
+    laws: tuple[tuple[str, str], ...]
+    cascade: bool
+    robust: RobustSpec
+    vehicle: str
+    noisy: bool
+    windy: bool
+    # sampled only (None: the continuous controller)
+    slots: int | None  # n + 1 commands in the ring buffer
+    period: float | None
+    remainder: float | None
+    hold: str | None
+    euler_xi: bool
+    substeps: int
+
+
+def _kind(sc: Scenario, segment: float) -> Kind:
+    ctl = sc.control
+    substep = SAMPLED_SUBSTEP_S if ctl is not None else CONTINUOUS_SUBSTEP_S
+    n, r = ctl.split_delay() if ctl is not None else (None, None)
+    return Kind(
+        sc.problem,
+        check_laws(sc.problem, sc.laws),
+        sc.cascade,
+        sc.robust,
+        vehicle_kind(sc.vehicle),
+        sc.sensors is not None,
+        sc.wind is not None,
+        None if ctl is None else n + 1,
+        None if ctl is None else ctl.period,
+        r,
+        None if ctl is None else ctl.hold,
+        bool(ctl is not None and ctl.euler_xi),
+        max(1, int(math.ceil(segment / substep - 1e-9))),
+    )
+
+
+class ConditionedLoop:
+    """The compiled segment map of one ``Kind``: s_next = S(s, segment, p)."""
+
+    def __init__(self, kind: Kind):
+        self.kind = k = kind
+        prob = problem_of(k.problem)
+        self.prob = prob
+        self.nxi = robust_state_size(k.problem, k.robust)
+        self.nm = motor_state_size(k.vehicle)
+        self.nu = prob.input_size
+        self.joint = prob.has_joint_torque
+        has_vehicle = k.vehicle != "ideal"
+        self.nc = self.nu + (ROTORS + (3 if self.joint else 0) + 1 if has_vehicle else 0)
+        sizes = [REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
+        sizes += [ROBUST_SIZE] if k.robust.any else []
+        sizes += [VEHICLE_SIZE] if has_vehicle else []
+        sizes += [3] if k.windy else []  # rho, C_d A of the UAV and the rod
+        self.parameter_size = int(sum(sizes))
+        self._cuts = np.cumsum([0, *sizes])
+        self.sampled = k.slots is not None
+        # the segment's column: t_end, dt, sample flag, switch flag, noise, wind
+        self.segment_size = 4 + NOISE_PARTS + 3
+        if self.sampled:
+            nb = k.slots * self.nc
+            self.layout = {
+                "z": slice(0, INTERNAL_SIZE),
+                "motors": slice(INTERNAL_SIZE, INTERNAL_SIZE + self.nm),
+            }
+            at = INTERNAL_SIZE + self.nm
+            self.layout["xi"] = slice(at, at + self.nxi)
+            self.layout["rate"] = slice(at + self.nxi, at + 2 * self.nxi)
+            at += 2 * self.nxi
+            self.layout["buffer"] = slice(at, at + nb)
+            self.layout["applied"] = slice(at + nb, at + nb + 2 * self.nc + 1)
+            self.size = at + nb + 2 * self.nc + 1
+        else:
+            self.layout = {"z": slice(0, INTERNAL_SIZE)}
+            self.layout["xi"] = slice(INTERNAL_SIZE, INTERNAL_SIZE + self.nxi)
+            at = INTERNAL_SIZE + self.nxi
+            self.layout["motors"] = slice(at, at + self.nm)
+            self.size = at + self.nm
+        self.sample = self._sample_function() if self.sampled else None
+        step = self._segment_function()
+        self.chunk = compiled(step.mapaccum("chunk", CHUNK_SEGMENTS), force=True)
+        self.x_of_z = plant_functions(k.problem)["x_of_z"]
+
+    # --- the parts ---------------------------------------------------------------
+
+    def _parameters(self, p: ca.SX) -> dict[str, ca.SX]:
+        k = self.kind
+        names = ["reference", "gains", "controller_params", "plant_params"]
+        names += ["robust_gains"] if k.robust.any else []
+        names += ["vehicle"] if k.vehicle != "ideal" else []
+        names += ["drag"] if k.windy else []
+        cuts = self._cuts
+        return {n: p[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
+
+    def _law(self, x_meas, t, xi, motors, q, rate_too: bool):
+        """The controller at (x_meas, t, xi) with the rotors' thrusts ``motors``:
+        (the command (nc: u[, rotor_command, tau_m, saturated]), xi's rate or None,
+        xi_dot of the continuous law or None)."""
+        k = self.kind
+        jet = reference_jet_function(k.problem)(t, q["reference"])
+        robust = [xi, q["robust_gains"]] if k.robust.any else []
+        fb = feedback_function(k.problem, k.laws, k.cascade, True, k.robust)
+        out = fb(x_meas, jet, q["gains"], q["controller_params"], *robust)
+        u = out[0]
+        xi_dot = out[5] if k.robust.any else None
+        rate = None
+        if rate_too and k.robust.any:
+            rate = _xi_rate(k, x_meas, jet, q, xi, xi_dot)
+        if k.vehicle == "ideal":
+            return u, rate, xi_dot, None
+        vp = q["vehicle"]
+        allocated = None
+        if k.vehicle == "compensated":
+            order = self.prob.jet_order + 1
+            jet_rate = jet_rate_split(k.problem, reference_jet_function(k.problem, order)(t, q["reference"]))[1]
+            comp = compensation_function(k.problem, k.laws, k.cascade, k.robust)
+            allocated = comp(
+                x_meas, jet, jet_rate, q["gains"], q["controller_params"], *robust, motors, vp
+            )
+        return u, rate, xi_dot, allocated
+
+    def _command(self, x_meas, t, xi, motors, q):
+        """The sampled command vector and xi's rate at a sample."""
+        u, rate, _, allocated = self._law(x_meas, t, xi, motors, q, True)
+        if self.kind.vehicle == "ideal":
+            return u, rate
+        fns = vehicle_functions(self.kind.problem)
+        vp = q["vehicle"]
+        alloc = fns["allocate"](u, vp) if allocated is None else fns["allocate_led"](u, allocated, vp)
+        parts = [u, alloc[0]] + ([alloc[1]] if self.joint else []) + [alloc[2]]
+        return ca.vertcat(*parts), rate
+
+    def _sample_function(self) -> ca.Function:
+        """(z, motors, xi, buffer, t, noise, p) -> (buffer, rate): the flight
+        computer at a sample."""
+        k = self.kind
+        z = ca.SX.sym("z", INTERNAL_SIZE)
+        motors = ca.SX.sym("motors", self.nm)
+        xi = ca.SX.sym("xi", self.nxi)
+        buffer = ca.SX.sym("buffer", k.slots * self.nc)
+        t = ca.SX.sym("t")
+        noise = ca.SX.sym("noise", NOISE_PARTS)
+        p = ca.SX.sym("p", self.parameter_size)
+        q = self._parameters(p)
+        x = plant_functions(k.problem)["x_of_z"](z, q["plant_params"])
+        x_meas = measured_sx(x, noise) if k.noisy else x
+        cmd, rate = self._command(x_meas, t, xi, motors, q)
+        new = ca.vertcat(cmd, buffer[: (k.slots - 1) * self.nc])
+        rate = ca.SX(0, 1) if rate is None else rate
+        return ca.Function(
+            "sample", [z, motors, xi, buffer, t, noise, p], [new, rate], OPTIONS
+        )
+
+    def _plant_rate(self, z, motors, command, wind, q):
+        """(z', motors') of the plant (and rotors) driven by the command vector."""
+        k = self.kind
+        pp = q["plant_params"]
+        if k.vehicle == "ideal":
+            u, mdot = command[: self.nu], ca.SX(0, 1)
+        else:
+            fns = vehicle_functions(k.problem)
+            vp = q["vehicle"]
+            c0 = self.nu
+            rotor_cmd = command[c0 : c0 + ROTORS]
+            tau_m = command[c0 + ROTORS : c0 + ROTORS + 3] if self.joint else ca.SX(0, 1)
+            if self.nm:
+                u = fns["plant_input"](motors, tau_m, vp)
+                mdot = fns["motors"](motors, rotor_cmd, vp)
+            else:
+                u = fns["plant_input"](rotor_cmd, tau_m, vp)
+                mdot = ca.SX(0, 1)
+        return self._zdot(z, u, wind, q), mdot
+
+    def _zdot(self, z, u, wind, q):
+        k = self.kind
+        pp = q["plant_params"]
+        if not k.windy:
+            return plant_functions(k.problem)["zdot"](z, u, pp)
+        x = plant_functions(k.problem)["x_of_z"](z, pp)
+        d = q["drag"]
+        force = drag_function()(x, wind, d[0], d[1], d[2])
+        return forced_plant_functions(k.problem)["zdot"](z, u, force, pp)
+
+    def _loop_rate(self, y, t, noise, wind, q):
+        """The continuous controller's closed loop (z, xi, motors)' on held noise."""
+        k = self.kind
+        lay = self.layout
+        z, xi, motors = y[lay["z"]], y[lay["xi"]], y[lay["motors"]]
+        x = plant_functions(k.problem)["x_of_z"](z, q["plant_params"])
+        x_meas = measured_sx(x, noise) if k.noisy else x
+        u, _, xi_dot, allocated = self._law(x_meas, t, xi, motors, q, False)
+        if k.vehicle != "ideal":
+            lagged = motors if self.nm else None
+            u, *_, mdot = actuate(u, lagged, q["vehicle"], k.vehicle, self.joint, allocated)
+        else:
+            mdot = ca.SX(0, 1)
+        xi_dot = ca.SX(0, 1) if xi_dot is None else xi_dot
+        return ca.vertcat(self._zdot(z, u, wind, q), xi_dot, mdot)
+
+    def _segment_function(self) -> ca.Function:
+        k = self.kind
+        s = ca.SX.sym("s", self.size)
+        seg = ca.SX.sym("segment", self.segment_size)
+        p = ca.SX.sym("p", self.parameter_size)
+        q = self._parameters(p)
+        t_end, dt = seg[0], seg[1]
+        noise = seg[4 : 4 + NOISE_PARTS]
+        wind = seg[4 + NOISE_PARTS : 4 + NOISE_PARTS + 3]
+        t0 = t_end - dt
+        m = k.substeps
+        h = dt / m
+        lay = self.layout
+        if not self.sampled:
+            y = s
+            for i in range(m):
+                ti = t0 + i * h
+                k1 = self._loop_rate(y, ti, noise, wind, q)
+                k2 = self._loop_rate(y + 0.5 * h * k1, ti + 0.5 * h, noise, wind, q)
+                k3 = self._loop_rate(y + 0.5 * h * k2, ti + 0.5 * h, noise, wind, q)
+                k4 = self._loop_rate(y + h * k3, ti + h, noise, wind, q)
+                y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return ca.Function("segment", [s, seg, p], [y], OPTIONS)
+        # --- sampled: the plant under the command in force, then the events at t_end
+        nc = self.nc
+        a = s[lay["applied"]]
+        now, before, since = a[:nc], a[nc : 2 * nc], a[2 * nc]
+
+        def command_at(t):
+            if k.hold == "first":  # extrapolated along the last two commands
+                return now + (t - since) / k.period * (now - before)
+            return now
+
+        zm = ca.vertcat(s[lay["z"]], s[lay["motors"]])
+
+        def rate(y, t):
+            zd, md = self._plant_rate(y[:INTERNAL_SIZE], y[INTERNAL_SIZE:], command_at(t), wind, q)
+            return ca.vertcat(zd, md)
+
+        for i in range(m):
+            ti = t0 + i * h
+            k1 = rate(zm, ti)
+            k2 = rate(zm + 0.5 * h * k1, ti + 0.5 * h)
+            k3 = rate(zm + 0.5 * h * k2, ti + 0.5 * h)
+            k4 = rate(zm + h * k3, ti + h)
+            zm = zm + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xi = s[lay["xi"]] + dt * s[lay["rate"]]
+        flow = ca.Function(
+            "flow", [s, seg, p], [ca.vertcat(zm, xi)], OPTIONS
+        )
+        # MX: the sample is evaluated only where the flag says (a Switch branches)
+        sm = ca.MX.sym("s", self.size)
+        segm = ca.MX.sym("segment", self.segment_size)
+        pm = ca.MX.sym("p", self.parameter_size)
+        moved = flow(sm, segm, pm)
+        z = moved[:INTERNAL_SIZE]
+        motors = moved[INTERNAL_SIZE : INTERNAL_SIZE + self.nm]
+        xi = moved[INTERNAL_SIZE + self.nm :]
+        buffer, held_rate = sm[lay["buffer"]], sm[lay["rate"]]
+        bsym = ca.MX.sym("buffer", buffer.shape[0])
+        rsym = ca.MX.sym("rate", self.nxi)
+        keep = ca.Function(
+            "keep",
+            [ca.MX.sym("z", INTERNAL_SIZE), ca.MX.sym("m", self.nm), ca.MX.sym("xi", self.nxi),
+             bsym, ca.MX.sym("t"), ca.MX.sym("noise", NOISE_PARTS), ca.MX.sym("p", self.parameter_size), rsym],
+            [bsym, rsym],
+        )
+        sx_in = [ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(7)]
+        r_in = ca.SX.sym("rate", self.nxi)
+        sample = ca.Function(
+            "sample_or_keep", [*sx_in, r_in], self.sample(*sx_in), OPTIONS
+        )
+        switch = ca.Function.conditional("maybe_sample", [keep], sample)
+        new_buffer, new_rate = switch(
+            segm[2], z, motors, xi, buffer, segm[0], segm[4 : 4 + NOISE_PARTS], pm, held_rate
+        )
+        slots = k.slots
+        arriving = new_buffer[(slots - 1) * nc : slots * nc]
+        a_old = sm[lay["applied"]]
+        switched = ca.vertcat(arriving, a_old[:nc], segm[0])
+        applied = ca.if_else(segm[3], switched, a_old)
+        out = ca.vertcat(z, motors, xi, new_rate, new_buffer, applied)
+        return ca.Function("segment", [sm, segm, pm], [out])
+
+
+def _xi_rate(kind: Kind, x_meas, jet, q, xi, xi_dot):
+    """The rate of xi held over a period from a sample: the flight computer's step
+    (``model.sampling.xi_update_function``, the same as the Diagram's), or forward
+    Euler (xi_dot itself) with the study option ``euler_xi``."""
+    if kind.euler_xi:
+        return xi_dot
+    update = xi_update_function(kind.problem, kind.laws, kind.cascade, kind.robust)
+    return update(x_meas, jet, q["gains"], q["controller_params"], xi, q["robust_gains"], kind.period)[1]
+
+
+@functools.cache
+def conditioned_loop(kind: Kind) -> ConditionedLoop:
+    """The process's ``ConditionedLoop`` of a kind (built and compiled once)."""
+    return ConditionedLoop(kind)
+
+
+# --- the run -----------------------------------------------------------------------
+
+
+def check_supported(sc: Scenario) -> None:
+    """Refuse what the fused engine does not model under conditions (exit 2)."""
+    ctl = sc.control
+    if ctl is not None:
+        if ctl.predict:
+            raise ScenarioError(
+                "control.predict: engine fused does not model the delay predictor; use "
+                "engine: diagram"
+            )
+        if ctl.continuous_inputs or ctl.continuous_xi:
+            raise ScenarioError(
+                "control: the studies' continuous_inputs and continuous_xi run on the "
+                "diagram engine only"
+            )
+
+
+def _parameters(sc: Scenario, loop: ConditionedLoop) -> np.ndarray:
+    reference = sc.reference.family_vector()
+    if reference is None:
+        raise ScenarioError(
+            "engine fused: the reference must be the paper's family (reference.type paper or "
+            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
+        )
+    parts = [reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
+    parts += [sc.robust_gains] if sc.robust.any else []
+    parts += [sc.vehicle.vector()] if sc.vehicle is not None else []
+    if sc.wind is not None:
+        w = sc.wind
+        parts += [[w.air_density, w.drag_uav_m2, w.drag_rod_m2]]
+    return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
+
+
+@dataclass
+class Schedule:
+    """The breakpoints of a run and what happens at each (module doc)."""
+
+    ends: np.ndarray  # segment end times (increasing), the first segment from 0
+    sample: np.ndarray  # bool: a controller sample at the end
+    switch: np.ndarray  # bool: a switch of the held command at the end
+    log: np.ndarray  # index into the log times recorded at the end, or -1
+    noise: np.ndarray  # (36, N): the noise at the end's sample, or over the segment
+    wind: np.ndarray  # (3, N): the wind over the segment
+    noise0: np.ndarray  # (36,): the noise at t = 0
+
+
+def schedule(sc: Scenario, log_times: np.ndarray) -> Schedule:
+    """The breakpoints of ``sc`` up to its duration (module doc)."""
+    T = sc.duration
+    events: dict[float, set[str]] = {}
+
+    def add(times, what):
+        for t in np.asarray(times, dtype=float):
+            if t > 0.0:
+                events.setdefault(float(t), set()).add(what)
+
+    ctl, noise, wind = sc.control, sc.sensors, sc.wind
+    if ctl is not None:
+        h = ctl.period
+        n, r = ctl.split_delay()
+        add(drake_periodic_times(h, h, T), "sample")
+        if r == 0.0:
+            add(drake_periodic_times(h, h, T), "switch")
+        else:
+            add(drake_periodic_times(h, r, T), "switch")
+    elif noise is not None:
+        add(drake_periodic_times(1.0 / noise.rate_hz, 1.0 / noise.rate_hz, T), "noise")
+    if wind is not None and wind.turbulent:
+        add(drake_periodic_times(1.0 / wind.rate_hz, 1.0 / wind.rate_hz, T), "wind")
+    times = sorted(events)
+    # a log time a switch follows within SAME_TIME: recorded after the switch
+    switches = np.array([t for t in times if "switch" in events[t]])
+    log_at = {}
+    for i, t in enumerate(log_times[1:], start=1):
+        late = None
+        if switches.size:
+            j = np.searchsorted(switches, t, side="left")
+            if j < len(switches) and 0.0 <= switches[j] - t <= SAME_TIME * max(1.0, t):
+                late = float(switches[j])
+        at = float(t) if late is None else late
+        events.setdefault(at, set())
+        log_at[at] = i
+    ends = np.array(sorted(events))
+    N = len(ends)
+    sample = np.array(["sample" in events[t] for t in ends])
+    switch = np.array(["switch" in events[t] for t in ends])
+    log = np.array([log_at.get(float(t), -1) for t in ends])
+    parts = np.repeat(IDENTITY_PARTS[:, None], N, axis=1)
+    noise0 = IDENTITY_PARTS.copy()
+    if noise is not None:
+        p = 1.0 / noise.rate_hz
+        updates = drake_periodic_times(p, p, T + 2 * p)
+        if ctl is not None:  # the sample at t reads the noise of the updates before it
+            idx = np.searchsorted(updates, ends, side="left")
+        else:  # the segment ending at t is after the updates at its start
+            starts = np.concatenate([[0.0], ends[:-1]])
+            idx = np.searchsorted(updates, starts, side="right")
+        parts = noise_parts(noise.samples(idx))
+        noise0 = noise_parts(noise.samples(0))[:, 0]
+    winds = np.repeat(np.asarray(wind.mean if wind is not None else (0.0,) * 3)[:, None], N, 1)
+    if wind is not None and wind.turbulent:
+        p = 1.0 / wind.rate_hz
+        updates = drake_periodic_times(p, p, T + 2 * p)
+        starts = np.concatenate([[0.0], ends[:-1]])
+        winds = wind.sample(np.searchsorted(updates, starts, side="right"))
+    return Schedule(ends, sample, switch, log, parts, np.asarray(winds, float), noise0)
+
+
+def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
+    """Integrate ``sc`` under its conditions with the fused engine (module doc)."""
+    from rodlift_drake.engines.fused import _log_times
+
+    check_supported(sc)
+    times = _log_times(sc.duration, sc.log_period)
+    plan = schedule(sc, times)
+    starts = np.concatenate([[0.0], plan.ends[:-1]])
+    longest = float(np.max(plan.ends - starts)) if len(plan.ends) else sc.log_period
+    kind = _kind(sc, longest)
+    p = _parameters(sc, None)
+    loop = conditioned_loop(kind)
+    pp = sc.plant_params.vector()
+    z0 = state_to_internal(sc.x0, sc.plant_params.l)
+    xi0 = sc.xi0()
+    motors0 = hover_thrusts(sc.plant_params.m, sc.plant_params.M, sc.plant_params.g)[: loop.nm]
+    lay = loop.layout
+    s = np.zeros(loop.size)
+    s[lay["z"]], s[lay["xi"]], s[lay["motors"]] = z0, xi0, motors0
+    if loop.sampled:  # the initialization: u_0 everywhere, u_0 in force before t = d
+        out = loop.sample(z0, motors0, xi0, np.zeros(kind.slots * loop.nc), 0.0, plan.noise0, p)
+        cmd = np.asarray(out[0]).ravel()[: loop.nc]
+        s[lay["rate"]] = np.asarray(out[1]).ravel()
+        s[lay["buffer"]] = np.tile(cmd, kind.slots)
+        s[lay["applied"]] = np.concatenate([cmd, cmd, [-kind.remainder]])
+    guards = Guards(sc)
+    report = Progress(sc, progress, guards.elapsed)
+    segments = np.vstack(
+        [
+            plan.ends,
+            plan.ends - starts,
+            plan.sample.astype(float),
+            plan.switch.astype(float),
+            plan.noise,
+            plan.wind,
+        ]
+    )
+    N = segments.shape[1]
+    states0 = s[:, None]
+    logged = [states0]
+    log_index = [0]
+    reason = guards.check(0.0, sc.x0)
+    guards.start()
+    start = time.perf_counter()
+    done = 0
+    while reason is None and done < N:
+        block = segments[:, done : done + CHUNK_SEGMENTS]
+        width = block.shape[1]
+        if width < CHUNK_SEGMENTS:  # padding: empty segments at the end time, no events
+            pad = np.zeros((block.shape[0], CHUNK_SEGMENTS - width))
+            pad[0] = block[0, -1]
+            pad[4 : 4 + NOISE_PARTS] = IDENTITY_PARTS[:, None]
+            block = np.hstack([block, pad])
+        out = np.asarray(loop.chunk(s, block, p)).reshape(loop.size, CHUNK_SEGMENTS)[:, :width]
+        rows = np.nonzero(plan.log[done : done + width] >= 0)[0]
+        if rows.size:
+            zs = out[lay["z"], :][:, rows]
+            x = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
+            idx = plan.log[done + rows]
+            first, reason = guards.first_violation(times[idx], x)
+            keep = min(first + 1, len(rows))
+            logged.append(out[:, rows[:keep]])
+            log_index.extend(idx[:keep].tolist())
+        s = out[:, -1]
+        done += width
+        if not np.isfinite(s).all() and reason is None:
+            reason = f"the state became non-finite by t = {plan.ends[done - 1]:.6g} s"
+        report(float(plan.ends[done - 1]))
+    wall = time.perf_counter() - start
+    report.done()
+    states = np.hstack(logged)
+    t_out = times[np.array(log_index)]
+    zs = states[lay["z"]]
+    x = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
+    xi = states[lay["xi"]] if sc.robust.any else None
+    motors = states[lay["motors"]] if loop.nm else None
+    held = _held(loop, states, t_out) if loop.sampled else None
+    substeps = kind.substeps * min(done, N)
+    stats = {
+        "integrator": f"rk4 between breakpoints, {kind.substeps} equal steps per segment",
+        "integrator_accuracy": sc.integrator["accuracy"],
+        "segments": int(min(done, N)),
+        "samples": int(np.sum(plan.sample[:done])),
+        "steps": int(substeps),
+        "derivative_evaluations": int(4 * substeps),
+    }
+    return RawRun(t_out, x, wall, stats, reason, xi, motors, held)
+
+
+def _held(loop: ConditionedLoop, states: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The commands in force at the logged times (``SampledController.held_commands``)."""
+    k, nc = loop.kind, loop.nc
+    a = states[loop.layout["applied"]]
+    value = a[:nc].copy()
+    if k.hold == "first":
+        s = (t - a[2 * nc]) / k.period
+        value = value + s * (value - a[nc : 2 * nc])
+    out = {"u": value[: loop.nu]}
+    if k.vehicle == "ideal":
+        return out
+    c0 = loop.nu
+    out["rotor_command"] = value[c0 : c0 + ROTORS]
+    if loop.joint:
+        out["tau_m"] = value[c0 + ROTORS : c0 + ROTORS + 3]
+    out["saturated"] = a[nc - 1 : nc]
+    return out
