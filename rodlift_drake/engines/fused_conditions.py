@@ -260,7 +260,8 @@ class ConditionedLoop:
         allocated = None
         if k.vehicle == "compensated":
             order = self.prob.jet_order + 1
-            jet_rate = jet_rate_split(k.problem, reference_jet_function(k.problem, order)(t, q["reference"]))[1]
+            jet_next = reference_jet_function(k.problem, order)(t, q["reference"])
+            jet_rate = jet_rate_split(k.problem, jet_next)[1]
             comp = compensation_function(k.problem, k.laws, k.cascade, k.robust)
             allocated = comp(
                 x_meas, jet, jet_rate, q["gains"], q["controller_params"], *robust, motors, vp
@@ -274,7 +275,10 @@ class ConditionedLoop:
             return u, rate
         fns = vehicle_functions(self.kind.problem)
         vp = q["vehicle"]
-        alloc = fns["allocate"](u, vp) if allocated is None else fns["allocate_led"](u, allocated, vp)
+        if allocated is None:
+            alloc = fns["allocate"](u, vp)
+        else:
+            alloc = fns["allocate_led"](u, allocated, vp)
         parts = [u, alloc[0]] + ([alloc[1]] if self.joint else []) + [alloc[2]]
         return ca.vertcat(*parts), rate
 
@@ -295,14 +299,11 @@ class ConditionedLoop:
         cmd, rate = self._command(x_meas, t, xi, motors, q)
         new = ca.vertcat(cmd, buffer[: (k.slots - 1) * self.nc])
         rate = ca.SX(0, 1) if rate is None else rate
-        return ca.Function(
-            "sample", [z, motors, xi, buffer, t, noise, p], [new, rate], OPTIONS
-        )
+        return ca.Function("sample", [z, motors, xi, buffer, t, noise, p], [new, rate], OPTIONS)
 
     def _plant_rate(self, z, motors, command, wind, q):
         """(z', motors') of the plant (and rotors) driven by the command vector."""
         k = self.kind
-        pp = q["plant_params"]
         if k.vehicle == "ideal":
             u, mdot = command[: self.nu], ca.SX(0, 1)
         else:
@@ -392,9 +393,7 @@ class ConditionedLoop:
             k4 = rate(zm + h * k3, ti + h)
             zm = zm + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         xi = s[lay["xi"]] + dt * s[lay["rate"]]
-        flow = ca.Function(
-            "flow", [s, seg, p], [ca.vertcat(zm, xi)], OPTIONS
-        )
+        flow = ca.Function("flow", [s, seg, p], [ca.vertcat(zm, xi)], OPTIONS)
         # MX: the sample is evaluated only where the flag says (a Switch branches)
         sm = ca.MX.sym("s", self.size)
         segm = ca.MX.sym("segment", self.segment_size)
@@ -408,15 +407,21 @@ class ConditionedLoop:
         rsym = ca.MX.sym("rate", self.nxi)
         keep = ca.Function(
             "keep",
-            [ca.MX.sym("z", INTERNAL_SIZE), ca.MX.sym("m", self.nm), ca.MX.sym("xi", self.nxi),
-             bsym, ca.MX.sym("t"), ca.MX.sym("noise", NOISE_PARTS), ca.MX.sym("p", self.parameter_size), rsym],
+            [
+                ca.MX.sym("z", INTERNAL_SIZE),
+                ca.MX.sym("m", self.nm),
+                ca.MX.sym("xi", self.nxi),
+                bsym,
+                ca.MX.sym("t"),
+                ca.MX.sym("noise", NOISE_PARTS),
+                ca.MX.sym("p", self.parameter_size),
+                rsym,
+            ],
             [bsym, rsym],
         )
         sx_in = [ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(7)]
         r_in = ca.SX.sym("rate", self.nxi)
-        sample = ca.Function(
-            "sample_or_keep", [*sx_in, r_in], self.sample(*sx_in), OPTIONS
-        )
+        sample = ca.Function("sample_or_keep", [*sx_in, r_in], self.sample(*sx_in), OPTIONS)
         switch = ca.Function.conditional("maybe_sample", [keep], sample)
         new_buffer, new_rate = switch(
             segm[2], z, motors, xi, buffer, segm[0], segm[4 : 4 + NOISE_PARTS], pm, held_rate
@@ -437,7 +442,8 @@ def _xi_rate(kind: Kind, x_meas, jet, q, xi, xi_dot):
     if kind.euler_xi:
         return xi_dot
     update = xi_update_function(kind.problem, kind.laws, kind.cascade, kind.robust)
-    return update(x_meas, jet, q["gains"], q["controller_params"], xi, q["robust_gains"], kind.period)[1]
+    args = (x_meas, jet, q["gains"], q["controller_params"], xi, q["robust_gains"])
+    return update(*args, kind.period)[1]
 
 
 @functools.cache
