@@ -36,7 +36,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from rodlift_drake.errors import InvalidInput, OutputPathError, ToolError
+from rodlift_drake.errors import InvalidInput, OutputPathError, ScenarioError, ToolError
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import robust_tag, state_labels
@@ -178,8 +178,65 @@ def _jet0(sc: Scenario, order: int) -> np.ndarray:
     return np.concatenate([np.asarray(q).reshape(-1) for q in parts])
 
 
+def check_conditions(sc: Scenario, component: str) -> None:
+    """Refuse the flight conditions an FMU of ``component`` does not model (exit 2,
+    naming the key). In a co-simulation the master provides the measurement and
+    the connections' delays: the controller FMU computes the command from the x it
+    is given at each communication point, held by the master until the next one; it
+    models the sampling (its default step is the controller period) but not the
+    sensor noise (``sensors``), the delay (``control.delay_s``), the first-order hold
+    (``control.hold``) or the predictor (``control.predict``), and with robust parts
+    its doStep integrates xi by RK4, not the flight computer's step of
+    ``rodlift_drake.model.sampling.xi_update_function``. The plant FMU has no
+    external forces: it refuses ``wind``. What a component does not see (the wind for
+    the controller; the sensors and the sampling for the plant) is not refused."""
+    control = sc.control
+    if component == "controller":
+        if sc.sensors is not None:
+            raise ScenarioError(
+                "sensors: the controller FMU does not model sensor noise; in a co-simulation "
+                "the master provides the measured x (a noise block between the plant's x and "
+                "the controller's); remove the section to export"
+            )
+        if control is not None:
+            if control.delay_s > 0.0:
+                raise ScenarioError(
+                    f"control.delay_s = {control.delay_s:g}: the controller FMU does not model "
+                    "the delay; the co-simulation master provides it (a delayed connection "
+                    "of u); set it to 0 to export"
+                )
+            if control.hold != "zero":
+                raise ScenarioError(
+                    f"control.hold = {control.hold}: the controller FMU's output is held by the "
+                    "master between communication points (zero-order hold); set hold: zero"
+                )
+            if control.predict:
+                raise ScenarioError(
+                    "control.predict: the controller FMU does not model the delay predictor; "
+                    "set predict: false to export"
+                )
+            if sc.robust.any:
+                raise ScenarioError(
+                    "control: the controller FMU integrates the robust controller's state xi "
+                    "by RK4 over its step, not by the flight computer's step of the sampled "
+                    "controller; export without the control section or without robust parts"
+                )
+    elif sc.wind is not None:
+        raise ScenarioError(
+            "wind: the plant FMU has no external forces (the wind's drag); remove the "
+            "section to export, or run the scenario on the diagram or fused engine"
+        )
+
+
+def controller_step(sc: Scenario) -> float:
+    """The controller FMU's default communication step: the controller period
+    1 / control.rate_hz with a ``control`` section, else ``DEFAULT_STEP``."""
+    return sc.control.period if sc.control is not None else DEFAULT_STEP
+
+
 def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
+    check_conditions(sc, "controller")
     ref = sc.reference.family_vector()
     if ref is None:
         raise InvalidInput(
@@ -226,10 +283,19 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         else f"; vehicle {vehicle.kind}: u allocated to rotor_command_1..4"
         + (" (led by the motor lag's compensation)" if vehicle.compensated else "")
     )
+    sampled_text = (
+        ""
+        if sc.control is None
+        else f"; sampled at {sc.control.rate_hz:g} Hz (control.rate_hz): the Co-Simulation "
+        f"step defaults to the controller period {sc.control.period:g} s (DefaultExperiment "
+        "stepSize), u computed from the x given at each communication point and held by the "
+        "master until the next; the master provides the measurement and any delay (no sensor "
+        "noise or delay modelled here)"
+    )
     desc = (
         f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}{robust_text}"
         f"{vehicle_text}): u = ubar_x(v_cl(t, f(x))) (Pereira & Dimarogonas, (20), (37), "
-        f"(66)); scenario {sc.name}"
+        f"(66)){sampled_text}; scenario {sc.name}"
     )
     return FmuSpec(
         "controller",
@@ -248,6 +314,7 @@ def controller_spec(sc: Scenario) -> FmuSpec:
 
 def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpec:
     problem = sc.problem
+    check_conditions(sc, "plant")
     if not (np.isfinite(max_step) and max_step > 0):
         raise InvalidInput(f"plant max_step must be finite and > 0, got {max_step!r}")
     z0 = state_to_internal(sc.x0, sc.plant_params.l)
@@ -605,4 +672,5 @@ def export_fmu(
         cc=cc,
         opt=opt,
         build_dir=build_dir,
+        step_size=controller_step(sc) if component == "controller" else DEFAULT_STEP,
     )

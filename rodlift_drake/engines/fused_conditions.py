@@ -92,6 +92,9 @@ from rodlift_drake.scenario import Scenario
 #: measured error), and of the continuous controller's loop on held noise or wind.
 SAMPLED_SUBSTEP_S = 2e-3
 CONTINUOUS_SUBSTEP_S = 2.5e-4
+#: At most this many Runge-Kutta steps are unrolled in a sampled segment's code (a
+#: longer segment is cut into parts); one in the continuous controller's.
+MAX_UNROLLED = 4
 #: Segments per compiled call (the guards check the logs between calls).
 CHUNK_SEGMENTS = 512
 #: Breakpoints closer than this (relative, at least absolute) are one time: a log
@@ -166,6 +169,7 @@ def _kind(sc: Scenario, segment: float) -> Kind:
     ctl = sc.control
     substep = SAMPLED_SUBSTEP_S if ctl is not None else CONTINUOUS_SUBSTEP_S
     n, r = ctl.split_delay() if ctl is not None else (None, None)
+    unrolled = MAX_UNROLLED if ctl is not None else 1
     return Kind(
         sc.problem,
         check_laws(sc.problem, sc.laws),
@@ -179,7 +183,7 @@ def _kind(sc: Scenario, segment: float) -> Kind:
         r,
         None if ctl is None else ctl.hold,
         bool(ctl is not None and ctl.euler_xi),
-        max(1, int(math.ceil(segment / substep - 1e-9))),
+        min(unrolled, max(1, int(math.ceil(segment / substep - 1e-9)))),
     )
 
 
@@ -501,65 +505,96 @@ class Schedule:
 
 
 def schedule(sc: Scenario, log_times: np.ndarray) -> Schedule:
-    """The breakpoints of ``sc`` up to its duration (module doc)."""
+    """The breakpoints of ``sc`` up to its duration (module doc). Event times within
+    ``SAME_TIME`` of each other are one breakpoint, at the latest of them (a log
+    time is then recorded after a switch that follows it by a rounding, as in the
+    Diagram); the noise a sample reads is decided by the sample's own time."""
     T = sc.duration
-    events: dict[float, set[str]] = {}
-
-    def add(times, what):
-        for t in np.asarray(times, dtype=float):
-            if t > 0.0:
-                events.setdefault(float(t), set()).add(what)
-
     ctl, noise, wind = sc.control, sc.sensors, sc.wind
+    SAMPLE, SWITCH, UPDATE = 1, 2, 4
+    times, flags = [np.asarray(log_times[1:], dtype=float)], [np.zeros(len(log_times) - 1, int)]
+    logs = [np.arange(1, len(log_times))]
+
+    def add(t, flag):
+        t = t[t > 0.0]
+        times.append(t)
+        flags.append(np.full(len(t), flag))
+        logs.append(np.full(len(t), -1))
+
+    sample_times = np.empty(0)
     if ctl is not None:
         h = ctl.period
         n, r = ctl.split_delay()
-        add(drake_periodic_times(h, h, T), "sample")
+        sample_times = drake_periodic_times(h, h, T)
         if r == 0.0:
-            add(drake_periodic_times(h, h, T), "switch")
+            add(sample_times, SAMPLE | SWITCH)
         else:
-            add(drake_periodic_times(h, r, T), "switch")
-    elif noise is not None:
-        add(drake_periodic_times(1.0 / noise.rate_hz, 1.0 / noise.rate_hz, T), "noise")
+            add(sample_times, SAMPLE)
+            add(drake_periodic_times(h, r, T), SWITCH)
+    noise_updates = wind_updates = np.empty(0)
+    if noise is not None:
+        period = 1.0 / noise.rate_hz
+        noise_updates = drake_periodic_times(period, period, T + 2 * period)
+        if ctl is None:  # the continuous controller reads the noise at every time
+            add(noise_updates[noise_updates <= T], UPDATE)
     if wind is not None and wind.turbulent:
-        add(drake_periodic_times(1.0 / wind.rate_hz, 1.0 / wind.rate_hz, T), "wind")
-    times = sorted(events)
-    # a log time a switch follows within SAME_TIME: recorded after the switch
-    switches = np.array([t for t in times if "switch" in events[t]])
-    log_at = {}
-    for i, t in enumerate(log_times[1:], start=1):
-        late = None
-        if switches.size:
-            j = np.searchsorted(switches, t, side="left")
-            if j < len(switches) and 0.0 <= switches[j] - t <= SAME_TIME * max(1.0, t):
-                late = float(switches[j])
-        at = float(t) if late is None else late
-        events.setdefault(at, set())
-        log_at[at] = i
-    ends = np.array(sorted(events))
-    N = len(ends)
-    sample = np.array(["sample" in events[t] for t in ends])
-    switch = np.array(["switch" in events[t] for t in ends])
-    log = np.array([log_at.get(float(t), -1) for t in ends])
+        period = 1.0 / wind.rate_hz
+        wind_updates = drake_periodic_times(period, period, T + 2 * period)
+        add(wind_updates[wind_updates <= T], UPDATE)
+    t_all, f_all, l_all = np.concatenate(times), np.concatenate(flags), np.concatenate(logs)
+    order = np.argsort(t_all, kind="stable")
+    t_all, f_all, l_all = t_all[order], f_all[order], l_all[order]
+    gap = np.diff(t_all) > SAME_TIME * np.maximum(1.0, t_all[1:])
+    cluster = np.concatenate([[0], np.cumsum(gap)])
+    N = int(cluster[-1]) + 1
+    ends = np.full(N, -np.inf)
+    np.maximum.at(ends, cluster, t_all)
+    bits = np.zeros(N, int)
+    np.bitwise_or.at(bits, cluster, f_all)
+    log = np.full(N, -1)
+    np.maximum.at(log, cluster, l_all)
+    sample = (bits & SAMPLE) > 0
+    switch = (bits & SWITCH) > 0
+    starts = np.concatenate([[0.0], ends[:-1]])
     parts = np.repeat(IDENTITY_PARTS[:, None], N, axis=1)
     noise0 = IDENTITY_PARTS.copy()
     if noise is not None:
-        p = 1.0 / noise.rate_hz
-        updates = drake_periodic_times(p, p, T + 2 * p)
-        if ctl is not None:  # the sample at t reads the noise of the updates before it
-            idx = np.searchsorted(updates, ends, side="left")
-        else:  # the segment ending at t is after the updates at its start
-            starts = np.concatenate([[0.0], ends[:-1]])
-            idx = np.searchsorted(updates, starts, side="right")
-        parts = noise_parts(noise.samples(idx))
         noise0 = noise_parts(noise.samples(0))[:, 0]
-    winds = np.repeat(np.asarray(wind.mean if wind is not None else (0.0,) * 3)[:, None], N, 1)
+        if ctl is not None:  # a sample reads the noise of the updates strictly before it
+            at = cluster[np.isin(t_all, sample_times) & ((f_all & SAMPLE) > 0)]
+            idx = np.searchsorted(noise_updates, sample_times, side="left")
+            parts[:, at] = noise_parts(noise.samples(idx))
+        else:  # a segment runs after the updates at its start
+            parts = noise_parts(noise.samples(np.searchsorted(noise_updates, starts, "right")))
+    mean = np.asarray(wind.mean if wind is not None else (0.0,) * 3, dtype=float)
+    winds = np.repeat(mean[:, None], N, axis=1)
     if wind is not None and wind.turbulent:
-        p = 1.0 / wind.rate_hz
-        updates = drake_periodic_times(p, p, T + 2 * p)
-        starts = np.concatenate([[0.0], ends[:-1]])
-        winds = wind.sample(np.searchsorted(updates, starts, side="right"))
+        winds = wind.sample(np.searchsorted(wind_updates, starts, side="right"))
     return Schedule(ends, sample, switch, log, parts, np.asarray(winds, float), noise0)
+
+
+def subdivide(plan: Schedule, piece: float) -> Schedule:
+    """``plan`` with every segment longer than ``piece`` cut into equal parts; the
+    events, the log and a sample's noise stay at the segment's end."""
+    starts = np.concatenate([[0.0], plan.ends[:-1]])
+    dt = plan.ends - starts
+    counts = np.maximum(1, np.ceil(dt / piece - 1e-9).astype(int))
+    if np.all(counts == 1):
+        return plan
+    rep = np.repeat(np.arange(len(dt)), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pos = np.arange(len(rep)) - first[rep] + 1
+    last = pos == counts[rep]
+    ends = np.where(last, plan.ends[rep], starts[rep] + pos * (dt[rep] / counts[rep]))
+    return Schedule(
+        ends,
+        plan.sample[rep] & last,
+        plan.switch[rep] & last,
+        np.where(last, plan.log[rep], -1),
+        plan.noise[:, rep],
+        plan.wind[:, rep],
+        plan.noise0,
+    )
 
 
 def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
@@ -570,8 +605,11 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     times = _log_times(sc.duration, sc.log_period)
     plan = schedule(sc, times)
     starts = np.concatenate([[0.0], plan.ends[:-1]])
-    longest = float(np.max(plan.ends - starts)) if len(plan.ends) else sc.log_period
+    longest = float(np.max(plan.ends - starts))
     kind = _kind(sc, longest)
+    step = SAMPLED_SUBSTEP_S if sc.control is not None else CONTINUOUS_SUBSTEP_S
+    plan = subdivide(plan, kind.substeps * step)
+    starts = np.concatenate([[0.0], plan.ends[:-1]])
     p = _parameters(sc, None)
     loop = conditioned_loop(kind)
     pp = sc.plant_params.vector()
