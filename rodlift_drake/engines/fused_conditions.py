@@ -92,6 +92,10 @@ from rodlift_drake.scenario import Scenario
 #: measured error), and of the continuous controller's loop on held noise or wind.
 SAMPLED_SUBSTEP_S = 2e-3
 CONTINUOUS_SUBSTEP_S = 2.5e-4
+#: A lagged vehicle's motors under a held command relax at 1 / time_constant_s: the
+#: steps are at most this fraction of it (0.6 ms for the presets' 30 ms; at 2 ms the
+#: motors' RK4 error was 6e-8 N over the first 10 ms of vehicle_manipulator_robust).
+MOTOR_SUBSTEP_FRACTION = 0.02
 #: At most this many Runge-Kutta steps are unrolled in a sampled segment's code (a
 #: longer segment is cut into parts); one in the continuous controller's.
 MAX_UNROLLED = 4
@@ -165,9 +169,19 @@ class Kind:
     substeps: int
 
 
+def substep_length(sc: Scenario) -> float:
+    """The longest Runge-Kutta 4 step of ``sc``'s segments (``SAMPLED_SUBSTEP_S``,
+    ``CONTINUOUS_SUBSTEP_S``; with motor states at most ``MOTOR_SUBSTEP_FRACTION`` of
+    the motors' time constant)."""
+    step = SAMPLED_SUBSTEP_S if sc.control is not None else CONTINUOUS_SUBSTEP_S
+    if motor_state_size(vehicle_kind(sc.vehicle)):
+        step = min(step, MOTOR_SUBSTEP_FRACTION * sc.vehicle.time_constant_s)
+    return step
+
+
 def _kind(sc: Scenario, segment: float) -> Kind:
     ctl = sc.control
-    substep = SAMPLED_SUBSTEP_S if ctl is not None else CONTINUOUS_SUBSTEP_S
+    substep = substep_length(sc)
     n, r = ctl.split_delay() if ctl is not None else (None, None)
     unrolled = MAX_UNROLLED if ctl is not None else 1
     return Kind(
@@ -363,16 +377,26 @@ class ConditionedLoop:
         m = k.substeps
         h = dt / m
         lay = self.layout
-        if not self.sampled:
-            y = s
+        if not self.sampled:  # the loop's rate as one function, called by 4 stages
+            y = ca.SX.sym("y", self.size)
+            ts = ca.SX.sym("t")
+            rhs = ca.Function(
+                "loop_rate", [y, ts, seg, p], [self._loop_rate(y, ts, noise, wind, q)], OPTIONS
+            )
+            sm = ca.MX.sym("s", self.size)
+            segm = ca.MX.sym("segment", self.segment_size)
+            pm = ca.MX.sym("p", self.parameter_size)
+            hm = segm[1] / m
+            t0m = segm[0] - segm[1]
+            ym = sm
             for i in range(m):
-                ti = t0 + i * h
-                k1 = self._loop_rate(y, ti, noise, wind, q)
-                k2 = self._loop_rate(y + 0.5 * h * k1, ti + 0.5 * h, noise, wind, q)
-                k3 = self._loop_rate(y + 0.5 * h * k2, ti + 0.5 * h, noise, wind, q)
-                k4 = self._loop_rate(y + h * k3, ti + h, noise, wind, q)
-                y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            return ca.Function("segment", [s, seg, p], [y], OPTIONS)
+                ti = t0m + i * hm
+                k1 = rhs(ym, ti, segm, pm)
+                k2 = rhs(ym + 0.5 * hm * k1, ti + 0.5 * hm, segm, pm)
+                k3 = rhs(ym + 0.5 * hm * k2, ti + 0.5 * hm, segm, pm)
+                k4 = rhs(ym + hm * k3, ti + hm, segm, pm)
+                ym = ym + hm / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return ca.Function("segment", [sm, segm, pm], [ym])
         # --- sampled: the plant under the command in force, then the events at t_end
         nc = self.nc
         a = s[lay["applied"]]
@@ -607,8 +631,7 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     starts = np.concatenate([[0.0], plan.ends[:-1]])
     longest = float(np.max(plan.ends - starts))
     kind = _kind(sc, longest)
-    step = SAMPLED_SUBSTEP_S if sc.control is not None else CONTINUOUS_SUBSTEP_S
-    plan = subdivide(plan, kind.substeps * step)
+    plan = subdivide(plan, kind.substeps * substep_length(sc))
     starts = np.concatenate([[0.0], plan.ends[:-1]])
     p = _parameters(sc, None)
     loop = conditioned_loop(kind)
