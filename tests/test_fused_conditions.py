@@ -92,7 +92,7 @@ def test_measurement_is_model_sensors_measure():
         noise = rng.standard_normal(24) * 0.05
         got = np.asarray(fn(state, noise_parts(noise[None, :])[:, 0])).ravel()
         worst = max(worst, float(np.max(np.abs(got - measure(state, noise)))))
-    assert worst <= 1e-15  # measured 2.2e-16 (a 3x3 product's rounding)
+    assert worst <= 1e-15  # measured 1.1e-16 (a 3x3 product's rounding)
 
 
 def test_drag_function_is_model_wind_drag():
@@ -103,7 +103,7 @@ def test_drag_function_is_model_wind_drag():
         x, w = rng.standard_normal(36) * 3, rng.standard_normal(3) * 5
         got = np.asarray(drag_function()(x, w, 1.2, 0.04, 0.01)).ravel()
         worst = max(worst, float(np.max(np.abs(got - drag_forces(x, w, 1.2, 0.04, 0.01)))))
-    assert worst <= 1e-15  # measured 0 or an ulp
+    assert worst <= 1e-15  # measured 0 (the same operations)
 
 
 class _Probe(LeafSystem):
@@ -194,7 +194,7 @@ def test_continuous_noise_wind_against_diagram():
     """The continuous controller on held noise, in light turbulence, 0.3 s."""
     sc = _scenario("paper_manipulator", duration=0.3, sensors=SENSORS, wind=WIND)
     gaps = _gaps(*_engines(sc))
-    assert gaps["x"] <= 1e-12  # measured 2.3e-15 (wind alone over 1 s: 5.2e-12)
+    assert gaps["x"] <= 2e-14  # measured 2.3e-15 (wind alone over 1 s: 5.2e-12)
 
 
 def test_predictor_refused():

@@ -263,13 +263,6 @@ def test_bad_control_section(control, key):
         load_scenario(data)
 
 
-def test_fused_engine_refuses_control():
-    """The fused engine does not sample: the scenario is refused, naming the section."""
-    data = {**load_scenario(ROBUST_P1).resolved, "engine": "fused", "control": {"rate_hz": 250}}
-    with pytest.raises(ScenarioError, match="control: engine fused"):
-        load_scenario(data)
-
-
 def test_delay_split():
     """d = n h + r: 2 ms at 500 Hz is one whole period (no remainder from rounding),
     13 ms at 100 Hz one period and 3 ms, 2 ms at 250 Hz none and 2 ms."""

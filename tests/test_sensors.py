@@ -133,9 +133,3 @@ def test_bad_sensor_input(sensors, key):
     """Bad input: ScenarioError (exit 2) naming the key."""
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
         load_scenario({"problem": "slung", "duration": 1.0, "sensors": sensors})
-
-
-def test_fused_engine_refuses_sensors():
-    """The fused engine does not model sensor noise: refused naming the section."""
-    with pytest.raises(ScenarioError, match="sensors: engine fused"):
-        load_scenario({"problem": "slung", "duration": 1.0, "engine": "fused", "sensors": {}})

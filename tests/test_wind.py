@@ -244,9 +244,3 @@ def test_bad_wind_input(wind, key):
     """Bad input: ScenarioError (exit 2) naming the key."""
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
         load_scenario({"problem": "slung", "duration": 1.0, "wind": wind})
-
-
-def test_fused_engine_refuses_wind():
-    """The fused engine does not model wind: refused naming the section."""
-    with pytest.raises(ScenarioError, match="wind: engine fused"):
-        load_scenario({"problem": "slung", "duration": 1.0, "engine": "fused", "wind": {}})
