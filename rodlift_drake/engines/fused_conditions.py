@@ -69,7 +69,7 @@ from rodlift_drake.model.functions import (
     vehicle_functions,
 )
 from rodlift_drake.model.gains import GAIN_SIZE
-from rodlift_drake.model.native import compiled
+from rodlift_drake.model.native import NumericFunction, compiled
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.references import REFERENCE_SIZE
 from rodlift_drake.model.robust import ROBUST_SIZE, RobustSpec
@@ -245,6 +245,7 @@ class ConditionedLoop:
         self.sample = self._sample_function() if self.sampled else None
         step = self._segment_function()
         self.chunk = compiled(step.mapaccum("chunk", CHUNK_SEGMENTS), force=True)
+        self.chunk_call = NumericFunction(self.chunk, native=False)  # bound buffers
         self.x_of_z = plant_functions(k.problem)["x_of_z"]
 
     # --- the parts ---------------------------------------------------------------
@@ -676,27 +677,25 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
             pad[0] = block[0, -1]
             pad[4 : 4 + NOISE_PARTS] = IDENTITY_PARTS[:, None]
             block = np.hstack([block, pad])
-        out = np.asarray(loop.chunk(s, block, p)).reshape(loop.size, CHUNK_SEGMENTS)[:, :width]
+        out = loop.chunk_call(s, block, p)[0][:, :width]
         rows = np.nonzero(plan.log[done : done + width] >= 0)[0]
-        if rows.size:
-            zs = out[lay["z"], :][:, rows]
-            x = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
-            idx = plan.log[done + rows]
-            first, reason = guards.first_violation(times[idx], x)
-            keep = min(first + 1, len(rows))
-            logged.append(out[:, rows[:keep]])
-            log_index.extend(idx[:keep].tolist())
+        logged.append(out[:, rows])
+        log_index.extend(plan.log[done + rows].tolist())
         s = out[:, -1]
         done += width
-        if not np.isfinite(s).all() and reason is None:
-            reason = f"the state became non-finite by t = {plan.ends[done - 1]:.6g} s"
+        if not np.isfinite(s).all():  # the guards below find where
+            break
         report(float(plan.ends[done - 1]))
-    wall = time.perf_counter() - start
-    report.done()
     states = np.hstack(logged)
     t_out = times[np.array(log_index)]
     zs = states[lay["z"]]
     x = mapped_numeric(loop.x_of_z, zs.shape[1])(zs, pp)[0].reshape(36, -1)
+    if reason is None:  # the guards on every logged sample, the run cut after the first trip
+        first, reason = guards.first_violation(t_out, x)
+        keep = min(first + 1, len(t_out))
+        states, t_out, x = states[:, :keep], t_out[:keep], x[:, :keep]
+    wall = time.perf_counter() - start
+    report.done()
     xi = states[lay["xi"]] if sc.robust.any else None
     motors = states[lay["motors"]] if loop.nm else None
     held = _held(loop, states, t_out) if loop.sampled else None
