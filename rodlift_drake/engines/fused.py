@@ -23,7 +23,9 @@ are capped at ``STABLE_STEP_FRACTION`` of it, where the Adams formulas stay stab
 vehicle take the code path they always took, to the bit.
 
 Only the paper's reference family (``reference.type`` paper or hover) is fused;
-other references run on the ``diagram`` engine.
+other references run on the ``diagram`` engine. A scenario with flight conditions
+(``control``, ``sensors``, ``wind``) runs the loop of
+``rodlift_drake.engines.fused_conditions`` instead (RK4 between the event times).
 """
 
 from __future__ import annotations

@@ -36,8 +36,10 @@ native function and run with no Python call per step:
 - **Without ``control``**: the continuous controller on the held noisy measurement
   (and the wind's drag), the same right-hand side as the Diagram's blocks.
 
-The segments go through one compiled ``mapaccum`` of ``CHUNK_SEGMENTS`` segments per
-call; the guards check the logged samples after each call. Logs: the plant state at
+The plant is (9b)-(11) with the external forces of ``model.forced``; the controller
+(20), (37), (66). The segments go through one compiled ``mapaccum`` of
+``CHUNK_SEGMENTS`` segments per call (a non-finite state stops the calls); the guards
+then check every logged sample and the run ends at the first that trips. Logs: the plant state at
 the log times (a segment ends at each), xi, the motors, and the commands in force
 (after the updates due at that time, as the Diagram's ``held_commands``).
 """
@@ -500,7 +502,7 @@ def check_supported(sc: Scenario) -> None:
             )
 
 
-def _parameters(sc: Scenario, loop: ConditionedLoop) -> np.ndarray:
+def _parameters(sc: Scenario) -> np.ndarray:
     reference = sc.reference.family_vector()
     if reference is None:
         raise ScenarioError(
@@ -634,7 +636,7 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     kind = _kind(sc, longest)
     plan = subdivide(plan, kind.substeps * substep_length(sc))
     starts = np.concatenate([[0.0], plan.ends[:-1]])
-    p = _parameters(sc, None)
+    p = _parameters(sc)
     loop = conditioned_loop(kind)
     pp = sc.plant_params.vector()
     z0 = state_to_internal(sc.x0, sc.plant_params.l)
