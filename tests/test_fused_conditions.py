@@ -24,9 +24,9 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from helpers import constrained_state
 from rodlift_drake import engines
-from rodlift_drake.engines.fused import _log_times
 from rodlift_drake.engines.fused_conditions import (
     drake_periodic_times,
+    log_times,
     measured_sx,
     noise_parts,
     schedule,
@@ -140,7 +140,7 @@ def test_noise_at_samples_is_drakes():
     sim.AdvanceTo(1.0)
     sim.AdvancePendingEvents()
     times = np.array([t for t, _ in probe.seen])
-    plan = schedule(sc, _log_times(sc.duration, sc.log_period))
+    plan = schedule(sc, log_times(sc.duration, sc.log_period))
     at = plan.ends[plan.sample]
     # (a breakpoint is the latest of the event times within 1e-12 of each other)
     assert times.shape == at.shape and np.max(np.abs(times - at)) <= 1e-12
@@ -161,7 +161,7 @@ def test_wind_and_noise_over_segments_are_the_models():
     ``Wind.velocity`` and the samples of ``SensorNoise.index`` at the segment's
     midpoint (the model's held-sample convention)."""
     sc = _scenario("paper_manipulator", duration=1.0, sensors=SENSORS, wind=WIND)
-    plan = schedule(sc, _log_times(sc.duration, sc.log_period))
+    plan = schedule(sc, log_times(sc.duration, sc.log_period))
     mid = 0.5 * (plan.ends + np.concatenate([[0.0], plan.ends[:-1]]))
     assert np.array_equal(plan.wind, sc.wind.velocity(mid))
     assert np.array_equal(plan.noise, noise_parts(sc.sensors.samples(sc.sensors.index(mid))))
@@ -216,15 +216,19 @@ def test_predictor_refused():
             {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS},
             2e-10,
         ),
+        # measured 4.6e-9 (x), 8.3e-9 (rotor commands): the Diagram's own error at
+        # accuracy 1e-10 (with the Diagram at 1e-12: 3.5e-10; the fused run's own
+        # step error, against steps four times shorter: 4.1e-10)
         (
             "vehicle_manipulator_robust",
             {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS, "wind": WIND},
-            2e-9,
+            2e-8,
         ),
+        # measured 1.1e-11 (x), 1.7e-11 (u)
         (
             "paper_slung",
             {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS, "wind": WIND},
-            1e-9,
+            1e-10,
         ),
         ("vehicle_slung_robust", {"sensors": SENSORS, "wind": WIND}, 1e-9),
     ],

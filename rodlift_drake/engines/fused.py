@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
+from rodlift_drake.engines.grid import log_times as _log_times
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
@@ -259,12 +260,6 @@ def _parameters(sc: Scenario) -> np.ndarray:
     return np.concatenate(
         [[0.0], reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *tail]
     )
-
-
-def _log_times(duration: float, period: float) -> np.ndarray:
-    """Multiples of the log period up to the duration, and the duration itself."""
-    times = period * np.arange(int(np.floor(duration / period * (1 + 1e-12))) + 1)
-    return times if duration - times[-1] <= 1e-9 * duration else np.append(times, duration)
 
 
 def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:

@@ -55,6 +55,7 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
+from rodlift_drake.engines.grid import log_times
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
@@ -626,10 +627,8 @@ def subdivide(plan: Schedule, piece: float) -> Schedule:
 
 def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     """Integrate ``sc`` under its conditions with the fused engine (module doc)."""
-    from rodlift_drake.engines.fused import _log_times
-
     check_supported(sc)
-    times = _log_times(sc.duration, sc.log_period)
+    times = log_times(sc.duration, sc.log_period)
     plan = schedule(sc, times)
     starts = np.concatenate([[0.0], plan.ends[:-1]])
     longest = float(np.max(plan.ends - starts))
