@@ -230,7 +230,9 @@ def test_predictor_refused():
             {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS, "wind": WIND},
             1e-10,
         ),
-        ("vehicle_slung_robust", {"sensors": SENSORS, "wind": WIND}, 1e-9),
+        # measured (0.5 s) 1.3e-8 (x), 4.8e-8 (xi): the Diagram's own error at
+        # accuracy 1e-10 (with the Diagram at 1e-12: 1.4e-10, 2.4e-9)
+        ("vehicle_slung_robust", {"sensors": SENSORS, "wind": WIND}, 2e-7),
     ],
 )
 def test_engines_agree(name, keys, tolerance):

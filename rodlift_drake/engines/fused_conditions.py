@@ -95,6 +95,11 @@ from rodlift_drake.scenario import Scenario
 #: measured error), and of the continuous controller's loop on held noise or wind.
 SAMPLED_SUBSTEP_S = 2e-3
 CONTINUOUS_SUBSTEP_S = 2.5e-4
+#: With robust parts the continuous controller's state xi has fast modes (the
+#: estimator's): its steps are this fraction of ``CONTINUOUS_SUBSTEP_S``
+#: (vehicle_slung_robust under noise, 0.5 s, against the Diagram at accuracy 1e-12: xi
+#: 3.6e-8 away at 0.25 ms, 2.4e-9 at 0.125 ms).
+ROBUST_CONTINUOUS_FRACTION = 0.5
 #: A lagged vehicle's motors under a held command relax at 1 / time_constant_s: the
 #: steps are at most this fraction of it (0.6 ms for the presets' 30 ms; at 2 ms the
 #: motors' RK4 error was 6e-8 N over the first 10 ms of vehicle_manipulator_robust).
@@ -177,6 +182,8 @@ def substep_length(sc: Scenario) -> float:
     ``CONTINUOUS_SUBSTEP_S``; with motor states at most ``MOTOR_SUBSTEP_FRACTION`` of
     the motors' time constant)."""
     step = SAMPLED_SUBSTEP_S if sc.control is not None else CONTINUOUS_SUBSTEP_S
+    if sc.control is None and sc.robust.any:  # the estimator's fast modes
+        step *= ROBUST_CONTINUOUS_FRACTION
     if motor_state_size(vehicle_kind(sc.vehicle)):
         step = min(step, MOTOR_SUBSTEP_FRACTION * sc.vehicle.time_constant_s)
     return step
