@@ -187,8 +187,9 @@ def check_conditions(sc: Scenario, component: str) -> None:
     sensor noise (``sensors``), the delay (``control.delay_s``), the first-order hold
     (``control.hold``) or the predictor (``control.predict``), and with robust parts
     its doStep integrates xi by RK4, not the flight computer's step of
-    ``rodlift_drake.model.sampling.xi_update_function``. The plant FMU has no
-    external forces: it refuses ``wind``. What a component does not see (the wind for
+    ``rodlift_drake.model.sampling.xi_update_function``. The plant FMU takes a
+    mean wind's drag (parameters ``wind.*``), not the turbulence, and not with a
+    vehicle. What a component does not see (the wind for
     the controller; the sensors and the sampling for the plant) is not refused."""
     control = sc.control
     if component == "controller":
@@ -222,10 +223,16 @@ def check_conditions(sc: Scenario, component: str) -> None:
                     "controller; export without the control section or without robust parts"
                 )
     elif sc.wind is not None:
-        raise ScenarioError(
-            "wind: the plant FMU has no external forces (the wind's drag); remove the "
-            "section to export, or run the scenario on the diagram or fused engine"
-        )
+        if sc.wind.turbulent:
+            raise ScenarioError(
+                f"wind.turbulence = {sc.wind.turbulence}: the plant FMU takes the mean wind "
+                "(parameters wind.*), not the turbulence; set turbulence: none to export"
+            )
+        if sc.vehicle is not None:
+            raise ScenarioError(
+                "wind: the plant FMU with a vehicle has no external forces; remove the "
+                "wind or the vehicle section to export"
+            )
 
 
 def controller_step(sc: Scenario) -> float:
@@ -328,8 +335,9 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
         )
     else:
         u0 = np.zeros(problem_of(problem).input_size)
-    layout = plant_layout(problem, z0, u0, sc.plant_params.vector(), max_step, vehicle)
-    rows = codegen.plant_dependencies(problem, vehicle)
+    wind = sc.wind
+    layout = plant_layout(problem, z0, u0, sc.plant_params.vector(), max_step, vehicle, wind)
+    rows = codegen.plant_dependencies(problem, vehicle, wind is not None)
     by_role = {r: layout.names(r) for r in ("output", "input", "state", "derivative")}
     params = [v.name for v in layout.variables if v.role == "parameter"]
     params = [p for p in params if p != "integrator.max_step"]  # the constants (and vehicle.*)
@@ -344,17 +352,24 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
         else f"; vehicle {vehicle.kind}: driven by rotor_command_1..4 through the rotor limits"
         + (" and the motors' first-order lag (states motor.thrust_*)" if vehicle.lagged else "")
     )
+    wind_text = (
+        ""
+        if wind is None
+        else "; wind: the drag -1/2 rho C_d A |v_rel| v_rel of the mean wind (parameters "
+        "wind.*) on the UAV and the rod, at their centres of mass (no turbulence)"
+    )
     desc = (
         f"rodlift plant, problem '{problem}': UAV + rod on a ball joint (Pereira & "
         "Dimarogonas (9b)-(11), (6a)) on the internal state z = (p, q_r, q_R, v, omega, Omega)"
-        f"{vehicle_text}; Co-Simulation: RK4, zero-order-hold input; scenario {sc.name}"
+        f"{vehicle_text}{wind_text}; Co-Simulation: RK4, zero-order-hold input; scenario "
+        f"{sc.name}"
     )
     return FmuSpec(
         "plant",
         sc,
         layout,
         f"rodlift_plant_{problem}",
-        codegen.model_functions("plant", problem, vehicle=vehicle),
+        codegen.model_functions("plant", problem, vehicle=vehicle, wind=wind is not None),
         {
             "outputs": {k: known[k] for k in by_role["output"]},
             "derivatives": {k: known[k] for k in by_role["derivative"]},
@@ -395,6 +410,7 @@ def _tag(spec: FmuSpec) -> str:
         "cascade": spec.scenario.cascade,
         **({"robust": robust_tag(spec.scenario.robust)} if spec.scenario.robust.any else {}),
         **({"vehicle": v.tag()} if (v := vehicle_layout(spec.scenario)) is not None else {}),
+        **({"wind": True} if spec.component == "plant" and spec.scenario.wind else {}),
         "version": VERSION,
         "casadi": ca.__version__,
     }

@@ -171,15 +171,65 @@ def plant_outputs_function(problem: str) -> ca.Function:
     )
 
 
+#: The plant FMU's wind parameters after the constants: the mean wind (3, m/s), the
+#: air density, and C_d A of the UAV and of the rod.
+WIND_PARAMETERS = ("mean_x", "mean_y", "mean_z", "air_density", "drag_uav_m2", "drag_rod_m2")
+
+
+def wind_plant_functions(problem: str) -> dict[str, ca.Function]:
+    """zdot, x_of_z, tension and (x, T, z') of the plant with the drag of a mean wind
+    on both bodies (``rodlift_drake.model.forced``): params = (the constants, then
+    ``WIND_PARAMETERS``)."""
+    from rodlift_drake.model.forced import drag_function, forced_plant_functions
+    from rodlift_drake.params import PARAM_SIZE
+
+    fns, forced = plant_functions(problem), forced_plant_functions(problem)
+    z, u, _ = fns["zdot"].sx_in()
+    pv = ca.SX.sym("params", PARAM_SIZE + len(WIND_PARAMETERS))
+    pc, w = pv[:PARAM_SIZE], pv[PARAM_SIZE:]
+    xs = ca.SX.sym("x", 36)
+
+    def drag(x):
+        return drag_function()(x, w[0:3], w[3], w[4], w[5])
+
+    x = fns["x_of_z"](z, pc)
+    zdot = forced["zdot"](z, u, drag(x), pc)
+    tension = forced["T"](xs, u, drag(xs), pc)
+    names = ["z", "u", "params"]
+    return {
+        "zdot": ca.Function("zdot_wind", [z, u, pv], [zdot], names, ["zdot"], OPTIONS),
+        "x_of_z": ca.Function("x_of_z_wind", [z, pv], [x], ["z", "params"], ["x"], OPTIONS),
+        "tension": ca.Function(
+            "T_wind", [xs, u, pv], [tension], ["x", "u", "params"], ["T"], OPTIONS
+        ),
+        "outputs": ca.Function(
+            "plant_outputs_wind",
+            [z, u, pv],
+            [x, forced["T"](x, u, drag(x), pc), zdot],
+            names,
+            ["x", "T", "zdot"],
+            OPTIONS,
+        ),
+    }
+
+
 def plant_model_functions(
-    problem: str, vehicle: VehicleLayout | None = None
+    problem: str, vehicle: VehicleLayout | None = None, wind: bool = False
 ) -> dict[str, ca.Function]:
     """The plant's generated functions: zdot, x_of_z, tension, and the forward/reverse
     products of (x, T, z') w.r.t. (z, u, params); with a ``vehicle``
     (``rodlift_fmu.vehicle.plant_model_functions``) those of the plant behind the
     rotors: the state s = (z, motors), the input the rotor commands (and the joint
     torque), the parameters the constants and the vehicle's, and T the internal force
-    followed by the rotors' thrusts."""
+    followed by the rotors' thrusts. With ``wind`` those of ``wind_plant_functions``."""
+    if wind:
+        fns = wind_plant_functions(problem)
+        outputs = fns.pop("outputs")
+        return {
+            **fns,
+            "plant_fwd": forward_function(outputs, "plant_fwd", [0, 1, 2]),
+            "plant_adj": reverse_function(outputs, "plant_adj", [0, 1, 2]),
+        }
     if vehicle is not None:
         fns = vehicle_plant_functions(problem, vehicle)
         outputs = fns.pop("outputs")
@@ -206,11 +256,12 @@ def model_functions(
     cascade: bool = True,
     robust: RobustSpec = OFF,
     vehicle: VehicleLayout | None = None,
+    wind: bool = False,
 ) -> dict[str, ca.Function]:
     """The CasADi functions an FMU of ``component`` compiles, by their short names."""
     if component == "controller":
         return controller_functions(problem, laws or {}, cascade, robust, vehicle)
-    return plant_model_functions(problem, vehicle)
+    return plant_model_functions(problem, vehicle, wind)
 
 
 def is_derivative(short: str) -> bool:
@@ -296,16 +347,17 @@ def controller_dependencies(
 
 
 def plant_dependencies(
-    problem: str, vehicle: VehicleLayout | None = None
+    problem: str, vehicle: VehicleLayout | None = None, wind: bool = False
 ) -> dict[str, list[set[int]]]:
     """Rows: x (36), T (3), z' (20); for each, the entries of z, u and params (with a
     ``vehicle``: x, T, rotor_thrust (4), s' (20 + motors) on s, the commands and the
     constants with the vehicle's parameters)."""
-    fn = (
-        plant_outputs_function(problem)
-        if vehicle is None
-        else vehicle_plant_outputs_function(problem, vehicle)
-    )
+    if wind:
+        fn = wind_plant_functions(problem)["outputs"]
+    elif vehicle is None:
+        fn = plant_outputs_function(problem)
+    else:
+        fn = vehicle_plant_outputs_function(problem, vehicle)
     z, u, pv = fn.sx_in()
     out = ca.vertcat(*fn.call([z, u, pv]))
     return {

@@ -73,6 +73,8 @@ UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
     "1/s4": {"s": -4},
     "1/s5": {"s": -5},
     "N/s": {"kg": 1, "m": 1, "s": -3},
+    "kg/m3": {"kg": 1, "m": -3},
+    "m2": {"m": 2},
 }
 
 XYZ = ("x", "y", "z")
@@ -279,6 +281,34 @@ def _vehicle_parameters(lay: Layout, vehicle, variability: str, whose: str) -> N
             ),
             "RL_VR_VEHICLE" if i == 0 else None,
         )
+
+
+def _wind_parameters(lay: Layout, wind) -> None:
+    """The mean wind and the drag's constants (a ``rodlift_drake.model.wind.Wind``), in
+    ``rodlift_fmu.codegen.WIND_PARAMETERS``' order."""
+    rows = [
+        *(
+            (f"wind.mean_{c}", f"mean wind velocity, inertial {c}", v, "m/s", "finite")
+            for c, v in zip(XYZ, wind.mean, strict=True)
+        ),
+        ("wind.air_density", "air density rho of the drag", wind.air_density, "kg/m3", "positive"),
+        (
+            "wind.drag_uav_m2",
+            "C_d A of the UAV: its drag -1/2 rho C_d A |V - wind| (V - wind)",
+            wind.drag_uav_m2,
+            "m2",
+            "nonneg",
+        ),
+        (
+            "wind.drag_rod_m2",
+            "C_d A of the rod: its drag -1/2 rho C_d A |v - wind| (v - wind)",
+            wind.drag_rod_m2,
+            "m2",
+            "nonneg",
+        ),
+    ]
+    for name, desc, value, unit, check in rows:
+        lay.add(Variable(name, "parameter", desc, float(value), unit, "fixed", check))
 
 
 def _controller_vehicle_outputs(lay: Layout, vehicle) -> None:
@@ -641,6 +671,7 @@ def plant_layout(
     plant_params: np.ndarray,
     max_step: float,
     vehicle=None,
+    wind=None,
 ) -> Layout:
     """Outputs x (36) then T (3); inputs u; states z (20) and their derivatives;
     parameters: the constants and integrator.max_step (Co-Simulation).
@@ -767,6 +798,8 @@ def plant_layout(
     if vehicle is not None:  # right after the constants: the model takes both as one run
         _vehicle_parameters(lay, vehicle, "fixed", "the rotors and motors")
         lay.offsets["RL_VEHICLE"] = 1
+    if wind is not None:  # the same: the model takes the constants and the wind as one
+        _wind_parameters(lay, wind)
     lay.add(
         Variable(
             "integrator.max_step",

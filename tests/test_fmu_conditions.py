@@ -1,6 +1,7 @@
 """The FMUs under a scenario's flight conditions: the controller FMU of a sampled
-controller (``control``) steps at the controller period by default and says so; what
-the FMUs do not model is refused naming the key.
+controller (``control``) steps at the controller period by default and says so; the
+plant FMU takes a mean wind's drag; what the FMUs do not model is refused naming the
+key.
 
 Independent route: the Diagram engine's sampled-data loop (SampledController at
 250 Hz without delay, Drake's RK5), against the plant and controller FMUs
@@ -56,7 +57,13 @@ def _scenario(name: str = "paper_manipulator_nominal", **keys):
             "control.predict",
         ),
         ("controller", "paper_manipulator_robust", {"control": {"rate_hz": 250}}, "control:"),
-        ("plant", "paper_manipulator_nominal", {"wind": WIND}, "wind"),
+        (
+            "plant",
+            "paper_manipulator_nominal",
+            {"wind": {**WIND, "turbulence": "light"}},
+            "wind.turbulence",
+        ),
+        ("plant", "vehicle_manipulator_robust", {"wind": WIND}, "wind:"),
     ],
 )
 def test_refused(component, name, keys, named, tmp_path):
@@ -69,7 +76,7 @@ def test_refused(component, name, keys, named, tmp_path):
 
 def test_what_a_component_does_not_see_is_not_refused():
     """The controller does not see the wind, the plant neither the sensors nor the
-    sampling: their specs build (the plant's default step is not the controller's)."""
+    sampling: their specs build (the controller's default step is the period)."""
     sc = _scenario(wind=WIND, control={"rate_hz": 250})
     assert "250 Hz" in controller_spec(sc).description
     assert controller_step(_scenario()) == 1e-3  # the default without control
@@ -98,4 +105,30 @@ def test_sampled_controller_fmu_in_fmpy_against_diagram(tmp_path):
     assert common.sum() == len(result.times)
     gap = float(np.max(np.abs(result.x - drake.logs["x"][:, common])))
     print(f"max |x_fmpy - x_diagram| = {gap:.3g}")
+    assert gap <= 1e-11  # measured 1.3e-12
+
+
+@pytest.mark.slow
+def test_plant_fmu_with_mean_wind_in_fmpy_against_diagram(tmp_path):
+    """The plant FMU with a 3 m/s mean wind's drag (parameters wind.*) and the 250 Hz
+    controller FMU in fmpy against the Diagram's sampled loop in the same wind, 1 s."""
+    require_tool("fmpy", "the fmpy master", module=True)
+    from rodlift_fmu import cosim
+
+    sc = _scenario(duration=1.0, control={"rate_hz": 250}, wind=WIND)
+    ctrl = export_fmu(sc, tmp_path / "controller.fmu", "controller")
+    plant = export_fmu(sc, tmp_path / "plant.fmu", "plant")
+    with zipfile.ZipFile(plant) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    names = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    assert float(names["wind.mean_x"].find("Real").get("start")) == 3.0
+    assert "mean wind" in root.get("description")
+    result = cosim.cosimulate(plant, ctrl, "fmpy", 1.0, 0.004, 5)
+    drake = simulate(sc, engine="diagram")
+    common = np.isin(np.round(drake.times, 9), np.round(result.times, 9))
+    gap = float(np.max(np.abs(result.x - drake.logs["x"][:, common])))
+    still = simulate(sc.replace(wind=None), engine="diagram")
+    effect = float(np.max(np.abs(still.logs["x"] - drake.logs["x"])))
+    print(f"max |x_fmpy - x_diagram| = {gap:.3g}; the wind's effect {effect:.3g}")
+    assert effect > 1e-3  # the drag matters over the second
     assert gap <= 1e-11  # measured 1.3e-12
