@@ -179,8 +179,9 @@ def add_parsers(subparsers, parents) -> None:
     p.add_argument(
         "--step",
         type=_positive,
-        default=DEFAULT_STEP,
-        help="communication step of the default experiment in s",
+        default=None,
+        help="communication step of the default experiment in s (default: the controller "
+        f"period 1/control.rate_hz with a control section, else {DEFAULT_STEP:g})",
     )
     p.set_defaults(run=_export_ssp)
     p = subparsers.add_parser(

@@ -28,6 +28,7 @@ from rodlift_fmu.build import (
     build_fmu,
     check_fmi_version,
     controller_spec,
+    controller_step,
     plant_spec,
     write_zip,
 )
@@ -145,20 +146,24 @@ def export_ssp(
     *,
     fmi_version: int = 2,
     fmi3_arrays: bool = True,
-    step: float = DEFAULT_STEP,
+    step: float | None = None,
     plant_max_step: float = DEFAULT_PLANT_MAX_STEP,
     cc: str | None = None,
     opt: str = "-O2",
 ) -> Path:
     """Build both FMUs of ``scenario`` (FMI ``fmi_version``) and write the ``.ssp`` to
     ``out``, whole or not at all. ``out`` is checked and the reference must pass
-    ``Scenario.check_feasibility`` before any work."""
+    ``Scenario.check_feasibility`` before any work. ``step``: the communication step
+    of the default experiment; by default the controller period with a ``control``
+    section (``rodlift_fmu.build.controller_step``), else ``DEFAULT_STEP``."""
     fmi_version = check_fmi_version(fmi_version)
-    if not (step > 0):
+    if step is not None and not (step > 0):
         raise InvalidInput(f"step must be > 0, got {step!r}")
     out = check_output_file(out, SSP_SUFFIXES)
     sc = load_scenario(scenario)
     sc.check_feasibility()
+    if step is None:
+        step = controller_step(sc)
     with tempfile.TemporaryDirectory(prefix="rodlift_ssp_") as tmp:
         res = Path(tmp)
         specs = {"controller": controller_spec(sc), "plant": plant_spec(sc, plant_max_step)}

@@ -24,6 +24,7 @@ from rodlift_drake.errors import ScenarioError
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_fmu.build import controller_spec, controller_step, export_fmu
+from rodlift_fmu.ssp import export_ssp
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SENSORS = {"seed": 1, "position_m": 0.001}
@@ -86,8 +87,8 @@ def test_what_a_component_does_not_see_is_not_refused():
 @pytest.mark.slow
 def test_sampled_controller_fmu_in_fmpy_against_diagram(tmp_path):
     """The controller FMU of a 250 Hz controller: its DefaultExperiment stepSize is
-    the period and its description says so; plant + controller in fmpy at that step
-    against the Diagram's sampled loop over 1 s."""
+    the period and its description says so (the SSP's default step too); plant +
+    controller in fmpy at that step against the Diagram's sampled loop over 1 s."""
     require_tool("fmpy", "the fmpy master", module=True)
     from rodlift_fmu import cosim
 
@@ -99,6 +100,10 @@ def test_sampled_controller_fmu_in_fmpy_against_diagram(tmp_path):
     step = float(root.find("DefaultExperiment").get("stepSize"))
     assert step == 0.004
     assert "Co-Simulation step defaults to the controller period 0.004 s" in root.get("description")
+    ssp = export_ssp(sc, tmp_path / "loop.ssp")  # its default experiment: the same step
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    assert cosim.ssp_experiment(tmp_path / "ssp")[1] == 0.004
     result = cosim.cosimulate(plant, ctrl, "fmpy", 1.0, step, 5)  # x every 20 ms
     drake = simulate(sc, engine="diagram")
     common = np.isin(np.round(drake.times, 9), np.round(result.times, 9))
