@@ -283,6 +283,23 @@ class TrajectoryReference(Reference):
         }
 
 
+def _one_sided_jets(
+    reference: TrajectoryReference, problem: str, tb: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The jet's limits at ``tb`` from the left and from the right: the jets 1e-7 s
+    either side carried to ``tb`` along their own next derivative (first-order
+    Taylor), so that a smooth curve's slope there is not read as a jump; what is left
+    is eps^2/2 times the derivative after next, ~1e-14 relative."""
+    eps = 1e-7 * max(1.0, abs(tb))
+    out = []
+    for side in (-1.0, 1.0):
+        t = tb + side * eps
+        out.append(
+            reference.jet_vector(problem, t) - side * eps * reference.jet_rate_vector(problem, t)
+        )
+    return out[0], out[1]
+
+
 def check_reference(
     problem: str,
     reference: Reference,
@@ -294,7 +311,8 @@ def check_reference(
     """Reject ``reference`` before a run of ``duration`` seconds.
 
     Smoothness: the jet up to the problem's order must be continuous at every
-    break of a piecewise trajectory (relative jump above 1e-6). Feasibility, on a
+    break of a piecewise trajectory (its one-sided limits, ``_one_sided_jets``, may
+    differ by at most 1e-5 relative). Feasibility, on a
     grid of step ``dt``: (32b) |p_cm*'' + g e3| (problem 1), (62b) |p*'' + g e3|
     and (62c) |U_3d^cl(y*_+, v*_+)| / (gamma l M) (problem 2) must stay above
     ``min_relative`` times their hover values (g, and g (m+M)/(gamma l M))."""
@@ -310,9 +328,7 @@ def check_reference(
         for tb in reference.break_times():
             if tb > duration:
                 break
-            eps = 1e-7 * max(1.0, abs(tb))
-            left = reference.jet_vector(problem, tb - eps)
-            right = reference.jet_vector(problem, tb + eps)
+            left, right = _one_sided_jets(reference, problem, tb)
             jump = np.abs(left - right).max() / max(1.0, np.abs(left).max())
             if not jump < 1e-5:
                 raise TrajectoryError(

@@ -339,14 +339,6 @@ class WaypointReference(TrajectoryReference):
             parts.append(np.asarray(self._unit_maps[key](d.T)).T)
         return np.hstack(parts).T
 
-    def break_times(self) -> list[float]:
-        """None: the curves are C^K at their points by construction (each point's
-        derivatives 0..K are shared by its two intervals, and are exactly zero at rest
-        ends, where the holds join). ``check_reference`` samples a break 1e-7 s either
-        side, which would take the next derivative's slope there (10^2 to 10^3 m/s^7
-        for problem 2's degree-13 intervals of a few seconds) for a jump."""
-        return []
-
     def time_scale(self) -> float:
         """The shortest interval between two points."""
         return float(np.min(np.diff(self.position.times)))

@@ -170,3 +170,53 @@ def test_62c_violation_is_reported():
     with pytest.raises(ValueError, match=r"infeasible reference: \(62c\)"):
         check_reference("slung", bad, p.vector(), 1.0)
     check_reference("slung", TrajectoryReference(VerticalCircle(0.5 / K, 15.0)), p.vector(), 1.0)
+
+
+class _SixthPowerAt:
+    """x(t) = c (t - tb)_+^6 + sin(w t) on every axis, with its derivatives by hand:
+    C^5 at tb, its sixth derivative jumps by 720 c there."""
+
+    def __init__(self, tb: float, c: float, w: float):
+        self.tb, self.c, self.w = tb, c, w
+
+    def jet(self, t: float, order: int) -> np.ndarray:
+        s = max(t - self.tb, 0.0)
+        out = []
+        for k in range(order + 1):
+            power = self.c * np.prod(range(7 - k, 7)) * s ** (6 - k) if k <= 6 else 0.0
+            if k == 6 and t < self.tb:
+                power = 0.0
+            out.append(power + self.w**k * np.sin(self.w * t + k * np.pi / 2))
+        return np.tile(np.array(out)[:, None], (1, 3))
+
+    def get_segment_times(self) -> list[float]:
+        return [0.0, self.tb, 20.0]
+
+    def start_time(self) -> float:
+        return 0.0
+
+    def end_time(self) -> float:
+        return 20.0
+
+
+def test_a_sixth_derivative_jump_is_rejected_by_problem_2_only():
+    """Independent route: derivatives by hand. (t - tb)_+^6 is C^5 and not C^6 at tb,
+    so problem 2 (C^6 needed) rejects it at tb; problem 1 (C^4) accepts it, and so
+    does problem 2 without the power (c = 0)."""
+    axis = PiecewisePolynomial(np.array([[0.0], [0.0], [1.0]]))
+    with pytest.raises(ValueError, match=r"not smooth enough.*jump at t = 4.5 s"):
+        check_reference(
+            "slung",
+            TrajectoryReference(_SixthPowerAt(4.5, 1e-3, 1.5)),
+            paper("slung").vector(),
+            8.0,
+        )
+    check_reference(
+        "manipulator",
+        TrajectoryReference(_SixthPowerAt(4.5, 1e-3, 1.5), axis),
+        paper("manipulator").vector(),
+        8.0,
+    )
+    check_reference(
+        "slung", TrajectoryReference(_SixthPowerAt(4.5, 0.0, 1.5)), paper("slung").vector(), 8.0
+    )

@@ -488,6 +488,9 @@ def test_the_shipped_examples_check(name):
     vehicle's demand) on the shipped file, and its points read back."""
     sc = load_scenario(f"diagrams/{name}.yaml")
     assert isinstance(sc.reference, WaypointReference)
+    # the points are the breaks the smoothness check examines (the rest ends' joins too)
+    times = [pt["t"] for pt in sc.resolved["reference"]["points"]]
+    assert sc.reference.break_times() == times
     sc.check_feasibility()
     for pt in sc.resolved["reference"]["points"]:
         np.testing.assert_allclose(sc.reference.jets(pt["t"], 0)[0][0], pt["p"], rtol=0, atol=1e-15)
