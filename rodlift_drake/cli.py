@@ -88,6 +88,14 @@ def _check(args: argparse.Namespace) -> int:
             f"{args.scenario}: a valid {scenario.problem} scenario of {scenario.duration:g} s; "
             "its reference is smooth and feasible"
         )
+        fit = scenario.reference.describe()
+        if "fit_residual_m" in fit:
+            angle = f", {fit['fit_residual_deg']:.3g} deg" if "fit_residual_deg" in fit else ""
+            print(
+                f"  fitted to {fit['samples']} samples of {fit['file']}: worst residual "
+                f"{fit['fit_residual_m']:.3g} m{angle} (degree {fit['degree']}, knots "
+                f"{fit['knot_spacing_s']:.3g} s apart)"
+            )
     return 0
 
 

@@ -225,6 +225,7 @@ class TrajectoryReference(Reference):
         self.start_time = max(starts, default=-math.inf)
         self.end_time = min(ends, default=math.inf)
         self._normalise: dict[int, ca.Function] = {}
+        self._unit_maps: dict[tuple[int, int], ca.Function] = {}
 
     @staticmethod
     def _jet_of(traj: Any, t: float, order: int) -> np.ndarray:
@@ -257,6 +258,27 @@ class TrajectoryReference(Reference):
             self._normalise[order] = ca.Function("unit_jet", [sym], [unit_jet(sym, order)])
         r_jet = np.asarray(self._normalise[order](d_jet.reshape(-1))).reshape(order + 1, 3)
         return p_jet, r_jet
+
+    def jet_matrix(self, problem: str, times: np.ndarray) -> np.ndarray:
+        """The jets at many times, one column each; curves with a batched
+        ``jets(times, order)`` (waypoint and B-spline curves) are evaluated together
+        and the axis normalised by one mapped call."""
+        prob = problem_of(problem)
+        curves = [self.position] + ([self.axis] if prob.has_axis_reference else [])
+        if not all(c is not None and hasattr(c, "jets") for c in curves):
+            return super().jet_matrix(problem, times)  # the base's errors and loop
+        times = np.asarray(times, dtype=float).reshape(-1)
+        order = prob.jet_order
+        parts = [self.position.jets(times, order).reshape(times.size, -1)]
+        if prob.has_axis_reference:
+            d = self.axis.jets(times, order).reshape(times.size, -1)
+            key = (order, times.size)
+            if key not in self._unit_maps:
+                sym = ca.SX.sym("d", 3 * (order + 1))
+                fn = ca.Function("unit_jet", [sym], [unit_jet(sym, order)])
+                self._unit_maps = {key: fn.map(times.size)}  # the last size only
+            parts.append(np.asarray(self._unit_maps[key](d.T)).T)
+        return np.hstack(parts).T
 
     def break_times(self) -> list[float]:
         """Interior times where a piecewise trajectory may lose smoothness."""

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from rodlift_drake.bsplines import bspline_reference, samples_reference
 from rodlift_drake.demand import check_demand
 from rodlift_drake.errors import ParameterError, RodliftError, ScenarioError
 from rodlift_drake.model.embedding import hover_state, state_to_internal
@@ -226,6 +227,10 @@ def _params(section: str, values: dict[str, Any]) -> Params:
 def _reference(data: dict[str, Any], problem: str) -> Reference:
     if data["type"] == "waypoints":  # its errors name reference.points.<i>.<key>
         return waypoint_reference(problem, data["points"], data["ends"], where="reference")
+    if data["type"] == "bspline":
+        return bspline_reference(problem, data)
+    if data["type"] == "samples":  # the path is absolute by now (anchor_reference_file)
+        return samples_reference(problem, data, Path.cwd())
     args = {k: v for k, v in data.items() if k != "type"}
     try:
         if data["type"] == "hover":
@@ -373,6 +378,16 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
     return RobustSpec(integral["enabled"], estimation["enabled"]), gains
 
 
+def anchor_reference_file(data: dict[str, Any], folder: Path) -> None:
+    """Make a ``samples`` reference's relative ``file`` absolute, from ``folder`` (the
+    folder of the file that names it), so that the resolved scenario written anywhere
+    (a run's outputs, a campaign's cases) still finds it."""
+    ref = data.get("reference")
+    if isinstance(ref, dict) and ref.get("type") == "samples" and isinstance(ref.get("file"), str):
+        path = Path(ref["file"])
+        ref["file"] = str((path if path.is_absolute() else folder / path).resolve())
+
+
 def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
     if isinstance(scenario, (str, Path)):
         path = Path(scenario)
@@ -381,6 +396,7 @@ def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
         data = load_yaml(path)
         if not isinstance(data, dict):
             raise ScenarioError(f"{path}: expected a mapping of keys, got {type(data).__name__}")
+        anchor_reference_file(data, path.parent)
         return data, path.stem
     if not isinstance(scenario, dict):
         raise ScenarioError(
@@ -392,6 +408,7 @@ def _read(scenario: str | Path | dict[str, Any]) -> tuple[dict[str, Any], str]:
         data["reference"] = (
             reference if isinstance(reference, Reference) else copy.deepcopy(reference)
         )
+    anchor_reference_file(data, Path.cwd())
     return data, "scenario"
 
 
@@ -450,4 +467,4 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     )
 
 
-__all__ = ["Scenario", "load_scenario"]
+__all__ = ["Scenario", "anchor_reference_file", "load_scenario"]

@@ -100,6 +100,15 @@ _WAYPOINT = Section(
     "a point of the reference",
 )
 
+#: One control point of a ``bspline`` reference.
+_CONTROL_POINT = Section(
+    {
+        "p": Field("vector", None, "the control point of p*", "m", size=3, required=True),
+        "r": Field("vector", None, "problem 1: the control point of the axis curve d", size=3),
+    },
+    "a control point of the reference's B-splines",
+)
+
 _PARAM_DOC = {
     "m": "rod mass",
     "M": "UAV mass",
@@ -319,6 +328,70 @@ SCHEMA = Section(
                     "minimum-snap splines through the points: "
                     "p* and the axis curve d (r* = d/|d|) are C^4 (problem 2: p* C^6) and "
                     "minimise the integrated squared snap",
+                ),
+                "bspline": Section(
+                    {
+                        "order": Field(
+                            "integer",
+                            None,
+                            "Drake's order of the basis, degree + 1 (problem 1 needs 6 or "
+                            "more, problem 2 8 or more, for C^4 and C^6 at simple knots)",
+                            required=True,
+                            minimum=1,
+                        ),
+                        "knots": Field(
+                            "vector",
+                            None,
+                            "the knot vector, non-decreasing, len(control_points) + order long "
+                            "(or give span)",
+                            "s",
+                        ),
+                        "span": Field(
+                            "vector",
+                            None,
+                            "[t0, t1]: Drake's clamped uniform knots over it, instead of knots",
+                            "s",
+                            size=2,
+                        ),
+                        "control_points": Field(
+                            "records",
+                            None,
+                            "one per basis function: `p` (m) of p*, `r` problem 1 only and "
+                            "required: of the axis curve d (r* = d/|d|)",
+                            required=True,
+                            item=_CONTROL_POINT,
+                        ),
+                    },
+                    "p* and (problem 1) the axis curve d as Drake BsplineTrajectory curves; the "
+                    "run must lie within their span",
+                ),
+                "samples": Section(
+                    {
+                        "file": Field(
+                            "string",
+                            None,
+                            "CSV with a header row and columns t, p_x, p_y, p_z (problem 1 "
+                            "also r_x, r_y, r_z), times strictly increasing; a relative path "
+                            "is taken from the scenario file's folder",
+                            required=True,
+                        ),
+                        "knot_spacing_s": Field(
+                            "number",
+                            0.5,
+                            "spacing of the fitted spline's knots: larger follows less noise",
+                            "s",
+                            above=0.0,
+                        ),
+                        "tolerance_m": Field(
+                            "number",
+                            0.01,
+                            "a fit farther than this from any sample's p is refused",
+                            "m",
+                            above=0.0,
+                        ),
+                    },
+                    "a least-squares B-spline of degree K + 2 (C^(K+1)) through timed samples; "
+                    "the run must lie within their times",
                 ),
             },
             "paper",

@@ -60,8 +60,9 @@ Default = Any | Callable[[dict[str, Any], dict[str, Any]], Any]
 @dataclass(frozen=True)
 class Field:
     """One key: ``kind`` is "number", "integer", "boolean", "string", "choice",
-    "vector" (``size`` numbers) or "records" (a list of mappings, each validated
-    against ``item``; the entries' paths are ``key.0``, ``key.1``, ...)."""
+    "vector" (``size`` numbers; ``size=None``: one or more) or "records" (a list of
+    mappings, each validated against ``item``; the entries' paths are ``key.0``,
+    ``key.1``, ...)."""
 
     kind: str
     default: Default = None
@@ -82,7 +83,7 @@ class Field:
         if self.kind == "records":
             return "list of mappings with keys " + ", ".join(f"`{k}`" for k in self.item.keys)
         if self.kind == "vector":
-            return f"list of {self.size} numbers"
+            return f"list of {self.size} numbers" if self.size else "list of numbers"
         if self.kind == "choice":
             return "one of " + ", ".join(f"`{c}`" for c in self.choices)
         return self.kind
@@ -209,9 +210,11 @@ def check_field(path: str, value: Any, spec: Field) -> Any:
     if spec.kind == "vector":
         if not isinstance(value, (list, tuple)):
             raise ScenarioError(
-                f"{path}: expected a list of {spec.size} numbers, got {_type_name(value)} {value!r}"
+                f"{path}: expected a {spec.type_doc()}, got {_type_name(value)} {value!r}"
             )
-        if len(value) != spec.size:
+        if spec.size is None and not value:
+            raise ScenarioError(f"{path}: expected a list of numbers, got an empty list")
+        if spec.size is not None and len(value) != spec.size:
             raise ScenarioError(
                 f"{path}: expected {spec.size} numbers, got {len(value)} ({value!r})"
             )

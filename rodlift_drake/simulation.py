@@ -182,9 +182,16 @@ def _summary(
         "robust": {"integral": sc.robust.integral, "estimation": sc.robust.estimation},
         **_vehicle_summary(sc, logs),
         **_conditions_summary(sc),
+        **_fit_summary(sc),
         **raw.stats,
         "aborted": raw.aborted,
     }
+
+
+def _fit_summary(sc: Scenario) -> dict[str, Any]:
+    """A reference fitted to samples: the file, its digest and the fit's residual."""
+    info = sc.reference.describe()
+    return {"reference_fit": info} if "fit_residual_m" in info else {}
 
 
 def _vehicle_summary(sc: Scenario, logs: dict[str, np.ndarray]) -> dict[str, float]:

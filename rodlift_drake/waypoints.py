@@ -53,13 +53,11 @@ from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import scipy.linalg
 
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.model.problems import problem_of
-from rodlift_drake.model.references import unit_jet
 from rodlift_drake.reference import TrajectoryReference
 
 ENDS = ("rest", "free")
@@ -319,25 +317,6 @@ class WaypointReference(TrajectoryReference):
     def __init__(self, position: MinimumSnapSpline, axis: MinimumSnapSpline | None, info: dict):
         super().__init__(position, axis)
         self._info = info
-        self._unit_maps: dict[tuple[int, int], ca.Function] = {}
-
-    def jet_matrix(self, problem: str, times: np.ndarray) -> np.ndarray:
-        """The jets at many times at once (the curves evaluated together, the axis
-        normalised by one mapped call)."""
-        times = np.asarray(times, dtype=float).reshape(-1)
-        order = problem_of(problem).jet_order
-        parts = [self.position.jets(times, order).reshape(times.size, -1)]
-        if problem_of(problem).has_axis_reference:
-            if self.axis is None:
-                return super().jet_matrix(problem, times)  # the base's error
-            d = self.axis.jets(times, order).reshape(times.size, -1)
-            key = (order, times.size)
-            if key not in self._unit_maps:
-                sym = ca.SX.sym("d", 3 * (order + 1))
-                fn = ca.Function("unit_jet", [sym], [unit_jet(sym, order)])
-                self._unit_maps = {key: fn.map(times.size)}  # the last size only
-            parts.append(np.asarray(self._unit_maps[key](d.T)).T)
-        return np.hstack(parts).T
 
     def time_scale(self) -> float:
         """The shortest interval between two points."""
@@ -431,14 +410,15 @@ def waypoint_reference(
             axis = MinimumSnapSpline(times, rs, order, ends)
         except ValueError as exc:
             raise ScenarioError(f"{at} (the axes r): {exc}") from exc
-        _check_axis_norm(axis, at)
+        check_axis_norm(axis, axis.times, at)
     info = {"type": "waypoints", "points": len(times), "ends": ends, "order": order}
     return WaypointReference(position, axis, info)
 
 
-def _check_axis_norm(axis: MinimumSnapSpline, at: str) -> None:
-    """Refuse an axis curve d(t) that comes within ``MIN_AXIS_NORM`` of zero."""
-    times = axis.times
+def check_axis_norm(axis: Any, times: np.ndarray, at: str, what: str = "points") -> None:
+    """Refuse an axis curve d(t) (a curve with ``jets``) that comes within
+    ``MIN_AXIS_NORM`` of zero between or at ``times`` (its ``what``: points, knots)."""
+    times = np.asarray(times, dtype=float)
     pairs = zip(times[:-1], times[1:], strict=True)
     grid = np.concatenate(
         [np.linspace(a, b, AXIS_CHECK_SAMPLES, endpoint=False) for a, b in pairs] + [times[-1:]]
@@ -449,8 +429,8 @@ def _check_axis_norm(axis: MinimumSnapSpline, at: str) -> None:
         j = min(bisect.bisect_right(list(times), grid[i]) - 1, len(times) - 2)
         raise ScenarioError(
             f"{at}: the axis curve through r passes within {norms[i]:.3g} of zero at "
-            f"t = {grid[i]:.6g} s (between points {j} and {j + 1}: their axes are nearly "
-            f"opposite); add a point with r in between"
+            f"t = {grid[i]:.6g} s (between {what} {j} and {j + 1}: their axes are nearly "
+            f"opposite); add an r in between"
         )
 
 
@@ -458,6 +438,7 @@ __all__ = [
     "ENDS",
     "MIN_AXIS_NORM",
     "MinimumSnapSpline",
+    "check_axis_norm",
     "WaypointReference",
     "hermite_basis",
     "waypoint_reference",

@@ -27,8 +27,14 @@ def test_every_key_has_a_type_a_default_and_a_meaning():
 
 
 @pytest.mark.parametrize("problem", ["manipulator", "slung"])
-def test_each_documented_key_loads_and_neighbours_are_refused(problem):
+def test_each_documented_key_loads_and_neighbours_are_refused(problem, tmp_path):
     base = load_scenario({"problem": problem, "duration": 2.0}).resolved
+    axis = {"r": [0.0, 0.0, 1.0]} if problem_of(problem).has_axis_reference else {}
+    samples = tmp_path / "samples.csv"  # a slow line, 3 s of samples
+    samples.write_text(
+        "t,p_x,p_y,p_z,r_x,r_y,r_z\n"
+        + "".join(f"{0.01 * i},{0.001 * i},0,1,0,0,1\n" for i in range(301))
+    )
     for row in ROWS:
         key, variant = row["key"], row["variant"]
         if key.endswith(".type") or key in ("problem", "duration"):
@@ -44,8 +50,12 @@ def test_each_documented_key_loads_and_neighbours_are_refused(problem):
             data[section.split(".")[0]] = {"type": variant.removeprefix("type ")}
             if variant == "type full":  # its one key is required
                 data["initial_state"]["x"] = load_scenario(base).x0.tolist()
+            if variant == "type bspline":  # its order, span and points are required
+                data["reference"].update(order=8, span=[0.0, 3.0])
+                data["reference"]["control_points"] = [{"p": [0.0, 0.0, 1.0], **axis}] * 8
+            if variant == "type samples":  # its file is required
+                data["reference"]["file"] = str(samples)
             if variant == "type waypoints":  # its points are required
-                axis = {"r": [0.0, 0.0, 1.0]} if problem_of(problem).has_axis_reference else {}
                 data["reference"]["points"] = [
                     {"t": 0.0, "p": [0.0, 0.0, 0.0], **axis},
                     {"t": 1.0, "p": [0.1, 0.0, 0.0]},

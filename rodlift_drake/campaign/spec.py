@@ -528,6 +528,9 @@ def _read_base(value: Any, folder: Path | None) -> tuple[dict[str, Any], str]:
         if not isinstance(data, dict):
             raise ScenarioError(f"base: {path}: expected a mapping of keys")
         data.setdefault("name", path.stem)
+        from rodlift_drake.scenario import anchor_reference_file
+
+        anchor_reference_file(data, path.parent)
         return data, str(path)
     if isinstance(value, dict):
         return copy.deepcopy(value), "inline"
