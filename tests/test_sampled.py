@@ -232,19 +232,29 @@ def test_sampled_diagram_against_hand_loop(path, control, tol):
     assert np.max(np.abs(x_0[-1] - x_d[-1])) > 1e3 * tol
 
 
-def test_fast_rate_converges_to_continuous_loop_first_order():
+@pytest.mark.parametrize(
+    ("path", "slack"),
+    [
+        ("diagrams/paper_manipulator_robust.yaml", 0.02),
+        pytest.param("diagrams/paper_slung_robust.yaml", 0.05, marks=pytest.mark.slow),
+    ],
+)
+def test_fast_rate_converges_to_continuous_loop_first_order(path, slack):
     """Rates 250, 500, 1000, 2000 Hz without delay against the continuous Diagram over
-    0.5 s (robust controller, the paper's mismatch): the state's distance at 0.5 s
-    halves with the period, first order as the zero-order hold's O(h) error in u says
-    (max |dx| 4.0e-3, 2.0e-3, 9.9e-4, 4.9e-4: orders 1.003, 1.001, 1.001)."""
+    0.5 s (robust controller, the paper's mismatch; xi by the linearly implicit step):
+    the state's distance at 0.5 s halves with the period, first order as the
+    zero-order hold's O(h) error in u and the step's O(h) error in xi say. Problem 1:
+    max |dx| 4.05e-3, 2.02e-3, 1.01e-3, 5.05e-4 (orders 1.003, 1.002, 1.001); problem 2
+    (the offset estimate's stiff filters): 9.87e-3, 4.88e-3, 2.42e-3, 1.21e-3 (orders
+    1.017, 1.008, 1.004); tolerances 0.02 and 0.05 on the order."""
     times = np.array([0.5])
-    x_c, _ = _diagram_states(_scenario(ROBUST_P1, 0.5, None), times)
+    x_c, _ = _diagram_states(_scenario(path, 0.5, None), times)
     errs = []
     for rate in (250.0, 500.0, 1000.0, 2000.0):
-        x_s, _ = _diagram_states(_scenario(ROBUST_P1, 0.5, {"rate_hz": rate}), times)
+        x_s, _ = _diagram_states(_scenario(path, 0.5, {"rate_hz": rate}), times)
         errs.append(np.max(np.abs(x_s[-1] - x_c[-1])))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
-    assert np.all(np.abs(orders - 1.0) < 0.02), (errs, orders)
+    assert np.all(np.abs(orders - 1.0) < slack), (errs, orders)
 
 
 @pytest.mark.parametrize(
@@ -363,3 +373,94 @@ def test_sampled_logs_are_the_held_commands(path, control):
         ]
     ).T
     assert np.max(np.abs(cont - held["u"])) > 1e-4
+
+
+ROBUST_P2 = "diagrams/paper_slung_robust.yaml"
+
+
+def test_xi_update_is_the_linearly_implicit_step_where_euler_is_unstable():
+    """``xi_update_function`` (CasADi's exact Jacobian and linear solve) against the
+    step written out here, xi + h (I - h J)^{-1} xi_dot with J by central differences
+    of ``feedback_function``'s xi_dot and numpy's solve, at problem 2's initial state
+    with the rod turning at 1.24 rad/s, where the offset estimate is stiff at 250 Hz:
+    h |d kappa'/d kappa| = h gamma |Phi|^2 = 4.19 (Phi = lambda w with the filters
+    empty), so forward Euler's factor 1 + h J_kk = -3.19 would grow the error while
+    the step's own, 1 / (1 - h J_kk), is 0.193. Measured max |d xi_next| 4.8e-10 (the
+    differences' error), |d rate| 1.2e-7 (the same over h); tolerances 2e-9, 5e-7."""
+    from rodlift_drake.model.robust import state_layout
+    from rodlift_drake.model.sampling import xi_update_function
+
+    sc = _scenario(ROBUST_P2, 1.0, {"rate_hz": 250.0})
+    laws = check_laws(sc.problem, sc.laws)
+    fb = feedback_function(sc.problem, laws, sc.cascade, True, sc.robust)
+    step = xi_update_function(sc.problem, laws, sc.cascade, sc.robust)
+    x = np.array(sc.x0, dtype=float)
+    x[27:30] = [1.2, 0.3, 0.0]  # the rod's angular velocity
+    jet = sc.reference.jet_vector(sc.problem, 0.3)
+    gv, pc, rv, h = sc.gains, sc.controller_params.vector(), sc.robust_gains, 0.004
+    xi = sc.xi0() + 0.01 * np.arange(len(sc.xi0()))  # off the priors a little
+    got = step(x, jet, gv, pc, xi, rv, h)
+
+    def f(z):
+        return np.array(fb(x, jet, gv, pc, z, rv)[5]).ravel()
+
+    rate = _implicit_euler_rate(f, xi, h)
+    assert np.max(np.abs(np.array(got[0]).ravel() - (xi + h * rate))) < 2e-9
+    assert np.max(np.abs(np.array(got[1]).ravel() - rate)) < 5e-7
+    assert np.array_equal(np.array(got[2]).ravel(), f(xi))
+    k = state_layout(sc.problem, sc.robust)["kappa"][0]
+    e = np.zeros_like(xi)
+    e[k] = 1e-6
+    J_kk = (f(xi + e)[k] - f(xi - e)[k]) / 2e-6
+    assert h * -J_kk > 4.0  # forward Euler: |1 + h J_kk| > 3
+    assert 0.0 < 1.0 / (1.0 - h * J_kk) < 0.2
+
+
+@pytest.mark.slow
+def test_problem2_at_250hz_holds_where_forward_euler_diverges():
+    """Problem 2, robust controller under the paper's mismatch, ideal vehicle, 250 Hz
+    without delay, 2.2 s (the estimate's stiff window is 1.75-1.95 s): with forward
+    Euler of xi (the study option ``euler_xi``) the offset estimate alternates with
+    growing amplitude and the run stops (the step collapses) before 2.2 s; with the
+    linearly implicit step it stays within its bounds (measured max |kappa| 1.53)
+    and the run ends. Independent route: the same loop with the other update."""
+    import dataclasses
+
+    from rodlift_drake.errors import SimulationAborted
+    from rodlift_drake.model.robust import state_layout
+    from rodlift_drake.simulation import simulate
+
+    sc = _scenario(ROBUST_P2, 2.2, {"rate_hz": 250.0})
+    k = state_layout(sc.problem, sc.robust)["kappa"][0]
+    run = simulate(sc)
+    assert run.times[-1] == pytest.approx(2.2)
+    kappa = run.logs["xi"][k]
+    assert np.all(np.isfinite(kappa)) and np.max(np.abs(kappa)) < 2.0
+    euler = dataclasses.replace(sc, control=dataclasses.replace(sc.control, euler_xi=True))
+    with pytest.raises(SimulationAborted):
+        simulate(euler)
+
+
+@pytest.mark.parametrize(
+    ("section", "value", "key"),
+    [
+        ("control", {"rate_hz": 0}, "control.rate_hz"),
+        ("control", {"rate_hz": 250, "delay_s": -0.002}, "control.delay_s"),
+        ("control", {"rate_hz": 250, "hold": "second"}, "control.hold"),
+        ("sensors", {"velocity_m_s": -0.01}, "sensors.velocity_m_s"),
+        ("sensors", {"body_rate_rad_s": -0.01}, "sensors.body_rate_rad_s"),
+        ("wind", {"turbulence": "gale"}, "wind.turbulence"),
+        ("wind", {"mean_m_s": [1.0, 0.0, 0.0, 0.0]}, "wind.mean_m_s"),
+    ],
+)
+def test_bad_condition_sections_exit_2_naming_the_key(tmp_path, capsys, section, value, key):
+    """``rodlift check`` of a scenario file with a bad flight-condition key: exit
+    status 2 and the key named on stderr (the CLI's handling of ScenarioError)."""
+    import yaml
+
+    from rodlift_drake.cli import main as cli_main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"problem": "slung", "duration": 1.0, section: value}))
+    assert cli_main(["check", str(path)]) == 2
+    assert key in capsys.readouterr().err
