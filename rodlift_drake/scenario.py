@@ -416,6 +416,8 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
     plant_params = _params("plant", res["plant"])
     controller_params = _params("controller_model", res["controller_model"])
     laws = {k: res["laws"][k] for k in ("uav_attitude", "rod_axis")}
+    if res["laws"]["recovery"]:  # absent when off: the paper's law choice unchanged
+        laws["recovery"] = "on"
     try:
         gains = gains_vector(res["gains"])
     except ValueError as exc:

@@ -230,6 +230,14 @@ SCHEMA = Section(
                     "backstepping: couple the attitude loop back "
                     "to the position loop's Lyapunov function",
                 ),
+                "recovery": Field(
+                    "boolean",
+                    False,
+                    "the recovery law for a larger region of attraction: wider position "
+                    "saturations and, in problem 2, a gain schedule of the UAV attitude "
+                    "loop (pd) far from its goal (docs: theory/recovery); false keeps "
+                    "the paper's law",
+                ),
             },
             "control laws of the two unit-vector loops",
         ),

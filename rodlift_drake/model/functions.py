@@ -22,7 +22,7 @@ from types import ModuleType
 import casadi as ca
 
 from rodlift_drake.errors import InvalidInput
-from rodlift_drake.model import embedding, manipulator, plant, references, slung
+from rodlift_drake.model import embedding, manipulator, plant, recovery, references, slung
 from rodlift_drake.model.calculus import Jet
 from rodlift_drake.model.gains import GAIN_FIELDS, GAIN_SIZE, LAWS, paper_laws
 from rodlift_drake.model.native import NumericFunction, compiled
@@ -81,13 +81,15 @@ def stacked(jets: list[Jet]) -> ca.SX:
 def check_laws(problem: str, laws: dict[str, str] | None) -> tuple[tuple[str, str], ...]:
     """Complete and validate a law choice; returns a hashable form."""
     chosen = {**paper_laws(problem), **(laws or {})}
+    rescue = recovery.choice(chosen.pop(recovery.KEY, False))
     unknown = sorted(set(chosen) - {"uav_attitude", "rod_axis"})
     if unknown:
         raise InvalidInput(f"laws: unknown loop(s) {unknown}; loops are uav_attitude, rod_axis")
     for loop, law in chosen.items():
         if law not in LAWS:
             raise InvalidInput(f"laws.{loop} must be one of {list(LAWS)}, got {law!r}")
-    return tuple(sorted(chosen.items()))
+    # the recovery law only when on, so that the paper's choice keeps its form
+    return tuple(sorted(chosen.items())) + (((recovery.KEY, recovery.ON),) if rescue else ())
 
 
 @functools.cache

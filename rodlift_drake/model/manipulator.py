@@ -16,6 +16,7 @@ from collections.abc import Mapping
 
 import casadi as ca
 
+from rodlift_drake.model import recovery
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, proj, skew
@@ -215,7 +216,8 @@ def controller(
         ("p_cm", "v_cm", "n", "varpi"),
         desired,
         c.g,
-        k.position,
+        # the recovery law: wider saturations (docs: theory/recovery)
+        recovery.position_gains(k.position) if recovery.enabled(laws) else k.position,
         k.uav_attitude,
         laws["uav_attitude"],
         cascade,

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 
 import casadi as ca
 
+from rodlift_drake.model import recovery
 from rodlift_drake.model.calculus import Flow, Jet
 from rodlift_drake.model.gains import GainSymbols
 from rodlift_drake.model.geometry import E3, proj, skew
@@ -213,6 +214,7 @@ def controller(
     pushed through f), W_stated (backstepping on both loops: the layers'
     certificates plus the interconnection term, else NaN), n_d, r_d, params."""
     k = GainSymbols(gv)
+    rescue = recovery.enabled(laws)  # the recovery law (docs: theory/recovery)
     parts = robust_parts(SLUNG, robust, xi, rv, pv)
     ph = parts.params
     c = PhysicalConstants.of(ph)
@@ -234,7 +236,7 @@ def controller(
         ("p_c", "v_c", "r", "w"),
         desired,
         c.g,
-        k.position,
+        recovery.position_gains(k.position) if rescue else k.position,
         k.rod_axis,
         laws["rod_axis"],
         cascade,
@@ -245,7 +247,7 @@ def controller(
     )
     U_tp, tau_tp = tp.thrust, tp.torque
     U3d = thrust_vector_cl(y, U_tp, tau_tp, ph)
-    uav = sphere_law(
+    uav = (recovery.scheduled_sphere_law if rescue else sphere_law)(
         laws["uav_attitude"], "uav_attitude", tp.flow, b["n"], b["varpi"], U3d, k.uav_attitude
     )
     v = ca.vertcat(U_tp, uav.torque)
