@@ -214,3 +214,42 @@ def test_the_goal_rate_at_rest_grows_with_the_rod_tilt():
         nd = U / np.linalg.norm(U)
         rate = np.linalg.norm(np.cross(nd, Ud)) / np.linalg.norm(U)
         assert abs(rate - stated) <= 0.005 + 1e-9, (tilt, rate)
+
+
+@pytest.mark.slow
+def test_the_controller_fmu_takes_the_recovery_law():
+    """The controller FMU of ``paper_slung_nominal`` with ``laws.recovery: true`` (built
+    at -O0) equals ``feedback_function`` of the recovery law at 20 random states
+    (r^T n >= 0.3) and times, u, V, W, the error and r^T n to 1e-11 relative (the
+    tolerance of tests/test_fmu_slung_brief.py: the same CasADi graph in C); and it
+    differs from the paper law's there (the schedule is in the FMU)."""
+    from fmu_helpers import built_fmu, scenario
+    from helpers import random_state
+    from rodlift_drake.model.functions import feedback_function
+    from rodlift_fmu.access import FmuInstance
+
+    data = scenario("paper_slung_nominal", laws={"uav_attitude": "pd", "rod_axis": "pd", **ON})
+    sc = load_scenario(data)
+    fmu = built_fmu(data, "controller", opt="-O0")
+    fb = feedback_function("slung", check_laws("slung", sc.laws), sc.cascade)
+    paper = feedback_function("slung", check_laws("slung", None), sc.cascade)
+    names = ("u", "V", "W", "position_error", "rTn")
+    rng = np.random.default_rng(5)
+    worst, moved, t = 0.0, 0.0, 0.0
+    with FmuInstance(fmu, "cs", "slung") as c:
+        c.start()
+        for _ in range(20):
+            x = random_state("slung", sc.controller_params, rng)
+            c.set("x", x)
+            got = np.concatenate([c.get(name) for name in names])
+            args = (t, x, sc.reference.family_vector(), sc.gains, sc.controller_params.vector())
+            want = np.concatenate([np.asarray(o).reshape(-1) for o in fb(*args)])
+            other = np.concatenate([np.asarray(o).reshape(-1) for o in paper(*args)])
+            scale = np.maximum(np.abs(want), 1e-6 * np.max(np.abs(want)))
+            worst = max(worst, float(np.max(np.abs(got - want) / scale)))
+            moved = max(moved, float(np.max(np.abs(got[:4] - other[:4]) / scale[:4])))
+            h = float(rng.uniform(1e-3, 0.3))
+            c.do_step(t, h)
+            t += h
+    assert worst <= 1e-11
+    assert moved > 1e-3

@@ -605,7 +605,53 @@ def _durations(c: Check) -> None:
             continue  # tests/test_vehicle_campaigns.py
         rows = table(path.parent.name)
         want = 20.0 if path.parent.name.startswith("manipulator") else 30.0
-        c.same({want}, {r["requested_duration_s"] for r in rows}, f"{path.parent.name}: duration")
+        # a start outside problem 2's domain (r^T n = 0) is not integrated: no duration
+        asked = {r["requested_duration_s"] for r in rows}
+        asked = {d for d in asked if not math.isnan(d)}
+        c.same({want}, asked, f"{path.parent.name}: duration")
+
+
+# the recovery law's attraction campaigns (docs/theory/recovery.md)
+def _tilted(rows, up_to: float) -> list[dict]:
+    return [r for r in rows if r[ROD] <= up_to + 1e-9 and r[TILT] <= up_to + 1e-9]
+
+
+def _p2_recovery(c: Check) -> None:
+    name = "slung_attraction_recovery"
+    rate_claim(c, name, "89", "100", "89.0", "81.4", "93.7")
+    rows = table(name)
+    c.same(
+        {(0, 90)} | {(90, t) for t in values(rows, TILT)},
+        {(r[ROD], r[TILT]) for r in rows if r["status"] != "ok"},
+        "the starts that do not succeed",
+    )
+    c.holds(one(rows, rod=0, tilt=90)["message"].startswith("r^T n = 0 "), "(0, 90) starts at 0")
+    c.below(0.0023, [r[POS] for r in ok(rows)], "successes' position error, m")
+    c.below(0.006, [r[ROD_ERR] for r in ok(rows)], "successes' rod axis error, deg")
+    sub = _tilted(rows, 60)
+    c.number("49", len(sub), "starts up to 60 deg")
+    c.number("49", len(ok(sub)), "successes up to 60 deg")
+    c.below(0.005e-3, [r[POS] for r in sub], "error up to 60 deg, m")
+    c.below(0.00003, [r[ROD_ERR] for r in sub], "rod axis error up to 60 deg, deg")
+    horizontal = where(rows, rod=90)
+    c.holds(all(r["status"] == "aborted" for r in horizontal), "rod at 90 deg: all aborted")
+    c.below(0.2, [r["duration_s"] for r in horizontal if r["duration_s"] == r["duration_s"]],
+            "rod at 90 deg: stopped within, s")  # fmt: skip
+
+
+def _p2_recovery_paper(c: Check) -> None:
+    name = "slung_attraction_wide"
+    rate_claim(c, name, "5", "100", "5.0", "2.2", "11.2")
+    c.number("5", len(ok(_tilted(table(name), 60))), "successes among the starts up to 60 deg")
+    c.number("49", len(_tilted(table(name), 60)), "starts up to 60 deg")
+
+
+def _p1_recovery(c: Check) -> None:
+    rate_claim(c, "manipulator_attraction_recovery", "64", "64", "100.0", "94.3", "100.0")
+    c.number("34", len(ok(table("manipulator_attraction"))), "paper law's successes")
+    late = [r for r in table("manipulator_attraction_recovery") if r[TILT] >= 120]
+    c.below(0.007e-3, [r[POS] for r in late], "UAV tilted 120 deg or more: error, m")
+    rate_claim(c, "manipulator_attraction_recovery_wide", "100", "100", "100.0", "96.3", "100.0")
 
 
 #: (id, document, the sentence as written there (whitespace and ** aside), its check)
@@ -884,6 +930,34 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "oscillation; 20 s for problem 1, 30 s for problem 2)",
         _durations,
     ),
+    (
+        "p2-recovery",
+        "campaigns README",
+        "Problem 2, recovery law: 89 / 100 succeed, 89.0 % (95 % CI 81.4 % to 93.7 %). Every "
+        "start with the rod tilted up to 80 deg succeeds, whatever the UAV's tilt (0-90 deg), "
+        "except the rod upright with the UAV at 90 deg, which starts with r^T n = 0, outside "
+        "the controller's domain; over the last 2 s the successes stay within 2.3 mm and 0.006 "
+        "deg. With the rod and the UAV each tilted up to 60 deg, 49 of 49 succeed (within 0.005 "
+        "mm and 0.00003 deg). With the rod horizontal (90 deg) every start is stopped within "
+        "0.2 s",
+        _p2_recovery,
+    ),
+    (
+        "p2-recovery-paper",
+        "campaigns README",
+        "Problem 2, paper's law, the same grid: 5 / 100 succeed, 5.0 % (95 % CI 2.2 % to 11.2 "
+        "%), the 5 all among the 49 starts tilted up to 60 deg.",
+        _p2_recovery_paper,
+    ),
+    (
+        "p1-recovery",
+        "campaigns README",
+        "Problem 1, recovery law, the shipped grid (0-179 deg): 64 / 64 succeed, 100.0 % (95 % "
+        "CI 94.3 % to 100.0 %), against 34 / 64 with the paper's law: the starts with the UAV "
+        "tilted 120 deg or more now end within 0.007 mm of the reference after 20 s. On the "
+        "0-90 deg grid: 100 / 100 (95 % CI 96.3 % to 100.0 %).",
+        _p1_recovery,
+    ),
 ]
 
 
@@ -911,6 +985,10 @@ TABLE = {
     "slung_mismatch": (1000, {M: (0.5, 1.5), JXY: (0.5, 1.5)}),
     "slung_mismatch_grid": (121, {M: (0.92, 1.08), JXY: (0.5, 1.5)}),
     "slung_attraction": (64, {ROD: (0, 30), TILT: (0, 30)}),
+    "slung_attraction_wide": (100, {ROD: (0, 90), TILT: (0, 90)}),
+    "slung_attraction_recovery": (100, {ROD: (0, 90), TILT: (0, 90)}),
+    "manipulator_attraction_recovery": (64, {ROD: (0, 179), TILT: (0, 179)}),
+    "manipulator_attraction_recovery_wide": (100, {ROD: (0, 90), TILT: (0, 90)}),
     "manipulator_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
     "slung_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
     # the vehicle campaigns (tests/test_vehicle_campaigns.py): vehicle keys in N and s
@@ -933,6 +1011,13 @@ README_ROWS = {
     "slung_mismatch_grid": "| 2 | `m` 0.92x-1.08x, `jxy` 0.5x-1.5x, grid | 11 x 11 |",
     "slung_attraction": "| 2 | initial rod tilt and UAV tilt, 0-30 deg (0, 1, 2, 5, 10, 15, 20, "
     "30), grid | 8 x 8 |",
+    "slung_attraction_wide": "| 2 | initial rod tilt and UAV tilt, 0-90 deg, grid | 10 x 10 |",
+    "slung_attraction_recovery": "| 2, recovery law | initial rod tilt and UAV tilt, 0-90 deg, "
+    "grid | 10 x 10 |",
+    "manipulator_attraction_recovery": "| 1, recovery law | initial rod tilt and UAV tilt, "
+    "0-179 deg, grid | 8 x 8 |",
+    "manipulator_attraction_recovery_wide": "| 1, recovery law | initial rod tilt and UAV "
+    "tilt, 0-90 deg, grid | 10 x 10 |",
     "manipulator_robust_untuned": "| 1, robust controller | `m` 0.5x-1.5x, `jxy` 0.5x-1.5x, UAV "
     "mass `M` 0.95x-1.05x, grid | 6 x 5 x 3 |",
     "slung_robust_untuned": "| 2, robust controller | the same | 6 x 5 x 3 |",
