@@ -67,7 +67,7 @@ def test_recovery_off_is_the_paper_law_choice():
 @pytest.mark.parametrize("problem", PROBLEMS)
 def test_recovery_law_and_its_jacobian_are_the_papers_at_the_reference(problem):
     """At y*(t) (t = 0.3, 1.7, 5.2 s on the paper's reference) v and dv/dy of the
-    recovery law equal the paper's (measured: equal to 1e-14 relative)."""
+    recovery law equal the paper's (measured: 1.5e-16 and 8.5e-14 relative)."""
     import casadi as ca
 
     sc = _scenario(problem)
@@ -81,8 +81,8 @@ def test_recovery_law_and_its_jacobian_are_the_papers_at_the_reference(problem):
         ys = np.asarray(star(jv, pv)[0]).ravel()
         v0, v1 = (np.asarray(f(ys, jv, gv, pv)).ravel() for f in (paper, rescue))
         J0, J1 = (np.asarray(j(ys, jv)) for j in jac)
-        assert np.max(np.abs(v1 - v0)) <= 1e-12 * max(1.0, np.max(np.abs(v0)))
-        assert np.max(np.abs(J1 - J0)) <= 1e-10 * max(1.0, np.max(np.abs(J0)))
+        assert np.max(np.abs(v1 - v0)) <= 1e-15 * max(1.0, np.max(np.abs(v0)))
+        assert np.max(np.abs(J1 - J0)) <= 5e-13 * max(1.0, np.max(np.abs(J0)))
 
 
 def _gain(gv: np.ndarray, name: str) -> int:
@@ -94,7 +94,7 @@ def test_recovery_law_is_the_paper_law_with_its_schedule_written_out(problem):
     """At 20 random points of Y (r^T n > 0.2 in problem 2) and random times the
     recovery law equals the paper's law whose gain vector carries the scaled
     saturation levels and, in problem 2, the UAV loop's kp, kd of the schedule
-    computed here (measured: 3e-15 relative)."""
+    computed here (measured: equal, 0; the schedule's phi at the points: 0.64-0.99)."""
     sc = _scenario(problem)
     rng = np.random.default_rng(7)
     outputs = ("v", "U3d", "U3d_dot") if problem == "slung" else ("v",)
@@ -125,11 +125,12 @@ def test_recovery_law_is_the_paper_law_with_its_schedule_written_out(problem):
         want = paper(y, jv, g, pv)
         want = np.asarray(want[0] if isinstance(want, tuple | list) else want).ravel()
         worst = max(worst, np.max(np.abs(got[0] - want)) / max(1.0, np.max(np.abs(want))))
-    assert worst <= 1e-12
+    assert worst <= 1e-14  # a few round-offs
     if problem == "slung":  # the points exercise the schedule, not only its ends
         assert min(phis) < 0.9 and max(phis) > 0.5
 
 
+@pytest.mark.slow  # 14 s
 def test_recovery_enlarges_the_region_from_60_deg_tilts():
     """Rod and UAV tilted 60 deg at rest (problem 2, paper's reference, 30 s): the
     paper's law diverges (measured: aborted at 0.09 s, r^T n below the guard); the
@@ -153,7 +154,7 @@ def test_recovery_enlarges_the_region_from_60_deg_tilts():
 @pytest.mark.slow
 def test_the_two_engines_integrate_the_same_recovery_loop():
     """Problem 2, rod tilted 30 deg and UAV 10 deg at rest, recovery on, 1.5 s: the
-    Diagram's and the fused engine's logged states agree (measured: 2e-7 of the
+    Diagram's and the fused engine's logged states agree (measured: 8.6e-9 of the
     state's scale)."""
     from rodlift_drake.simulation import simulate
 
@@ -168,7 +169,7 @@ def test_the_two_engines_integrate_the_same_recovery_loop():
     a, b = runs["diagram"], runs["fused"]
     assert np.array_equal(a.times, b.times)
     scale = max(1.0, float(np.max(np.abs(a.logs["x"]))))
-    assert np.max(np.abs(a.logs["x"] - b.logs["x"])) / scale < 2e-6
+    assert np.max(np.abs(a.logs["x"] - b.logs["x"])) / scale < 3e-8
 
 
 def test_recovery_refuses_bad_values_and_a_backstepping_uav_loop():
@@ -185,35 +186,35 @@ def test_recovery_refuses_bad_values_and_a_backstepping_uav_loop():
 
 def test_the_goal_rate_at_rest_grows_with_the_rod_tilt():
     """docs/theory/recovery.md's table: |w_d(0)| = |S(n_d) U3d'| / |U3d| of the paper's
-    law at the rest states with the rod tilted 0-30 deg, UAV upright, computed here in
-    NumPy from the controller's U_3d^cl and its exact derivative; the values written in
-    the page are these, rounded as written."""
+    law and of the recovery law at the rest states with the rod tilted 0-30 deg, UAV
+    upright, computed here in NumPy from the controller's U_3d^cl and its exact
+    derivative; the values written in the page are these, rounded as written."""
     import casadi as ca
 
     from rodlift_drake.model.functions import symbolic
 
-    table = {0: 0.95, 5: 2.75, 10: 6.89, 15: 13.42, 20: 22.08, 30: 42.76}
+    tilts = (0, 5, 10, 15, 20, 30)
+    rows = {
+        "paper's law": (None, (0.95, 2.75, 6.89, 13.42, 22.08, 42.76)),
+        "recovery law": (ON, (0.11, 0.48, 1.09, 1.88, 2.84, 5.00)),
+    }
     text = (ROOT / "docs" / "theory" / "recovery.md").read_text()
-    row = " | ".join(f"{v:.2f}" for v in table.values())
-    assert f"| $\\lVert w_d(0)\\rVert$ (rad/s) | {row} |" in text
-    fn = controller_function("slung", check_laws("slung", None), True, ("U3d", "U3d_dot"))
     x = ca.SX.sym("x", 36)
-    for tilt, stated in table.items():
-        sc = load_scenario(
-            {
-                "problem": "slung",
-                "duration": 1.0,
-                "initial_state": {"type": "paper", "rod_tilt_deg": tilt, "uav_tilt_deg": 0},
-            }
-        )
-        pv = sc.controller_params.vector()
-        f = ca.Function("f", [x], [symbolic("slung").state_transform(x, pv)])
-        y = np.asarray(f(sc.x0)).ravel()
-        jet = sc.reference.jet_vector("slung", 0.0)
-        U, Ud = (np.asarray(o).ravel() for o in fn(y, jet, sc.gains, pv))
-        nd = U / np.linalg.norm(U)
-        rate = np.linalg.norm(np.cross(nd, Ud)) / np.linalg.norm(U)
-        assert abs(rate - stated) <= 0.005 + 1e-9, (tilt, rate)
+    for label, (laws, stated) in rows.items():
+        row = " | ".join(f"{v:.2f}" for v in stated)
+        assert f"| $\\lVert w_d(0)\\rVert$ (rad/s), {label} | {row} |" in text, label
+        fn = controller_function("slung", check_laws("slung", laws), True, ("U3d", "U3d_dot"))
+        for tilt, value in zip(tilts, stated, strict=True):
+            initial = {"type": "paper", "rod_tilt_deg": tilt, "uav_tilt_deg": 0}
+            sc = load_scenario({"problem": "slung", "duration": 1.0, "initial_state": initial})
+            pv = sc.controller_params.vector()
+            f = ca.Function("f", [x], [symbolic("slung").state_transform(x, pv)])
+            y = np.asarray(f(sc.x0)).ravel()
+            jet = sc.reference.jet_vector("slung", 0.0)
+            U, Ud = (np.asarray(o).ravel() for o in fn(y, jet, sc.gains, pv))
+            nd = U / np.linalg.norm(U)
+            rate = np.linalg.norm(np.cross(nd, Ud)) / np.linalg.norm(U)
+            assert abs(rate - value) <= 0.005 + 1e-9, (label, tilt, rate)
 
 
 @pytest.mark.slow
