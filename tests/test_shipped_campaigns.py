@@ -654,6 +654,16 @@ def _p1_recovery(c: Check) -> None:
     rate_claim(c, "manipulator_attraction_recovery_wide", "100", "100", "100.0", "96.3", "100.0")
 
 
+def _recovery_guide(c: Check) -> None:
+    rows = table("slung_attraction_recovery")
+    c.number("89", len(ok(rows)), "problem 2, recovery: successes")
+    c.number("100", len(rows), "problem 2, recovery: starts")
+    c.number("49", len(ok(_tilted(rows, 60))), "problem 2, recovery: successes up to 60 deg")
+    c.number("5", len(ok(table("slung_attraction_wide"))), "problem 2, paper: successes")
+    p1 = table("manipulator_attraction_recovery")
+    c.holds(len(ok(p1)) == len(p1) == 64, "problem 1, recovery: all 64")
+
+
 #: (id, document, the sentence as written there (whitespace and ** aside), its check)
 CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
     (
@@ -948,6 +958,13 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "Problem 2, paper's law, the same grid: 5 / 100 succeed, 5.0 % (95 % CI 2.2 % to 11.2 "
         "%), the 5 all among the 49 starts tilted up to 60 deg.",
         _p2_recovery_paper,
+    ),
+    (
+        "recovery-guide",
+        "campaigns guide",
+        "problem 2 succeeds from 89 of 100 starts with the rod and the UAV tilted 0-90 deg (all "
+        "49 up to 60 deg; the paper's law: 5 of 100), problem 1 from all 64 of its shipped grid.",
+        _recovery_guide,
     ),
     (
         "p1-recovery",
