@@ -652,6 +652,9 @@ def _p1_recovery(c: Check) -> None:
     late = [r for r in table("manipulator_attraction_recovery") if r[TILT] >= 120]
     c.below(0.007e-3, [r[POS] for r in late], "UAV tilted 120 deg or more: error, m")
     rate_claim(c, "manipulator_attraction_recovery_wide", "100", "100", "100.0", "96.3", "100.0")
+    c.below(0.006e-3, [r[POS] for r in table("manipulator_attraction_recovery_wide")], "m")
+    rate_claim(c, "manipulator_attraction_wide", "100", "100", "100.0", "96.3", "100.0")
+    c.number("8.1", 1e3 * max(r[POS] for r in table("manipulator_attraction_wide")), "mm")
 
 
 def _recovery_guide(c: Check) -> None:
@@ -972,7 +975,8 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "Problem 1, recovery law, the shipped grid (0-179 deg): 64 / 64 succeed, 100.0 % (95 % "
         "CI 94.3 % to 100.0 %), against 34 / 64 with the paper's law: the starts with the UAV "
         "tilted 120 deg or more now end within 0.007 mm of the reference after 20 s. On the "
-        "0-90 deg grid: 100 / 100 (95 % CI 96.3 % to 100.0 %).",
+        "0-90 deg grid: 100 / 100 (95 % CI 96.3 % to 100.0 %), within 0.006 mm, against 100 / "
+        "100 within 8.1 mm with the paper's law (`manipulator_attraction_wide`).",
         _p1_recovery,
     ),
 ]
@@ -1006,6 +1010,7 @@ TABLE = {
     "slung_attraction_recovery": (100, {ROD: (0, 90), TILT: (0, 90)}),
     "manipulator_attraction_recovery": (64, {ROD: (0, 179), TILT: (0, 179)}),
     "manipulator_attraction_recovery_wide": (100, {ROD: (0, 90), TILT: (0, 90)}),
+    "manipulator_attraction_wide": (100, {ROD: (0, 90), TILT: (0, 90)}),
     "manipulator_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
     "slung_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
     # the vehicle campaigns (tests/test_vehicle_campaigns.py): vehicle keys in N and s
@@ -1035,6 +1040,8 @@ README_ROWS = {
     "0-179 deg, grid | 8 x 8 |",
     "manipulator_attraction_recovery_wide": "| 1, recovery law | initial rod tilt and UAV "
     "tilt, 0-90 deg, grid | 10 x 10 |",
+    "manipulator_attraction_wide": "| 1 | initial rod tilt and UAV tilt, 0-90 deg, grid | 10 x "
+    "10 |",
     "manipulator_robust_untuned": "| 1, robust controller | `m` 0.5x-1.5x, `jxy` 0.5x-1.5x, UAV "
     "mass `M` 0.95x-1.05x, grid | 6 x 5 x 3 |",
     "slung_robust_untuned": "| 2, robust controller | the same | 6 x 5 x 3 |",
