@@ -6,8 +6,10 @@ attraction (docs: theory/recovery).
   integrator's levels s_p, s_v become ``POSITION_SATURATION`` s_p and
   ``VELOCITY_SATURATION`` s_v. sigma(x; s) = s x / sqrt(s^2 + x^2) has slope 1 at 0
   for every s, so the loop's linearization at the reference is the paper's; what
-  changes is the speed at which a body far from its reference comes back: the
-  saturated loop's terminal speed solves kv sigma(v; s_v) = kp s_p.
+  changes is the speed at which a body far from its reference comes back (the
+  saturated loop's terminal speed solves kv sigma(v; s_v) = kp s_p) and, in problem 2,
+  how fast the UAV's goal n_d moves at a swinging start: its rate carries the third
+  derivative of the position loop's law, and sigma'''(0; s_v) = -3/s_v^2.
 - A gain schedule of problem 2's UAV attitude loop (PD on S^2, the last stage of the
   cascade, whose gains nothing differentiates): kp -> kp (1 + (``KP_RATIO`` - 1) phi),
   kd -> kd (1 + (``KD_RATIO`` - 1) phi), phi = eps / (eps + ``ENERGY_SCALE``), with
