@@ -101,7 +101,8 @@ def controller_feedback(
     jet, (x, jet, gains, params) -> (u, V, W, position_error, rTn); with ``robust``
     ``feedback_function(..., robust=...)`` with (xi, robust_gains) appended to the inputs and
     xi_dot (and, with estimation, the estimates the controller uses now: the rod mass
-    m_hat, and in problem 2 the offset k_hat = jxy_hat / (l m_hat)) to the outputs.
+    m_hat, the UAV mass M_hat, and in problem 2 the offset k_hat = jxy_hat / (l m_hat))
+    to the outputs.
 
     With a ``vehicle`` (``rodlift_fmu.vehicle``) the feedback is
     ``vehicle_feedback_function``: the inputs gain the vehicle's parameters (and,
@@ -124,7 +125,7 @@ def controller_feedback(
         if robust.estimation:
             now = PhysicalConstants.of(outs["params_used"])
             offset = problem_of(problem).offset_estimate
-            head.append(ca.vertcat(now.m, now.k) if offset else now.m)
+            head.append(ca.vertcat(now.m, now.M, now.k) if offset else ca.vertcat(now.m, now.M))
             names.append("estimates")
     if vehicle is not None:
         head.append(ca.vertcat(*(outs[k] for k in VEHICLE_OUTPUTS)))
@@ -260,7 +261,7 @@ def controller_dependencies(
     vehicle: VehicleLayout | None = None,
 ) -> dict[str, list[set[int]]]:
     """Rows: the controller outputs in order (u, V, W, position_error, [rTn],
-    [estimated_m, problem 2 estimated_k], [rotor_command, joint_torque,
+    [estimated_m, estimated_M, problem 2 estimated_k], [rotor_command, joint_torque,
     rotor_saturated]), then, with ``robust``, the derivatives xi'; for each, the
     entries of x, jet, gains, params, reference (and xi, robust_gains, vehicle,
     rotor_thrust) it depends on."""

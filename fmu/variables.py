@@ -315,22 +315,25 @@ def _controller_vehicle_outputs(lay: Layout, vehicle) -> None:
 
 
 #: Checks of the robust gains (``rodlift_drake.model.robust.ROBUST_FIELDS``).
-ROBUST_CHECKS = {"leak": "nonneg", "rod_leak": "nonneg", "offset_sigma": "nonneg"}
+ROBUST_CHECKS = {"sigma": "nonneg", "leak": "nonneg", "offset_sigma": "nonneg"}
 ROBUST_DESCRIPTIONS = {
-    "cross_weight": "weight c of the position loop's cross term (sets how fast the error "
-    "drives the integral and the estimate)",
-    "integral.k": "gain of the position integral's force",
-    "integral.s": "saturation of the position integral",
-    "integral.leak": "leak of the position integral beyond its bound",
-    "integral.bound": "where the position integral's leak starts",
-    "integral.rod_k": "problem 1: gain of the rod axis's integral",
-    "integral.rod_s": "problem 1: saturation of the rod axis's integral",
-    "integral.rod_leak": "problem 1: leak of the rod axis's integral",
-    "integral.rod_bound": "problem 1: where the rod axis's leak starts",
-    "estimation.gamma": "adaptation gain of the thrust scale",
-    "estimation.leak": "projection of the estimate back into its bounds",
+    "integral.bandwidth": "bandwidth of the position loop's disturbance observer",
+    "integral.s": "saturation of the position observer's acceleration",
+    "integral.rod_bandwidth": "problem 1: bandwidth of the rod's angular-velocity observer",
+    "integral.rod_s": "problem 1: saturation of the rod observer's angular acceleration",
+    "estimation.filter": "bandwidth of the mass estimate's regressor filter",
+    "estimation.gamma_total": "adaptation gain of the total mass m + M",
+    "estimation.gamma_split": "adaptation gain of the rod mass m (the split)",
+    "estimation.gamma_inertia": "problem 1: adaptation gain of the rod inertia jxy",
+    "estimation.rate_cap": "cap on each estimate's adaptation rate (normalisation)",
+    "estimation.sigma": "pull of the split and of jxy to their priors",
+    "estimation.leak": "projection of the estimates back into their bounds",
     "estimation.m_min": "lower bound of the estimated rod mass",
     "estimation.m_max": "upper bound of the estimated rod mass",
+    "estimation.M_min": "lower bound of the estimated UAV mass",
+    "estimation.M_max": "upper bound of the estimated UAV mass",
+    "estimation.jxy_min": "problem 1: lower bound of the estimated rod inertia",
+    "estimation.jxy_max": "problem 1: upper bound of the estimated rod inertia",
     "estimation.offset_gamma": "problem 2: adaptation gain of the offset jxy/(l m)",
     "estimation.offset_sigma": "problem 2: pull of the offset's estimate to its prior",
     "estimation.offset_filter": "problem 2: bandwidth of the offset's regressor filter",
@@ -352,13 +355,13 @@ class RobustLayout:
 
 
 def _state_meaning(label: str) -> str:
-    if label == "a":
-        return "thrust-scale estimate a"
+    if label.startswith("mu_"):
+        return f"estimate of {label[3:]} as a ratio to its prior"
     if label == "kappa":
         return "problem 2: offset estimate kappa = k_hat / k_c"
     if label.startswith("zeta"):
-        return f"problem 2: filter state {label} of the offset estimate"
-    return f"integral {label}"
+        return f"filter state {label} of the estimates' regressors"
+    return f"disturbance observer state {label}"
 
 
 def _robust_variables(lay: Layout, robust: RobustLayout) -> None:
@@ -393,7 +396,16 @@ def _robust_gain_variables(lay: Layout, robust: RobustLayout) -> None:
                 "parameter",
                 f"robust controller: {ROBUST_DESCRIPTIONS[name]}",
                 float(robust.gains[i]),
-                {"m_min": "kg", "m_max": "kg", "offset_min": "m", "offset_max": "m"}.get(short),
+                {
+                    "m_min": "kg",
+                    "m_max": "kg",
+                    "M_min": "kg",
+                    "M_max": "kg",
+                    "jxy_min": "kg.m2",
+                    "jxy_max": "kg.m2",
+                    "offset_min": "m",
+                    "offset_max": "m",
+                }.get(short),
                 "tunable",
                 ROBUST_CHECKS.get(short, "positive"),
             ),
@@ -427,7 +439,7 @@ def controller_layout(
     vehicle=None,
 ) -> Layout:
     """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
-    rTn (and with the estimate, estimated_m, problem 2 also estimated_k); with
+    rTn (and with the estimate, estimated_m, estimated_M, problem 2 also estimated_k); with
     ``robust`` the states xi and their
     derivatives; parameters: constants, gains, reference family, (problem 2)
     min_alignment, the robust gains; Boolean parameter use_external_reference.
@@ -509,10 +521,18 @@ def controller_layout(
             Variable(
                 "estimated_m",
                 "output",
-                "the rod mass the controller uses now, m_hat = a (m + M) - M (its estimate)",
+                "the rod mass the controller uses now, m_hat (its estimate)",
                 unit="kg",
             ),
             "RL_VR_ESTIMATED_M",
+        )
+        lay.add(  # the next value reference: the feedback writes the estimates together
+            Variable(
+                "estimated_M",
+                "output",
+                "the UAV mass the controller uses now, M_hat (its estimate)",
+                unit="kg",
+            )
         )
         if prob.offset_estimate:  # the next value reference: the feedback writes both
             lay.add(

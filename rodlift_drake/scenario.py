@@ -342,12 +342,19 @@ def _vehicle(data: dict[str, Any] | None, problem: str, plant: Params) -> Vehicl
 
 def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.ndarray]:
     integral, estimation = data["integral"], data["estimation"]
-    m_min, m_max = estimation["bounds"]
-    if estimation["enabled"] and not 0 < m_min < controller.m < m_max:
-        raise ScenarioError(
-            f"robust.estimation.bounds = [{m_min:g}, {m_max:g}] kg must satisfy "
-            f"0 < m_min < controller_model.m = {controller.m:g} < m_max"
-        )
+    bounds = {}
+    for key, name, prior, unit in (
+        ("bounds", "m", controller.m, "kg"),
+        ("uav_bounds", "M", controller.M, "kg"),
+        ("inertia_bounds", "jxy", controller.jxy, "kg m2"),
+    ):
+        low, high = estimation[key]
+        if estimation["enabled"] and not 0 < low < prior < high:
+            raise ScenarioError(
+                f"robust.estimation.{key} = [{low:g}, {high:g}] {unit} must satisfy "
+                f"0 < {name}_min < controller_model.{name} = {prior:g} < {name}_max"
+            )
+        bounds[f"estimation.{name}_min"], bounds[f"estimation.{name}_max"] = low, high
     k_min, k_max = estimation["offset_bounds"]
     k_c = flat_output_offset(controller.m, controller.jxy, controller.l)
     if estimation["enabled"] and not 0 < k_min < k_c < k_max:
@@ -356,12 +363,14 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
             f"0 < k_min < jxy/(l m) = {k_c:g} m of controller_model < k_max"
         )
     values = {
-        "cross_weight": data["cross_weight"],
         **{f"integral.{k}": integral[k] for k in integral if k != "enabled"},
-        "estimation.gamma": estimation["gamma"],
+        **{
+            f"estimation.{k}": estimation[k]
+            for k in ("filter", "gamma_total", "gamma_split", "gamma_inertia", "rate_cap")
+        },
+        "estimation.sigma": estimation["sigma"],
         "estimation.leak": estimation["leak"],
-        "estimation.m_min": m_min,
-        "estimation.m_max": m_max,
+        **bounds,
         **{
             f"estimation.offset_{k}": estimation[f"offset_{k}"]
             for k in ("gamma", "sigma", "filter")

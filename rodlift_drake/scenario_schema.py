@@ -78,6 +78,16 @@ def _mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
     return [0.25 * m, 4.0 * m]
 
 
+def _uav_mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
+    M = ctx["controller_model"]["M"]
+    return [0.5 * M, 2.0 * M]
+
+
+def _inertia_bounds(ctx: dict, _siblings: dict) -> list[float]:
+    j = ctx["controller_model"]["jxy"]
+    return [0.25 * j, 4.0 * j]
+
+
 def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
     c = ctx["controller_model"]
     k = flat_output_offset(c["m"], c["jxy"], c["l"])
@@ -447,58 +457,89 @@ SCHEMA = Section(
         ),
         "robust": Section(
             {
-                "cross_weight": Field(
-                    "number",
-                    1.0,
-                    "with a robust part on: the weight of the cross term of the position "
-                    "loop's Lyapunov function (the paper's beta is 0.1), which sets how fast "
-                    "the position error drives the integral and the estimate; below kv",
-                    above=0.0,
-                ),
                 "integral": Switch(
                     {
-                        "k": Field(
+                        "bandwidth": Field(
                             "number",
-                            4.0,
-                            "gain of the position integral's force",
-                            "1/s2",
+                            2.0,
+                            "bandwidth L of the position loop's disturbance observer (its "
+                            "pole, decoupled from the paper's loop)",
+                            "1/s",
                             above=0.0,
                         ),
                         "s": Field(
-                            "number", 0.6, "saturation of the position integral", "m", above=0.0
-                        ),
-                        "leak": Field(
                             "number",
-                            1.0,
-                            "leak of the integral beyond its bound (against windup)",
-                            minimum=0.0,
+                            2.4,
+                            "saturation of the observer's acceleration",
+                            "m/s2",
+                            above=0.0,
                         ),
-                        "bound": Field("number", 2.0, "where the leak starts", "m", above=0.0),
-                        "rod_k": Field(
+                        "rod_bandwidth": Field(
                             "number",
-                            200.0,
-                            "problem 1: gain of the rod axis's S^2 "
-                            "integral (its torque is rod_k/kVd sigma)",
+                            4.0,
+                            "problem 1: bandwidth of the rod's angular-velocity observer",
+                            "1/s",
                             above=0.0,
                         ),
                         "rod_s": Field(
-                            "number", 2.0, "problem 1: its saturation", "rad", above=0.0
-                        ),
-                        "rod_leak": Field("number", 1.0, "problem 1: its leak", minimum=0.0),
-                        "rod_bound": Field(
-                            "number", 5.0, "problem 1: where its leak starts", "rad", above=0.0
+                            "number",
+                            20.0,
+                            "problem 1: saturation of its angular acceleration",
+                            "rad/s2",
+                            above=0.0,
                         ),
                     },  # fmt: skip
-                    "bounded integral action on the position loop and (problem 1) the rod axis",
+                    "integral action as disturbance observers on the position loop and "
+                    "(problem 1) the rod axis",
                 ),
                 "estimation": Switch(
                     {
-                        "gamma": Field(
+                        "filter": Field(
+                            "number",
+                            2.0,
+                            "bandwidth of the filter that spares the mass estimate the "
+                            "accelerations",
+                            "1/s",
+                            above=0.0,
+                        ),
+                        "gamma_total": Field(
                             "number",
                             0.05,
-                            "adaptation gain of the thrust scale",
-                            "s3/m2",
+                            "adaptation gain of the total mass m + M (gravity excites it)",
+                            "s2/kg",
                             above=0.0,
+                        ),
+                        "gamma_split": Field(
+                            "number",
+                            20.0,
+                            "adaptation gain of the split, the rod mass m (excited where "
+                            "the rod's axis accelerates, and in problem 1 where the joint "
+                            "holds the rod tilted)",
+                            "s2/kg",
+                            above=0.0,
+                        ),
+                        "gamma_inertia": Field(
+                            "number",
+                            10.0,
+                            "problem 1: adaptation gain of the rod's transverse inertia jxy "
+                            "(excited where the rod turns)",
+                            "s3",
+                            above=0.0,
+                        ),
+                        "rate_cap": Field(
+                            "number",
+                            20.0,
+                            "the normalisation's cap on each estimate's adaptation rate",
+                            "1/s",
+                            above=0.0,
+                        ),
+                        "sigma": Field(
+                            "number",
+                            0.001,
+                            "pull of the split and of jxy back to their priors where nothing "
+                            "excites them (hover)",
+                            "1/s",
+                            minimum=0.0,
                         ),
                         "leak": Field(
                             "number", 10.0, "projection back into the bounds", minimum=0.0
@@ -510,6 +551,23 @@ SCHEMA = Section(
                             "kg",
                             size=2,
                             default_doc="0.25 and 4 times controller_model.m",
+                        ),
+                        "uav_bounds": Field(
+                            "vector",
+                            _uav_mass_bounds,
+                            "the UAV mass's bounds [M_min, M_max] (projection)",
+                            "kg",
+                            size=2,
+                            default_doc="0.5 and 2 times controller_model.M",
+                        ),
+                        "inertia_bounds": Field(
+                            "vector",
+                            _inertia_bounds,
+                            "problem 1: the rod inertia's bounds [jxy_min, jxy_max] "
+                            "(projection)",
+                            "kg m2",
+                            size=2,
+                            default_doc="0.25 and 4 times controller_model.jxy",
                         ),
                         "offset_gamma": Field(
                             "number",
@@ -544,11 +602,13 @@ SCHEMA = Section(
                             default_doc="0.25 and 4 times the controller's jxy/(l m)",
                         ),
                     },  # fmt: skip
-                    "online estimate of the thrust scale, hence of the rod mass, used by every "
-                    "block (certainty equivalence)",
+                    "online estimates of the masses m and M (problem 1 also jxy; problem 2 "
+                    "the offset jxy/(l m)) from the bodies' equations, used by every block "
+                    "(certainty equivalence)",
                 ),
             },
-            "robust tracking of a rod of unknown mass (both parts off: the paper's controller)",
+            "robust tracking of a rod and a UAV of uncertain masses (both parts off: the "
+            "paper's controller)",
         ),
         "vehicle": Optional(
             Section(

@@ -1,23 +1,24 @@
 # Problem 2 with the robust controller (integral and estimation on) under mismatches
 # it was not tuned on: the believed rod mass 0.5x-1.5x the truth, the believed rod
 # transverse inertia jxy 0.5x-1.5x (jzz kept at the figures' 0.8x) and the believed
-# UAV mass 0.95x-1.05x, crossed on a grid (6 x 5 x 3 = 90 cases). The robust gains were tuned on the
+# UAV mass 0.9x-1.1x, crossed on a grid (6 x 5 x 3 = 90 cases). The robust gains were tuned on the
 # figures' mismatch alone (m x 0.9, j x 0.8, UAV mass right). Success: the robust
 # targets over the last 2 s, 3.5 mm for the tracked point p - jxy/(l m) r e3,
-# the estimated rod mass within 2 % of the truth (0.3 kg) and the estimated offset
+# the estimated masses within 2 % of the truth (rod 0.3 kg, UAV 1.4 kg) and the estimated offset
 # jxy/(l m) within 2 % of the truth (0.007 / (0.9 * 0.3) = 0.025926 m).
 name: slung_robust_untuned
 description: >-
   Robust controller (problem 2, integral and estimation) with believed rod mass
-  0.5x-1.5x, rod inertia jxy 0.5x-1.5x and UAV mass 0.95x-1.05x the truth; 30 s of
+  0.5x-1.5x, rod inertia jxy 0.5x-1.5x and UAV mass 0.9x-1.1x the truth; 30 s of
   the paper's reference.
 base: ../paper_slung_robust.yaml
 engine: fused
 vary:
   controller_model.m: {grid: [0.15, 0.21, 0.27, 0.3, 0.36, 0.45]}
   controller_model.jxy: {grid: [0.0035, 0.0056, 0.007, 0.0091, 0.0105]}
-  controller_model.M: {grid: [1.33, 1.4, 1.47]}
+  controller_model.M: {grid: [1.26, 1.4, 1.54]}
 success:
   position_error_tail_max_m: {max: 0.0035}
   estimated_m: {min: 0.294, max: 0.306}
+  estimated_M: {min: 1.372, max: 1.428}
   estimated_k: {min: 0.025407, max: 0.026444}

@@ -162,7 +162,11 @@ def table(summary: dict[str, Any]) -> str:
             lines.append(f"  (+,+) critical time constant: {critical['note']}")
     if plus.get("controller_state"):
         values = ", ".join(f"{k} {_clean(v):.6g}" for k, v in plus["controller_state"].items())
-        estimate = f"; estimated m {plus['estimated_m']:.6g} kg" if "estimated_m" in plus else ""
+        estimate = (
+            f"; estimated m {plus['estimated_m']:.6g} kg, M {plus['estimated_M']:.6g} kg"
+            if "estimated_m" in plus
+            else ""
+        )
         lines.append(f"  robust controller state at (+,+): {values}{estimate}")
     if summary.get("floquet_skipped"):
         lines.append(f"  Floquet skipped: {summary['floquet_skipped']}")

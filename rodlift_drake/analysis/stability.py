@@ -275,7 +275,10 @@ def _equilibrium_entry(
             used = robust_constants_function(problem, data.robust)(
                 eq.xi, data.controller_params.vector()
             )
-            entry["estimated_m"] = float(np.asarray(used).reshape(-1)[FIELDS.index("m")])
+            used = np.asarray(used).reshape(-1)
+            entry["estimated_m"] = float(used[FIELDS.index("m")])
+            entry["estimated_M"] = float(used[FIELDS.index("M")])
+            entry["estimated_jxy"] = float(used[FIELDS.index("jxy")])
     model = {
         "A": red.A_q,
         "B": B_q,

@@ -5,9 +5,10 @@ derivatives.
 - ``double_integrator``: bounded double integrator with its Lyapunov function.
 - ``sphere_backstepping``: two-step backstepping on S^2 (``TorqueBacksteppingController``).
 - ``sphere_pd``: PD with feedforward on S^2 (``TorqueAttitudeControlPD``).
-- ``Integral``, ``Estimator``, ``OffsetEstimator``: bounded integral action, a
-  projected thrust-scale estimate and problem 2's offset estimate for the robust
-  loops (``rodlift_drake.model.robust``).
+- ``Observer``, ``MassEstimator``, ``OffsetEstimator``: a disturbance observer (the
+  robust loops' integral action), the masses' (and problem 1's rod inertia's)
+  estimate from filtered regressors and problem 2's offset estimate
+  (``rodlift_drake.model.robust``).
 - ``thrust_propelled``: VTOL tracking p'' = U n - g e3, n' = S(w) n, w' = Pi(n) tau
   (the form of Y1 in (30a) and of the (p_c, v_c, r, w) part of (61)).
 
@@ -48,59 +49,128 @@ def integral_potential(z: ca.SX, k: ca.SX, s: ca.SX) -> ca.SX:
 
 
 @dataclass(frozen=True)
-class Integral:
-    """A bounded integral state z (the flow's block ``name``) with force
-    -k sigma(z; s) and the leak -leak psi(z; bound) against windup."""
+class Observer:
+    """A disturbance observer of a velocity-like signal s whose modelled rate is s_m'
+    (the flow's block ``name`` holds chi): d_hat = L (s - chi), chi' = s_m' + d_hat, so
+    that d_hat' = L (s' - s_m' - d_hat) = L (d - d_hat) for the true rate s' = s_m' + d.
+    The law adds -sigma(d_hat; s) (``force``) to the acceleration it commands. Along the
+    model (d = 0) d_hat' = -L d_hat whatever the tracking error: the observer's error
+    is decoupled from the loop it serves, whose linearization keeps its own poles and
+    gains the observer's, -L (integral action with the integral's slow cubic replaced
+    by a cascade). Its part of V is |d_hat|^2 / 2, whose rate along the model is
+    -L |d_hat|^2."""
 
     name: str
-    z: ca.SX
-    k: ca.SX
+    chi: ca.SX
+    signal: ca.SX
+    bandwidth: ca.SX
     s: ca.SX
-    leak: ca.SX
-    bound: ca.SX
+
+    def estimate(self) -> ca.SX:
+        return self.bandwidth * (self.signal - self.chi)
 
     def force(self) -> ca.SX:
-        return -self.k * sat(self.z, self.s)
+        return -sat(self.estimate(), self.s)
 
-    def force_on(self, n: ca.SX, kVd: ca.SX, direction: ca.SX) -> ca.SX:
-        """The S^2 form along a known ``direction``: -(k/kVd) sigma(z; s) Pi(n) direction,
-        tangent to the sphere at n (z the coefficient's integral)."""
-        return -self.k / kVd * sat(self.z, self.s) * (proj(n) @ direction)
+    def rate(self, modelled: ca.SX) -> ca.SX:
+        """chi' from the signal's modelled rate s_m' (with the force applied)."""
+        return modelled + self.estimate()
 
     def potential(self) -> ca.SX:
-        return integral_potential(self.z, self.k, self.s)
+        return ca.sumsqr(self.estimate()) / 2
 
-    def rate(self, integrand: ca.SX) -> ca.SX:
-        return integrand - self.leak * dead_zone(self.z, -self.bound, self.bound)
-
-    def leak_power(self) -> ca.SX:
-        """The potential's rate from the leak alone (<= 0)."""
-        return (
-            -self.leak
-            * self.k
-            * ca.dot(sat(self.z, self.s), dead_zone(self.z, -self.bound, self.bound))
-        )
+    def model_power(self) -> ca.SX:
+        """The potential's rate along the model (d = 0)."""
+        return -self.bandwidth * ca.sumsqr(self.estimate())
 
 
 @dataclass(frozen=True)
-class Estimator:
-    """The thrust-scale estimate a (the flow's block ``a``) and its law:
-    a' = -gamma (dV/dv_e)^T u - leak psi_[a_min, a_max](a)."""
+class MassEstimator:
+    """The masses (m, M) and, with a joint torque, the rod's transverse inertia jxy,
+    from the two bodies' equations through a first-order filter lambda/(s + lambda)
+    (no accelerations measured).
 
-    a: ca.SX
-    gamma: ca.SX
-    leak: ca.SX
-    a_min: ca.SX
-    a_max: ca.SX
+    Translation (the internal force cancels): m (v' + g e3) + M (V' + g e3) = f n, f the
+    thrust, n its axis, v and V the rod's and the UAV's velocities. With
+    zeta_p' = lambda (v - zeta_p) - g e3, zeta_P' = lambda (V - zeta_P) - g e3,
+    zeta_F' = lambda (f n - zeta_F): Y_p = lambda (v - zeta_p), Y_P = lambda (V - zeta_P)
+    and m Y_p + M Y_P = zeta_F, exact from a start at rest with empty filters (else up
+    to exp(-lambda t)). Rotation (problem 1, no spin): jxy w' = l m S(r)(v' + g e3) + Pi(r)
+    tau, tau the joint torque on the rod (inertial frame); with problem 2's filters
+    zeta (of S(r) v, with the drift S(r') v - g S(r) e3) and zeta_w (of w), and
+    zeta_tau' = lambda (Pi(r) tau - zeta_tau): jxy Phi_w - l m Y_S = zeta_tau.
 
-    def rate(self, dV_dve: ca.SX, u: ca.SX) -> ca.SX:
-        return -self.gamma * ca.dot(dV_dve, u) - self.leak * dead_zone(
-            self.a, self.a_min, self.a_max
+    The estimates follow the normalised gradients of the residuals
+    e_t = zeta_F - m Y_p - M Y_P and e_r = zeta_tau - jxy Phi_w + l m Y_S, in the
+    coordinates total T = m + M (regressor Y_P) and split m (regressor
+    D = Y_P - Y_p, the filtered l r'', and l Y_S): T' = g_T Y_P.e_t / (1 + g_T |Y_P|^2 / c),
+    m' = -g_m (D.e_t + l Y_S.e_r) / (1 + g_m (|D|^2 + l^2 |Y_S|^2) / c),
+    jxy' = g_j Phi_w.e_r / (1 + g_j |Phi_w|^2 / c) (c the rate cap), minus small pulls
+    sigma to the priors of what nothing excites (the split and jxy at a hover, where
+    D = Phi_w = 0) and the dead-zone leak into the bounds. The estimate's error does
+    not pass through the tracking error: the regressors are the bodies' motion.
+    ``mu`` holds the ratios to the priors (m, M[, jxy])."""
+
+    mu: ca.SX
+    prior: ca.SX  # (m_c, M_c[, jxy_c])
+    filters: dict  # zeta_p, zeta_P, zeta_F[, zeta, zeta_w, zeta_tau]
+    lam: ca.SX
+    gains: tuple  # (g_T, g_m, g_j, cap, sigma, leak)
+    low: ca.SX
+    high: ca.SX
+
+    def estimates(self) -> ca.SX:
+        return self.prior * self.mu
+
+    def residuals(self, l: ca.SX) -> dict:  # noqa: E741
+        lam, f = self.lam, self.filters
+        est = self.estimates()
+        m, M = est[0], est[1]
+        out = {
+            "Y_p": lam * (f["v"] - f["zeta_p"]),
+            "Y_P": lam * (f["V"] - f["zeta_P"]),
+        }
+        out["e_t"] = f["zeta_F"] - m * out["Y_p"] - M * out["Y_P"]
+        if self.mu.shape[0] == 3:
+            out["Y_S"] = lam * (f["Srv"] - f["zeta"])
+            out["Phi_w"] = lam * (f["w"] - f["zeta_w"])
+            out["e_r"] = f["zeta_tau"] - est[2] * out["Phi_w"] + l * m * out["Y_S"]
+        return out
+
+    def rates(self, l: ca.SX, force: ca.SX, g: ca.SX, drift=None, torque=None) -> dict:  # noqa: E741
+        """The estimates' and filters' rates, from the thrust force f n, g and (with
+        jxy) the drift S(r') v - g S(r) e3 and the joint torque Pi(r) tau."""
+        g_T, g_m, g_j, cap, sigma, leak = self.gains
+        lam, f, res = self.lam, self.filters, self.residuals(l)
+        D = res["Y_P"] - res["Y_p"]
+        grad_m, norm_m = ca.dot(D, res["e_t"]), ca.sumsqr(D)
+        rates = {
+            "zeta_p": res["Y_p"] - g * E3,
+            "zeta_P": res["Y_P"] - g * E3,
+            "zeta_F": lam * (force - f["zeta_F"]),
+        }
+        T_rate = g_T * ca.dot(res["Y_P"], res["e_t"]) / (1 + g_T * ca.sumsqr(res["Y_P"]) / cap)
+        jxy_rate = None
+        if self.mu.shape[0] == 3:
+            grad_m += l * ca.dot(res["Y_S"], res["e_r"])
+            norm_m += l**2 * ca.sumsqr(res["Y_S"])
+            jxy_rate = g_j * ca.dot(res["Phi_w"], res["e_r"]) / (
+                1 + g_j * ca.sumsqr(res["Phi_w"]) / cap
+            )
+            rates["zeta"] = res["Y_S"] + drift
+            rates["zeta_w"] = res["Phi_w"]
+            rates["zeta_tau"] = lam * (torque - f["zeta_tau"])
+        m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap)
+        est = ca.vertcat(m_rate, T_rate - m_rate)
+        if jxy_rate is not None:
+            est = ca.vertcat(est, jxy_rate)
+        pull = ca.vertcat(sigma, 0, sigma)[: self.mu.shape[0]]
+        mu_rate = (
+            est / self.prior
+            - pull * (self.mu - 1)
+            - leak * dead_zone(self.mu, self.low, self.high)
         )
-
-    def potential(self) -> ca.SX:
-        """(a - 1)^2 / (2 gamma): the estimator's part of V, about the prior a = 1."""
-        return (self.a - 1) ** 2 / (2 * self.gamma)
+        return {"mu": mu_rate, **rates}
 
 
 @dataclass(frozen=True)
@@ -203,8 +273,7 @@ def sphere_backstepping(
     u: ca.SX,
     k: SphereGains,
     cascade: ca.SX | None = None,
-    integral: Integral | None = None,
-    direction: ca.SX | None = None,
+    observer: Observer | None = None,
 ) -> LawOutput:
     """n tracks n_d = u / |u| (u a function of the flow's state and jets).
 
@@ -212,10 +281,9 @@ def sphere_backstepping(
     tau = Pi(n)(tau_wc + (w_c.n) S(n) w_c - kd (w - w_c) + (kVp/kVd) S(n) n_d);
     V = kVp (1 - n.n_d) + (kVd/2)|S(n)(w - w_c)|^2,
     W = -kVp kp |S(n) n_d|^2 - kVd kd |S(n)(w - w_c)|^2 (plus the outer loop's W
-    when ``cascade`` = b = -S(n) dV_outer/dv couples the two). With ``integral`` z
-    (integral action on S^2, of a disturbance's coefficient along ``direction`` d):
-    tau gains -(k/kVd) sigma(z) Pi(n) d, z' = d^T Pi(n)(w - w_c) (+ leak), V gains
-    k (s sqrt(z^2 + s^2) - s^2) and W its leak term."""
+    when ``cascade`` = b = -S(n) dV_outer/dv couples the two). With ``observer``
+    (of w, modelled w' = Pi(n) tau): tau gains Pi(n) F, F = -sigma(d_hat), V gains
+    |d_hat|^2 / 2 and W the terms kVd (w - w_c)^T Pi(n) F - L |d_hat|^2 of the model."""
     norm_u = ca.norm_2(u)
     n_d = u / norm_u
     w_c = skew(n_d) @ flow.d(u) / norm_u - k.kp * skew(n_d) @ n
@@ -231,11 +299,12 @@ def sphere_backstepping(
     V = k.kVp * (1 - n.T @ n_d) + k.kVd / 2 * ca.sumsqr(rate_err)
     W = -k.kVp * k.kp * ca.sumsqr(misalign) - k.kVd * k.kd * ca.sumsqr(rate_err)
     rates = {}
-    if integral is not None:
-        tau = tau + integral.force_on(n, k.kVd, direction)
-        rates[integral.name] = integral.rate(direction.T @ proj(n) @ e)
-        V = V + integral.potential()
-        W = W + integral.leak_power()
+    if observer is not None:
+        push = proj(n) @ observer.force()
+        tau = tau + push
+        rates[observer.name] = observer.rate(proj(n) @ tau)
+        V = V + observer.potential()
+        W = W + k.kVd * e.T @ push + observer.model_power()
     return LawOutput(torque=tau, V=V, W=W, goal=n_d, rates=rates)
 
 
@@ -245,8 +314,7 @@ def sphere_pd(
     w: ca.SX,
     u: ca.SX,
     k: SphereGains,
-    integral: Integral | None = None,
-    direction: ca.SX | None = None,
+    observer: Observer | None = None,
 ) -> LawOutput:
     """PD with feedforward: w_d = S(n_d) u'/|u|, tau_d = w_d' (exact),
     tau = Pi(n) tau_d + S(n) w (n.w_d) - kp S(n_d) n - kd Pi(n)(w - w_d),
@@ -259,10 +327,10 @@ def sphere_pd(
     tau = proj(n) @ tau_d + skew(n) @ w * (n.T @ w_d) - k.kp * skew(n_d) @ n - k.kd * proj(n) @ e
     V = k.kp * (1 - n.T @ n_d) - k.beta * n.T @ skew(n_d) @ e + ca.sumsqr(skew(n) @ e) / 2
     rates = {}
-    if integral is not None:  # as for backstepping, with the rate term's weight 1
-        tau = tau + integral.force_on(n, 1, direction)
-        rates[integral.name] = integral.rate(direction.T @ proj(n) @ e)
-        V = V + integral.potential()
+    if observer is not None:  # as for backstepping
+        tau = tau + proj(n) @ observer.force()
+        rates[observer.name] = observer.rate(proj(n) @ tau)
+        V = V + observer.potential()
     return LawOutput(torque=tau, V=V, W=None, goal=n_d, rates=rates)
 
 
@@ -286,15 +354,14 @@ def sphere_law(
     w: ca.SX,
     u: ca.SX,
     k: SphereGains,
-    integral: Integral | None = None,
-    direction: ca.SX | None = None,
+    observer: Observer | None = None,
 ) -> LawOutput:
     """The sphere law ``law`` ("backstepping" or "pd") of the loop called ``loop`` (for
     the error message): n tracks u/|u| with the gains ``k``."""
     if law == "backstepping":
-        return sphere_backstepping(flow, n, w, u, k, None, integral, direction)
+        return sphere_backstepping(flow, n, w, u, k, None, observer)
     if law == "pd":
-        return sphere_pd(flow, n, w, u, k, integral, direction)
+        return sphere_pd(flow, n, w, u, k, observer)
     raise InvalidInput(f"{loop} law must be 'backstepping' or 'pd', got {law!r}")
 
 
@@ -307,43 +374,34 @@ def thrust_propelled(
     attitude: SphereGains,
     law: str,
     cascade: bool,
-    rates: Callable[[ca.SX, ca.SX | None], dict[str, ca.SX]],
-    integral: Integral | None = None,
-    estimator: Estimator | None = None,
-    cross: ca.SX | None = None,
+    rates: Callable[[ca.SX], dict[str, ca.SX]],
+    observer: Observer | None = None,
 ) -> ThrustPropelledOutput:
     """VTOL tracking of (p_d, p_d', p_d'') on the flow's blocks ``names`` =
     (position, velocity, thrust direction, its angular velocity):
-    u = u_DI(p - p_d, v - p_d') [- k sigma(z)] + p_d'' + g e3, U = u.n, n -> u/|u|.
-    ``rates(U, a')`` gives the problem's transformed-field rows known once the
-    thrust is (those of position, velocity and thrust direction; a' the rate of the
-    thrust-scale estimate, which moves the controller's coordinates). ``integral``
-    (block ``z_p``) and ``estimator`` (block ``a``): the robust loop
-    (``rodlift_drake.model.robust``), with V's cross weight ``cross``."""
+    u = u_DI(p - p_d, v - p_d') [- sigma(d_hat)] + p_d'' + g e3, U = u.n, n -> u/|u|.
+    ``rates(U)`` gives the problem's transformed-field rows known once the thrust is
+    (those of position, velocity and thrust direction). ``observer`` (block ``z_p``, of
+    the velocity): the robust loop's disturbance observer
+    (``rodlift_drake.model.robust``)."""
     p, v, n, w = (flow.blocks[k] for k in names)
     pd0, pd1, pd2 = desired
-    u_di, V_di, W_di, dV_dve = double_integrator(p - pd0, v - pd1, di, cross)
+    u_di, V_di, W_di, dV_dve = double_integrator(p - pd0, v - pd1, di)
     u = u_di + pd2 + g * E3
     own: dict[str, ca.SX] = {}
-    if integral is not None:
-        # With the estimate owning the thrust scale, the integral works across the
-        # thrust only (along it the two would be redundant and drift): force and
-        # integrand projected on the plane orthogonal to u0 = u without the integral.
-        P = proj(u / ca.norm_2(u)) if estimator is not None else ca.DM.eye(3)
-        along = (ca.DM.eye(3) - P) @ integral.z  # unwound, else it leaks through as u tilts
-        u = u + P @ integral.force()
-        own[integral.name] = integral.rate(P @ dV_dve) - integral.leak * along
-        V_di = V_di + integral.potential()
-        W_di = W_di + integral.leak_power()
-    if estimator is not None:
-        own["a"] = estimator.rate(dV_dve, u)
-        V_di = V_di + estimator.potential()
+    if observer is not None:
+        u = u + observer.force()
     U = u.T @ n
-    flow = flow.with_rates(**own, **rates(U, own.get("a")))
+    known = rates(U)
+    if observer is not None:
+        own[observer.name] = observer.rate(known[names[1]])
+        V_di = V_di + observer.potential()
+        W_di = W_di + dV_dve.T @ observer.force() + observer.model_power()
+    flow = flow.with_rates(**own, **known)
     if law == "backstepping":
         b = -skew(n) @ dV_dve if cascade else None
         att = sphere_backstepping(flow, n, w, u, attitude, cascade=b)
-        W = att.W + W_di if cascade and estimator is None else None
+        W = att.W + W_di if cascade else None
     elif law == "pd":
         att = sphere_pd(flow, n, w, u, attitude)
         W = None

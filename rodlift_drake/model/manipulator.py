@@ -26,8 +26,7 @@ from rodlift_drake.model.robust import (
     OFF,
     RobustSpec,
     apriori_rates,
-    coordinate_motion,
-    moving_rates,
+    mass_estimator_of,
     robust_parts,
     stack_rates,
 )
@@ -183,33 +182,20 @@ def controller(
     through f), W_stated (the backstepping certificate where the laws state one,
     else NaN), n_d, r_d and params (the constants the controller uses now)."""
     k = GainSymbols(gv)
-    parts = robust_parts(MANIPULATOR, robust, xi, rv, pv)
+    b = split(y)
+    parts = robust_parts(MANIPULATOR, robust, xi, rv, pv, b["v_cm"], b["w"])
     ph = parts.params
     c = PhysicalConstants.of(ph)
-    flow = Flow([p_jet, r_jet], {**split(y), **parts.blocks})
+    # the laws take the estimates (and their filters) as constants (robust module doc)
+    flow = Flow([p_jet, r_jet], {**b, **parts.blocks}).with_rates(**parts.frozen())
     desired = tuple(desired_cm(p_jet, r_jet, ph, i) for i in range(3))
-    motion = (
-        coordinate_motion(sys.modules[__name__], y, pv, parts.blocks, MANIPULATOR)
-        if robust.estimation
-        else {}
-    )
 
-    # The rod loop first: it needs only r' and the reference, and the position loop
-    # needs w' once the estimate moves the centre of mass (its rate involves S(w) r).
-    b = split(y)
+    # The rod loop first (it needs only r' and the reference).
     rod_flow = flow.with_rates(r=skew(b["w"]) @ b["r"])
-    # the direction of the joint torque a wrong mass leaves: U S(r) n (28b)
-    coupling = skew(b["r"]) @ b["n"]
     rod = sphere_law(
-        laws["rod_axis"], "rod_axis", rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis,
-        parts.rod, coupling,
-    )  # fmt: skip
+        laws["rod_axis"], "rod_axis", rod_flow, b["r"], b["w"], r_jet[0], k.rod_axis, parts.rod
+    )
     flow = flow.with_rates(**transformed_rates(y, ph, tau_m=rod.torque), **rod.rates)
-
-    def rates_given_thrust(U: ca.SX, a_rate: ca.SX | None) -> dict[str, ca.SX]:
-        rates = transformed_rates(y, ph, U=U)
-        return rates if a_rate is None else moving_rates(rates, motion, a_rate)
-
     tp = thrust_propelled(
         flow,
         ("p_cm", "v_cm", "n", "varpi"),
@@ -219,30 +205,38 @@ def controller(
         k.uav_attitude,
         laws["uav_attitude"],
         cascade,
-        rates_given_thrust,
-        integral=parts.position,
-        estimator=parts.estimator,
-        cross=parts.cross,
+        lambda U: transformed_rates(y, ph, U=U),
+        observer=parts.position,
     )
     v = ca.vertcat(tp.thrust, tp.torque, rod.torque)
     own = {**tp.rates, **rod.rates}
     if robust.estimation:
+
+        def ubar(x, vv, p):
+            return input_transform(x, vv, p, k.k_psi, k.k_spin)
+
+        prior = PhysicalConstants.of(pv)
+        x = inverse_transform(y, ph)
+        s = StateParts.of(x)
+        u = ubar(x, v, ph)
+        r = b["r"]
+        signals = {"v": s.v, "V": s.V, "Srv": skew(r) @ s.v, "w": b["w"]}
+        estimator = mass_estimator_of(parts.blocks, signals, parts.gains, pv, MANIPULATOR)
+        drift = skew(skew(b["w"]) @ r) @ s.v - prior.g * skew(r) @ E3
+        own.update(
+            estimator.rates(
+                prior.l, u[0] * b["n"], prior.g, drift, proj(r) @ s.r @ u[4:7]
+            )
+        )
         loop = apriori_rates(
-            sys.modules[__name__],
-            y,
-            v,
-            ph,
-            pv,
-            parts.blocks,
-            own,
-            MANIPULATOR,
-            lambda x, vv, p: input_transform(x, vv, p, k.k_psi, k.k_spin),
+            sys.modules[__name__], y, v, ph, pv, parts.blocks, own, MANIPULATOR, ubar
         )
     else:
         loop = transformed_rates(y, ph, U=v[0], tau=v[1:4], tau_m=v[4:7])
     closed = flow.with_rates(**own, **loop)
     V = tp.V + rod.V
-    stated = tp.W + rod.W if (tp.W is not None and rod.W is not None) else ca.SX(float("nan"))
+    certified = tp.W is not None and rod.W is not None and not robust.estimation
+    stated = tp.W + rod.W if certified else ca.SX(float("nan"))
     return {
         "v": v,
         "xi_dot": stack_rates(MANIPULATOR, robust, own),

@@ -1,42 +1,41 @@
-"""Robust tracking under a rod-mass error: bounded integral action and an online
-estimate of the thrust scale (the paper's conclusions name integral action as the
-remedy for the mismatch of its Figs. 8 and 9).
+"""Robust tracking under model errors: disturbance observers as integral action
+and online estimates of the masses (the paper's conclusions name integral action
+as the remedy for the mismatch of its Figs. 8 and 9; docs: theory/robust).
 
 The controller gains a continuous state xi (``state_layout``):
 
-- ``z_p`` (3): the bounded integral of the position loop (both problems). The
-  thrust vector gains -k sigma(z_p; s); z_p' = dV_c/dv_e - leak psi(z_p; bound),
-  where V_c is the bounded double integrator's Lyapunov function with cross
-  weight c and dV_c/dv_e its gradient in the velocity error, so that
-  V = V_c + k sum(s sqrt(z^2 + s^2) - s^2) has V' = W_c - leak k sigma(z)^T psi(z)
-  along the nominal loop: the integrand cancels the cross term (the structure of
-  Goodarzi, Lee and Lee's geometric PID).
-- ``z_r`` (1, problem 1): the integral of the rod axis's disturbance along its
-  known direction. A wrong rod mass leaves part of the thrust-induced joint torque
-  m l U S(e3) r^T R e3 of (28b) uncancelled, and that torque is U S(r) n in the
-  inertial frame: it turns with the rod and the UAV, so an integral in a fixed
-  frame cannot hold it. The integral is of its coefficient instead: the rod torque
-  gains -(k_r/kVd) sigma(z_r; s_r) Pi(r) S(r) n and z_r' = (S(r) n)^T Pi(r)(w - w_c)
-  - leak_r psi(z_r; bound_r), which cancels against the backstepping's rate term
-  kVd |S(r)(w - w_c)|^2 / 2 (with U ~ g absorbed in the coefficient).
-- ``a`` (1): the thrust scale a = (m + M) / (m_c + M), estimated with
-  a' = -gamma (dV_c/dv_e)^T u - leak_a psi_[a_min, a_max](a), u the desired thrust
-  acceleration. Certainty equivalence: the controller's rod mass becomes
-  m_hat = a (m_c + M) - M wherever it used m (the tracked point, f, ubar, the
-  flatness maps). With V_a = (a - a_true)^2 / (2 gamma) the cross term
-  (dV_c/dv_e)^T (a/a_true - 1) u of the design model cancels.
+- ``z_p`` (3): the position loop's disturbance observer (both problems,
+  ``laws.Observer``): d_hat = L (v - z_p), z_p' = (the velocity's modelled rate)
+  + d_hat, and the thrust vector gains -sigma(d_hat; s). Along the model
+  d_hat' = -L d_hat whatever the tracking error, so the loop keeps the paper's poles
+  and gains -L: an integral appended to the paper's PD cannot (the sum of a cubic's
+  roots is -kv, the paper's).
+- ``z_r`` (3, problem 1): the same on the rod's angular velocity w (modelled
+  w' = Pi(r) tau_m): the rod torque gains -Pi(r) sigma(d_w; s_r). It holds the joint
+  torque a wrong mass or inertia leaves uncancelled in (28b), which turns with the
+  bodies.
+- ``mu`` (2, or 3 in problem 1), ``zeta_p``, ``zeta_P``, ``zeta_F`` (3 each) and in
+  problem 1 ``zeta``, ``zeta_w``, ``zeta_tau`` (3 each): the masses m, M (and in
+  problem 1 the rod's transverse inertia jxy) as ratios mu to the priors, estimated
+  from the two bodies' equations through a first-order filter
+  (``laws.MassEstimator``). The translational equation with the internal force
+  cancelled gives the total m + M always (gravity excites it) and the split where
+  the rod's axis accelerates; problem 1's rod equation gives m wherever the joint
+  torque holds the rod tilted and jxy where the rod turns. Certainty equivalence:
+  the controller's constants become (m_hat, M_hat[, jxy_hat]) wherever it used them
+  (f, ubar, the flatness maps, the laws).
 - ``kappa``, ``zeta``, ``zeta_w`` (1 + 3 + 3, problem 2): the offset k = jxy/(l m)
   of the tracked point p - k r, estimated as k_hat = k_c kappa from the rod's Euler
-  equation through a first-order filter (``laws.OffsetEstimator``); the controller
-  uses jxy_hat = k_hat l m_hat. The thrust scale cannot see k (f (46) depends on m
-  only through k), and a wrong k moves the tracked point by (k_c - k) r, a floor no
-  integral removes. The backstepping's derivatives take k_hat as frozen: its motion
-  moves p_c along r, and r'' would bring the UAV torque into its own law; the
-  estimate is slow, and W stays the exact dV/dt of the closed loop.
+  equation through the same filter (``laws.OffsetEstimator``); the controller uses
+  jxy_hat = k_hat l m_hat.
 
-psi is a cubic dead zone: 0 inside the band, (|z| - bound)^3 outside, twice
-continuously differentiable, so the exact derivatives the backstepping takes
-stay exact. No hard clamp.
+The laws take the estimates as frozen (their derivatives do not carry the estimates'
+rates: that would bring the estimates' second derivatives, hence the plant's
+accelerations, into the backstepping); the estimates move only where the model is
+wrong, and the logged W keeps their rates: it is the exact dV/dt of the closed loop.
+From a start at rest with the constants right every robust state stays at its start
+(the observers see no disturbance, the regressor identities hold with the priors),
+and the run is the paper controller's.
 """
 
 from __future__ import annotations
@@ -45,25 +44,29 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from rodlift_drake.model.laws import Estimator, Integral, OffsetEstimator
+from rodlift_drake.model.laws import MassEstimator, Observer, OffsetEstimator
 from rodlift_drake.model.plant import PhysicalConstants
 from rodlift_drake.model.problems import Problem, problem_of
 
 #: Layout of the robust gain vector (its own input of the robust controller).
 ROBUST_FIELDS = (
-    "cross_weight",
-    "integral.k",
+    "integral.bandwidth",
     "integral.s",
-    "integral.leak",
-    "integral.bound",
-    "integral.rod_k",
+    "integral.rod_bandwidth",
     "integral.rod_s",
-    "integral.rod_leak",
-    "integral.rod_bound",
-    "estimation.gamma",
+    "estimation.filter",
+    "estimation.gamma_total",
+    "estimation.gamma_split",
+    "estimation.gamma_inertia",
+    "estimation.rate_cap",
+    "estimation.sigma",
     "estimation.leak",
     "estimation.m_min",
     "estimation.m_max",
+    "estimation.M_min",
+    "estimation.M_max",
+    "estimation.jxy_min",
+    "estimation.jxy_max",
     "estimation.offset_gamma",
     "estimation.offset_sigma",
     "estimation.offset_filter",
@@ -94,16 +97,24 @@ def robust_tag(spec: RobustSpec) -> str:
     return f"_{tag}" if tag else ""
 
 
+def estimated_count(problem: str | Problem) -> int:
+    """How many constants the mass estimate holds: (m, M), and jxy with a joint torque."""
+    return 3 if problem_of(problem).has_joint_torque else 2
+
+
 def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[int, int]]:
     """name -> (start, stop) of the controller state xi."""
+    prob = problem_of(problem)
     names: list[tuple[str, int]] = []
     if spec.integral:
         names.append(("z_p", 3))
-        if problem_of(problem).has_joint_torque:  # the rod's axis has its own loop
-            names.append(("z_r", 1))
+        if prob.has_joint_torque:  # the rod's axis has its own loop
+            names.append(("z_r", 3))
     if spec.estimation:
-        names.append(("a", 1))
-        if problem_of(problem).offset_estimate:
+        names += [("mu", estimated_count(prob)), ("zeta_p", 3), ("zeta_P", 3), ("zeta_F", 3)]
+        if prob.has_joint_torque:
+            names += [("zeta", 3), ("zeta_w", 3), ("zeta_tau", 3)]
+        if prob.offset_estimate:
             names += [("kappa", 1), ("zeta", 3), ("zeta_w", 3)]
     out, k = {}, 0
     for name, size in names:
@@ -127,24 +138,53 @@ class RobustSymbols:
 
 
 def estimated_constants(
-    pc: ca.SX, a: ca.SX, problem: str | Problem, kappa: ca.SX | float = 1.0
+    pc: ca.SX, mu: ca.SX, problem: str | Problem, kappa: ca.SX | float = 1.0
 ) -> ca.SX:
-    """The controller's constants with m_hat = a (m_c + M) - M (problem 2 also
-    jxy_hat = k_hat l m_hat, so that its offset jxy/(l m) is k_hat = k_c kappa)."""
+    """The controller's constants with m_hat = m_c mu_m, M_hat = M_c mu_M and, in
+    problem 1, jxy_hat = jxy_c mu_j; problem 2 jxy_hat = k_hat l m_hat, so that its
+    offset jxy/(l m) is k_hat = k_c kappa."""
     prior = PhysicalConstants.of(pc)
-    m_hat = a * (prior.m + prior.M) - prior.M
-    jxy = prior.k * kappa * prior.l * m_hat if problem_of(problem).offset_estimate else prior.jxy
-    return ca.vertcat(m_hat, prior.M, jxy, pc[3:])
+    m_hat, M_hat = prior.m * mu[0], prior.M * mu[1]
+    if problem_of(problem).offset_estimate:
+        jxy = prior.k * kappa * prior.l * m_hat
+    elif mu.shape[0] == 3:
+        jxy = prior.jxy * mu[2]
+    else:
+        jxy = prior.jxy
+    return ca.vertcat(m_hat, M_hat, jxy, pc[3:])
 
 
-def estimator_of(a: ca.SX, k: RobustSymbols, pc: ca.SX) -> Estimator:
-    m_c, M = pc[0], pc[1]
-    return Estimator(
-        a=a,
-        gamma=k.estimation_gamma,
-        leak=k.estimation_leak,
-        a_min=(k.estimation_m_min + M) / (m_c + M),
-        a_max=(k.estimation_m_max + M) / (m_c + M),
+def prior_estimates(pc: ca.SX, problem: str | Problem) -> ca.SX:
+    """The priors of the mass estimate: (m_c, M_c[, jxy_c])."""
+    return pc[0 : estimated_count(problem)]
+
+
+def mass_estimator_of(
+    blocks: dict, signals: dict, k: RobustSymbols, pc: ca.SX, problem: str | Problem
+) -> MassEstimator:
+    """``signals``: the measured v, V (and, problem 1, S(r) v and w) of the filters."""
+    prior = prior_estimates(pc, problem)
+    n = estimated_count(problem)
+    low = ca.vertcat(k.estimation_m_min, k.estimation_M_min, k.estimation_jxy_min)[:n] / prior
+    high = ca.vertcat(k.estimation_m_max, k.estimation_M_max, k.estimation_jxy_max)[:n] / prior
+    names = ("zeta_p", "zeta_P", "zeta_F") + (
+        ("zeta", "zeta_w", "zeta_tau") if n == 3 else ()
+    )
+    return MassEstimator(
+        mu=blocks["mu"],
+        prior=prior,
+        filters={**{name: blocks[name] for name in names}, **signals},
+        lam=k.estimation_filter,
+        gains=(
+            k.estimation_gamma_total,
+            k.estimation_gamma_split,
+            k.estimation_gamma_inertia,
+            k.estimation_rate_cap,
+            k.estimation_sigma,
+            k.estimation_leak,
+        ),
+        low=low,
+        high=high,
     )
 
 
@@ -166,47 +206,49 @@ def offset_estimator_of(blocks: dict, k: RobustSymbols, pc: ca.SX) -> OffsetEsti
 @dataclass(frozen=True)
 class RobustParts:
     """What a problem's controller needs of the robust loops: the constants it uses
-    (``params``: m_hat, and k_hat in problem 2, with estimation), the flow blocks of
-    its own state, and the laws' pieces (None when off)."""
+    (``params``: the estimates with estimation), the flow blocks of its own state,
+    the symbols of its gains, and the observers (None when off)."""
 
     params: ca.SX
     blocks: dict
-    position: Integral | None
-    rod: Integral | None
-    estimator: Estimator | None
-    cross: ca.SX | None  # the position loop's Lyapunov cross weight (robust parts on)
-    offset: OffsetEstimator | None = None  # problem 2's k = jxy/(l m)
+    gains: RobustSymbols | None
+    position: Observer | None
+    rod: Observer | None
+
+    def frozen(self) -> dict:
+        """Zero rates of the estimates and their filters: the laws' derivatives take
+        them as constants (module doc)."""
+        return {
+            name: ca.SX.zeros(sym.shape[0])
+            for name, sym in self.blocks.items()
+            if name not in ("z_p", "z_r")
+        }
 
 
 def robust_parts(
-    problem: str | Problem, spec: RobustSpec, xi: ca.SX | None, rv: ca.SX | None, pc: ca.SX
+    problem: str | Problem,
+    spec: RobustSpec,
+    xi: ca.SX | None,
+    rv: ca.SX | None,
+    pc: ca.SX,
+    velocity: ca.SX | None = None,
+    rod_rate: ca.SX | None = None,
 ) -> RobustParts:
+    """``velocity`` and ``rod_rate``: the signals of the position observer (the tracked
+    point's velocity block of y) and of the rod's (w, problem 1)."""
     if not spec.any:
-        return RobustParts(pc, {}, None, None, None, None)
-    offset = None
+        return RobustParts(pc, {}, None, None, None)
     k = RobustSymbols(rv)
     blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
-    position = rod = estimator = None
+    position = rod = None
     if spec.integral:
-        position = Integral(
-            "z_p", blocks["z_p"], k.integral_k, k.integral_s, k.integral_leak, k.integral_bound
-        )
+        position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth, k.integral_s)
         if problem_of(problem).has_joint_torque:
-            rod = Integral(
-                "z_r",
-                blocks["z_r"],
-                k.integral_rod_k,
-                k.integral_rod_s,
-                k.integral_rod_leak,
-                k.integral_rod_bound,
+            rod = Observer(
+                "z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth, k.integral_rod_s
             )
-    params = pc
-    if spec.estimation:
-        estimator = estimator_of(blocks["a"], k, pc)
-        if problem_of(problem).offset_estimate:
-            offset = offset_estimator_of(blocks, k, pc)
-        params = estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
-    return RobustParts(params, blocks, position, rod, estimator, k.cross_weight, offset)
+    params = current_constants(problem, spec, xi, pc)
+    return RobustParts(params, blocks, k, position, rod)
 
 
 def estimated_offset(blocks: dict) -> tuple:
@@ -216,31 +258,32 @@ def estimated_offset(blocks: dict) -> tuple:
 
 def moving_estimate(problem: str | Problem) -> str:
     """The estimate that moves the controller's coordinates f(x; p(.)): the centre of
-    mass moves with m_hat (problem 1), the point p - k r with k_hat (problem 2)."""
-    return "kappa" if problem_of(problem).offset_estimate else "a"
+    mass moves with (m_hat, M_hat) (problem 1, block ``mu``), the point p - k r with
+    k_hat (problem 2)."""
+    return "kappa" if problem_of(problem).offset_estimate else "mu"
 
 
 def coordinate_motion(module, y: ca.SX, pc: ca.SX, blocks: dict, problem: str | Problem) -> dict:
     """d y / d e at fixed x, e the estimate of ``moving_estimate``: how the
     controller's coordinates f(x; p(e)) move when its estimate moves (per block of
-    y, at x = h(y; p(e)))."""
+    y, a 3 x dim(e) matrix, at x = h(y; p(e)))."""
     name = moving_estimate(problem)
-    xs, e_s = ca.SX.sym("x", 36), ca.SX.sym(name)
+    xs, e_s = ca.SX.sym("x", 36), ca.SX.sym(name, blocks[name].shape[0])
     moved = {**blocks, name: e_s}
     fx = module.state_transform(
-        xs, estimated_constants(pc, moved["a"], problem, *estimated_offset(moved))
+        xs, estimated_constants(pc, moved["mu"], problem, *estimated_offset(moved))
     )
     dfe = ca.jacobian(fx, e_s)
-    params = estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
+    params = estimated_constants(pc, blocks["mu"], problem, *estimated_offset(blocks))
     dfe = ca.substitute(
         ca.substitute(dfe, e_s, blocks[name]), xs, module.inverse_transform(y, params)
     )
-    return {b: dfe[3 * i : 3 * i + 3] for i, b in enumerate(module.BLOCKS)}
+    return {b: dfe[3 * i : 3 * i + 3, :] for i, b in enumerate(module.BLOCKS)}
 
 
 def moving_rates(rates: dict, motion: dict, e_rate: ca.SX) -> dict:
-    """``rates`` of the blocks of y plus their motion with the estimate (e' d y/d e)."""
-    return {k: v + motion[k] * e_rate if k in motion else v for k, v in rates.items()}
+    """``rates`` of the blocks of y plus their motion with the estimate (d y/d e e')."""
+    return {k: v + motion[k] @ e_rate if k in motion else v for k, v in rates.items()}
 
 
 def apriori_rates(
@@ -279,20 +322,21 @@ def stack_rates(problem: str | Problem, spec: RobustSpec, rates: dict) -> ca.SX:
 def current_constants(
     problem: str | Problem, spec: RobustSpec, xi: ca.SX | None, pc: ca.SX
 ) -> ca.SX:
-    """The constants the controller uses now: ``pc``, or with estimation p(a) of the
-    estimate in xi (every composition's f, ubar and flatness use these)."""
+    """The constants the controller uses now: ``pc``, or with estimation those of the
+    estimates in xi (every composition's f, ubar and flatness use these)."""
     if not spec.estimation:
         return pc
     blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
-    return estimated_constants(pc, blocks["a"], problem, *estimated_offset(blocks))
+    return estimated_constants(pc, blocks["mu"], problem, *estimated_offset(blocks))
 
 
 def initial_state(problem: str | Problem, spec: RobustSpec) -> list[float]:
-    """xi(0): the integrals and filters empty, the estimates at their priors a = 1
-    (m_hat = m_c) and kappa = 1 (k_hat = k_c)."""
+    """xi(0): the observers and filters empty (consistent with a start at rest), the
+    estimates at their priors mu = 1 (m_hat = m_c, M_hat = M_c[, jxy_hat = jxy_c]) and
+    kappa = 1 (k_hat = k_c)."""
     xi = []
     for name, (a, b) in state_layout(problem, spec).items():
-        xi += [1.0] * (b - a) if name in ("a", "kappa") else [0.0] * (b - a)
+        xi += [1.0] * (b - a) if name in ("mu", "kappa") else [0.0] * (b - a)
     return xi
 
 
@@ -300,5 +344,8 @@ def state_labels(problem: str | Problem, spec: RobustSpec) -> list[str]:
     """Names of the entries of xi, for logs."""
     out = []
     for name, (a, b) in state_layout(problem, spec).items():
-        out += [f"{name}_{c}" for c in "xyz"[: b - a]] if b - a == 3 else [name]
+        if name == "mu":
+            out += ["mu_m", "mu_M", "mu_jxy"][: b - a]
+        else:
+            out += [f"{name}_{c}" for c in "xyz"[: b - a]] if b - a == 3 else [name]
     return out

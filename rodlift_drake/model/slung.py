@@ -29,6 +29,8 @@ from rodlift_drake.model.robust import (
     OFF,
     RobustSpec,
     apriori_rates,
+    mass_estimator_of,
+    offset_estimator_of,
     robust_parts,
     stack_rates,
 )
@@ -213,22 +215,15 @@ def controller(
     pushed through f), W_stated (backstepping on both loops: the layers'
     certificates plus the interconnection term, else NaN), n_d, r_d, params."""
     k = GainSymbols(gv)
-    parts = robust_parts(SLUNG, robust, xi, rv, pv)
+    b = split(y)
+    parts = robust_parts(SLUNG, robust, xi, rv, pv, b["v_c"])
     ph = parts.params
     c = PhysicalConstants.of(ph)
-    b = split(y)
-    flow = Flow([p_jet], {**b, **parts.blocks})
+    # the laws take the estimates as constants (robust module doc): k_hat's motion
+    # moves p_c along r and would drag w', then the UAV torque, into their own
+    # derivatives; the exact closed loop below, and W, keep the estimates' rates
+    flow = Flow([p_jet], {**b, **parts.blocks}).with_rates(**parts.frozen())
     desired = (p_jet[0], p_jet[1], p_jet[2])
-    # f (46) depends on m only through k: the thrust scale's estimate does not move
-    # the coordinates. k_hat does (p_c moves along r), and its motion would drag w',
-    # then the UAV torque, into the laws' own derivatives: they take k_hat as frozen
-    # (the exact closed loop below, and W, keep its rate).
-    if parts.offset is not None:
-        flow = flow.with_rates(kappa=ca.SX.zeros(1))
-
-    def rates_given_thrust(U_tp: ca.SX, _a_rate: ca.SX | None) -> dict[str, ca.SX]:
-        return transformed_rates(y, ph, U_tp=U_tp)
-
     tp = thrust_propelled(
         flow,
         ("p_c", "v_c", "r", "w"),
@@ -238,10 +233,8 @@ def controller(
         k.rod_axis,
         laws["rod_axis"],
         cascade,
-        rates_given_thrust,
-        integral=parts.position,
-        estimator=parts.estimator,
-        cross=parts.cross,
+        lambda U_tp: transformed_rates(y, ph, U_tp=U_tp),
+        observer=parts.position,
     )
     U_tp, tau_tp = tp.thrust, tp.torque
     U3d = thrust_vector_cl(y, U_tp, tau_tp, ph)
@@ -250,11 +243,18 @@ def controller(
     )
     v = ca.vertcat(U_tp, uav.torque)
     own = dict(tp.rates)
-    if parts.offset is not None:
-        rod = StateParts.of(inverse_transform(y, ph))  # v: the rod's centre of mass
+    if robust.estimation:
+        prior = PhysicalConstants.of(pv)
+        x = inverse_transform(y, ph)
+        rod = StateParts.of(x)  # v: the rod's centre of mass
         r, r_rate = b["r"], skew(b["w"]) @ b["r"]
-        drift = skew(r_rate) @ rod.v - c.g * skew(r) @ E3
-        own.update(parts.offset.rates(skew(r) @ rod.v, drift, b["w"]))
+        drift = skew(r_rate) @ rod.v - prior.g * skew(r) @ E3
+        offset = offset_estimator_of(parts.blocks, parts.gains, pv)
+        own.update(offset.rates(skew(r) @ rod.v, drift, b["w"]))
+        estimator = mass_estimator_of(
+            parts.blocks, {"v": rod.v, "V": rod.V}, parts.gains, pv, SLUNG
+        )
+        own.update(estimator.rates(prior.l, thrust_cl(x, U_tp, ph) * b["n"], prior.g))
     if robust.estimation:
         loop = apriori_rates(
             sys.modules[__name__],
@@ -271,7 +271,7 @@ def controller(
         loop = transformed_rates(y, ph, U_tp=U_tp, tau=uav.torque)
     closed = flow.with_rates(**own, **loop)
     V = tp.V + uav.V
-    if tp.W is not None and uav.W is not None:
+    if tp.W is not None and uav.W is not None and not robust.estimation:
         # the rod layer assumed w' = Pi(r) tau_tp; the rest of (61) couples the loops
         coupling = closed.rates["w"] - proj(b["r"]) @ tau_tp
         stated = tp.W + uav.W + ca.jtimes(tp.V, b["w"], coupling)

@@ -1,0 +1,71 @@
+"""The masses' (and problem 1's rod inertia's) estimate of the robust controller
+(``rodlift_drake.model.laws.MassEstimator``) and its disturbance observers.
+
+Independent routes: the two bodies' equations the estimate rests on, against Drake's
+MultibodyPlant of the two bodies and the ball joint (``rodlift_drake.verify``) at
+random states and inputs; the filtered identities along a run, from the logged plant
+state and filter states, with the plant's true constants (which the controller
+never sees); the estimate's convergence on a run whose reference excites it against
+those true constants; the nominal run with every robust part on against the paper
+controller's run (robust parts off)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import worst_of
+from rodlift_drake.scenario import load_scenario
+from rodlift_drake.verify.multibody import build_oracle
+from rodlift_drake.verify.sampling import constrained_state, random_input
+
+DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+E3 = np.array([0.0, 0.0, 1.0])
+BOTH = {"integral": True, "estimation": True}
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _residuals(oracle, params, x: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """(translation, rotation): |m (v' + g e3) + M (V' + g e3) - f R e3| and
+    |jxy w' - l m S(r)(v' + g e3) - Pi(r) r tau_m| (w = S(r) r' the rod's inertial
+    angular velocity without spin) from the MultibodyPlant's accelerations."""
+    acc = oracle.accelerations(x, u)
+    v_dot, omega_dot, V_dot = acc[0:3], acc[3:6], acc[6:9]
+    rod, uav = x[3:12].reshape(3, 3), x[15:24].reshape(3, 3)
+    g, r = params.g, rod @ E3
+    trans = params.m * (v_dot + g * E3) + params.M * (V_dot + g * E3) - u[0] * uav @ E3
+    w_dot = rod @ omega_dot  # with no spin, d/dt (rod omega) = rod omega' (S(omega) omega = 0)
+    Pi = np.eye(3) - np.outer(r, r)
+    tau = rod @ u[4:7] if u.size == 7 else np.zeros(3)
+    rot = params.jxy * Pi @ w_dot - params.l * params.m * _skew(r) @ (v_dot + g * E3) - Pi @ tau
+    return float(np.abs(trans).max()), float(np.abs(rot).max())
+
+
+@pytest.mark.parametrize("problem", ["manipulator", "slung"])
+def test_the_bodies_equations_hold_in_the_multibody_plant(problem):
+    """The regressor identities of the mass estimate at 40 random states and inputs of
+    the MultibodyPlant, the rod without spin: the internal force cancels from the sum
+    of the bodies' Newton laws, m (v' + g e3) + M (V' + g e3) = f n, and the rod's
+    Euler equation about its centre is jxy w' = l m S(r)(v' + g e3) + Pi(r) tau
+    (measured 3.6e-15 and 8.9e-16 in problem 1, 3.6e-15 and 4.4e-16 in problem 2,
+    against forces and torques of order 10 and 1)."""
+    params = load_scenario(DIAGRAMS / f"paper_{problem}.yaml").plant_params
+    oracle = build_oracle(params)
+    rng = np.random.default_rng(11)
+    worst = [0.0, 0.0]
+    for _ in range(40):
+        x = constrained_state(params, rng)
+        u = random_input(params, 7 if problem == "manipulator" else 4, rng)
+        if u.size == 7:
+            u[6] = 0.0  # no axial joint torque: the spin stays 0
+        x[29] = 0.0  # no spin
+        x[30:33] = x[24:27] + params.l * x[3:12].reshape(3, 3) @ np.cross(x[27:30], E3)
+        res = _residuals(oracle, params, x, u)
+        worst = [worst_of(a, b) for a, b in zip(worst, res, strict=True)]
+    print(f"\n[{problem} bodies' equations] translation {worst[0]:.3g}, rotation {worst[1]:.3g}")
+    assert worst[0] < 1e-12 and worst[1] < 1e-12
