@@ -461,7 +461,7 @@ SCHEMA = Section(
                     {
                         "bandwidth": Field(
                             "number",
-                            2.0,
+                            3.0,
                             "bandwidth L of the position loop's disturbance observer (its "
                             "pole, decoupled from the paper's loop)",
                             "1/s",

@@ -1,12 +1,14 @@
-"""Robust tracking: bounded integral action and the thrust-scale estimate
+"""Robust tracking: disturbance observers and the masses' estimate
 (``rodlift_drake.model.robust``), through the fused engine, the Diagram and Drake's
 Linearize.
 
-Independent routes: the logged V differenced in time against the exact W (both
-computed by the controller, V only as a value); the Diagram (five Drake blocks,
-RK5) against the fused engine (one CasADi function, CVODES); the estimate against
-the plant's true mass, which the controller never sees; the shipped results;
-Drake's Linearize against central differences of the Diagram's derivatives."""
+Independent routes: V differenced in time along a SciPy integration of the loop
+against the exact W (both computed by the controller, V only as a value); the paper
+controller's run (robust parts off) against the nominal run with every part on; the
+Diagram (five Drake blocks, RK5) against the fused engine (one CasADi function,
+CVODES); the estimates against the plant's true constants, which the controller
+never sees; the shipped results; Drake's Linearize against central differences of
+the Diagram's derivatives."""
 
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ from pydrake.systems.primitives import Linearize
 
 from helpers import worst_of
 from rodlift_drake.model import laws
-from rodlift_drake.model.robust import RobustSpec
+from rodlift_drake.model.robust import RobustSpec, state_labels, state_size
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_drake.systems.diagram import build_closed_loop
@@ -39,39 +41,114 @@ SLUNG = pytest.param("slung", marks=pytest.mark.slow)
 
 
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
-@pytest.mark.parametrize(
-    "robust", [{"integral": True}, {"estimation": True}, BOTH], ids=["integral", "estimate", "both"]
-)
-def test_W_is_dV_dt_along_the_nominal_closed_loop(problem, robust):
-    """Nominal plant (its constants are the controller's prior): central differences
-    of the logged V (with the integrals' and the estimate's terms) match the logged
-    W, the exact derivative along the loop with the a priori plant."""
-    res = simulate(nominal(problem, robust=robust, output={"log_period": 0.0005}))
-    t, V, W = res.times, res.logs["lyapunov"][0], res.logs["lyapunov"][1]
-    dV = (V[2:] - V[:-2]) / (t[2:] - t[:-2])
-    err = np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))
-    # the differences' own O(h^2) error: measured up to 1.1e-3 (it falls 16-fold from
-    # h = 2 ms to 0.5 ms at the sharpest turn of W, t = 0.97 s in problem 2)
-    assert err.max() < 3e-3, err.max()
+def test_the_nominal_run_with_every_robust_part_is_the_paper_controllers(problem):
+    """From the paper's start at rest with the controller's constants right, the
+    observers see no disturbance and the regressor identities hold with the priors:
+    every robust state stays where it starts and the run is the paper controller's
+    (route: the same scenario without robust parts). Measured 3 s: 3.3e-12 (problem
+    1) and 2.3e-11 (problem 2) in x, the estimates at their priors to 1e-15."""
+    base = nominal(problem, duration=3.0)
+    plain = simulate(base)
+    both = simulate({**base, "robust": BOTH})
+    assert np.abs(plain.logs["x"] - both.logs["x"]).max() < 1e-10
+    prior = load_scenario(base).controller_params
+    assert abs(both.logs["estimated_m"][0] - prior.m).max() < 1e-12
+    assert abs(both.logs["estimated_M"][0] - prior.M).max() < 1e-12
 
 
-def test_the_rod_integral_works_with_the_pd_law():
-    """Problem 1 with the PD law on the rod axis (its integral form of the S^2 integral)
-    under the figures' mismatch: W = dV/dt along the nominal loop (central differences
-    of V, measured 2.9e-6), and the integral removes the rod axis's error, 31.8 deg
-    without it, 0.32 deg with it (route: the plant's true constants, which the
-    controller never sees)."""
-    laws = {"uav_attitude": "pd", "rod_axis": "pd"}
-    res = simulate(
-        nominal("manipulator", laws=laws, robust={"integral": True}, output={"log_period": 5e-4})
+def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3):
+    """The loop s = (z, xi) with the a priori plant, integrated by SciPy (DOP853, rtol
+    1e-12) from the paper's start with every robust state moved off its start (the
+    estimates 5 % off their priors, the observers and filters by 0.1-0.3): V, W and
+    W_stated on the samples every h, and how far xi moved."""
+    import casadi as ca
+    from scipy.integrate import solve_ivp
+
+    from rodlift_drake.model.embedding import state_to_internal
+    from rodlift_drake.model.functions import (
+        check_laws,
+        closed_loop_function,
+        controller_function,
+        plant_functions,
+        transform_functions,
     )
-    t, V, W = res.times, res.logs["lyapunov"][0], res.logs["lyapunov"][1]
-    dV = (V[2:] - V[:-2]) / (t[2:] - t[:-2])
-    assert np.max(np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))) < 1e-5
+    from rodlift_drake.model.robust import current_constants
+
+    sc = load_scenario(nominal(problem, robust=robust))
+    spec, prior = sc.robust, sc.controller_params
+    laws = check_laws(problem, sc.laws)
+    loop = closed_loop_function(problem, laws, sc.cascade, jet_input=True, robust=spec)
+    law = controller_function(problem, laws, sc.cascade, ("V", "W", "W_stated"), spec)
+    f = transform_functions(problem)["f"]
+    x_of_z = plant_functions(problem)["x_of_z"]
+    xi0 = sc.xi0()
+    xi_sym = ca.SX.sym("xi", xi0.size)
+    used = ca.Function(
+        "used", [xi_sym], [current_constants(problem, spec, xi_sym, ca.DM(prior.vector()))]
+    )
+    rng = np.random.default_rng(seed)
+    labels = state_labels(problem, spec)
+    for i, label in enumerate(labels):
+        xi0[i] += 0.05 if label.startswith(("mu", "kappa")) else rng.uniform(0.1, 0.3)
+    s0 = np.concatenate([state_to_internal(sc.x0, prior.l), xi0])
+    nz = s0.size - xi0.size
+    args = (sc.gains, prior.vector(), prior.vector(), sc.robust_gains)
+
+    def rate(t, s):
+        return np.ravel(loop(s, sc.reference.jet_vector(problem, t), *args))
+
+    times = np.arange(0.0, 1.0 + 1e-9, h)
+    sol = solve_ivp(rate, (0.0, 1.0), s0, t_eval=times, method="DOP853", rtol=1e-12, atol=1e-13)
+    assert sol.success
+    rows = []
+    for t, s in zip(sol.t, sol.y.T, strict=True):
+        xi = s[nz:]
+        y = f(x_of_z(s[:nz], prior.vector()), used(xi))
+        out = law(y, sc.reference.jet_vector(problem, t), sc.gains, prior.vector(), xi,
+                  sc.robust_gains)  # fmt: skip
+        rows.append([float(v) for v in out])
+    V, W, stated = np.array(rows).T
+    return V, W, stated, float(np.ptp(sol.y[nz:], axis=1).min())
+
+
+@pytest.mark.parametrize("problem", ["manipulator", SLUNG])
+def test_W_is_dV_dt_with_every_robust_state_moving(problem):
+    """The logged W is the exact dV/dt of the closed loop whose plant has the
+    controller's a priori constants, also while every robust state moves (the laws
+    take the estimates as frozen; W keeps their rates): central differences of V
+    along a SciPy integration against W. The difference is the stencil's O(h^2)
+    error: it falls about four-fold when h halves (measured problem 1: 1.6e-5 at
+    h = 2 ms, 4.0e-6 at 1 ms; problem 2: 8.4e-4 and 2.1e-4)."""
+    errors = []
+    for h in (2e-3, 1e-3):
+        V, W, _, moved = _perturbed_run(problem, BOTH, h)
+        dV = (V[2:] - V[:-2]) / (2 * h)
+        errors.append(float((np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))).max()))
+        assert moved > 1e-4  # every robust state moved
+    print(f"\n[W, robust states moving] |dV/dt - W| {errors[0]:.3g} (2 ms), {errors[1]:.3g} (1 ms)")
+    assert errors[1] < 3e-3
+    assert errors[0] / errors[1] > 3.0  # the differences' O(h^2) error, not a wrong W
+
+
+def test_the_observers_certificate_is_exact():
+    """Problem 1 with backstepping on both loops and the observers: the stated W (the
+    loops' certificates with the observers' terms, written by hand in the laws)
+    equals the exact W (the Lie derivative of V along the loop) while the observers'
+    states move (the paper's start, observers 0.1-0.3 off their start; measured
+    2.2e-14 relative)."""
+    _, W, stated, _ = _perturbed_run("manipulator", {"integral": True}, 1e-2)
+    assert np.abs(stated - W).max() < 1e-11 * max(1.0, np.abs(W).max())
+
+
+def test_the_rod_observer_works_with_the_pd_law():
+    """Problem 1 with the PD law on the rod axis under the figures' mismatch: the rod
+    observer removes the rod axis's error, MEASURED_PLAIN deg without it, MEASURED_HELD
+    deg with it (route: the plant's true constants, which the controller never sees)."""
     data = load_scenario(DIAGRAMS / "paper_manipulator.yaml").resolved
     data.update(engine="fused", laws={**data["laws"], "rod_axis": "pd"})
     plain = simulate(data).summary["rod_attitude_error_tail_max_deg"]
     held = simulate({**data, "robust": {"integral": True}}).summary
+    print(f"\n[rod observer, PD] {plain:.3g} deg -> {held['rod_attitude_error_tail_max_deg']:.3g}")
     assert plain > 20.0 and held["rod_attitude_error_tail_max_deg"] < 1.0
     assert held["position_error_tail_max_m"] < 0.01
 
@@ -122,25 +199,18 @@ def test_saturation_dead_zone_and_potential_against_closed_forms():
     assert worst["closed"] < 4e-15 and worst["fd"] < 4e-10
 
 
-def test_the_integral_certificate_is_exact():
-    """Problem 1 with backstepping on both loops and the integral: the stated W
-    (the loops' certificates with the integrals' leak terms) equals the exact W."""
-    res = simulate(nominal("manipulator", robust={"integral": True}))
-    W, stated = res.logs["lyapunov"][1], res.logs["lyapunov"][2]
-    assert np.allclose(stated, W, rtol=1e-8, atol=1e-9)
-    assert np.all(stated <= 1e-9)  # a certificate: V never grows
-
-
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 def test_shipped_robust_scenarios_reproduce_their_results(problem):
     """The paper's mismatch with both parts on, against the shipped summary (the
-    README's table); the estimate ends within 2 % of the plant's true rod mass, and
+    README's table); the estimates end within 2 % of the plant's true masses, and
     problem 2's offset within 3e-4 of the plant's (the bias of its pull to the prior)."""
     res = simulate(DIAGRAMS / f"paper_{problem}_robust.yaml").summary
     shipped = json.loads((RESULTS / f"paper_{problem}_robust" / "summary.json").read_text())
-    for key in ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m"):
+    keys = ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m")
+    for key in (*keys, "estimated_M"):
         assert res[key] == pytest.approx(shipped[key], rel=1e-6), key
     assert abs(res["estimated_m"] - 0.3) < 0.02 * 0.3
+    assert abs(res["estimated_M"] - 1.4) < 0.02 * 1.4
     if problem == "slung":  # the offset k = jxy/(l m): 0.007 / (0.9 * 0.3) for the plant
         assert res["estimated_k"] == pytest.approx(shipped["estimated_k"], rel=1e-6)
         assert abs(res["estimated_k"] / (0.007 / 0.27) - 1.0) < 3e-4  # measured 1.1e-4
@@ -193,7 +263,8 @@ def test_linearize_of_the_augmented_loop_matches_finite_differences():
     s0 = ctx.get_continuous_state_vector().CopyToVector()
     lin = Linearize(loop.diagram, ctx, equilibrium_check_tolerance=1e-8)
     A = lin.A()
-    assert A.shape == (20 + 5, 20 + 5)
+    n = 20 + state_size("manipulator", sc.robust)
+    assert A.shape == (n, n)
     fd = np.zeros_like(A)
     h = 1e-6
     for j in range(len(s0)):

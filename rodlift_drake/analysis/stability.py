@@ -70,7 +70,7 @@ from rodlift_drake.analysis.vehicle import (
 from rodlift_drake.errors import InvalidInput, ScenarioError
 from rodlift_drake.model.functions import robust_constants_function
 from rodlift_drake.model.problems import problem_of
-from rodlift_drake.model.robust import state_labels
+from rodlift_drake.model.robust import hover_guess, state_labels
 from rodlift_drake.model.vehicle import Vehicle, vehicle_kind
 from rodlift_drake.outputs import check_output_directory
 from rodlift_drake.params import FIELDS
@@ -453,7 +453,8 @@ def stability(
     )
     jet = ref_h.jet_vector(problem, 0.0)
     say("hover equilibria")
-    eqs = equilibria(problem, loop_i, jet, sc.plant_params, sc.controller_params, xi0=sc.xi0())
+    xi0 = hover_guess(problem, sc.robust, sc.controller_params.vector(), sc.robust_gains)
+    eqs = equilibria(problem, loop_i, jet, sc.plant_params, sc.controller_params, xi0=xi0)
     entries, models, systems = [], {}, {}
     for eq in eqs:
         veq = None

@@ -43,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from rodlift_drake.model.laws import MassEstimator, Observer, OffsetEstimator
 from rodlift_drake.model.plant import PhysicalConstants
@@ -167,9 +168,7 @@ def mass_estimator_of(
     n = estimated_count(problem)
     low = ca.vertcat(k.estimation_m_min, k.estimation_M_min, k.estimation_jxy_min)[:n] / prior
     high = ca.vertcat(k.estimation_m_max, k.estimation_M_max, k.estimation_jxy_max)[:n] / prior
-    names = ("zeta_p", "zeta_P", "zeta_F") + (
-        ("zeta", "zeta_w", "zeta_tau") if n == 3 else ()
-    )
+    names = ("zeta_p", "zeta_P", "zeta_F") + (("zeta", "zeta_w", "zeta_tau") if n == 3 else ())
     return MassEstimator(
         mu=blocks["mu"],
         prior=prior,
@@ -349,3 +348,21 @@ def state_labels(problem: str | Problem, spec: RobustSpec) -> list[str]:
         else:
             out += [f"{name}_{c}" for c in "xyz"[: b - a]] if b - a == 3 else [name]
     return out
+
+
+def hover_guess(
+    problem: str | Problem, spec: RobustSpec, pc: np.ndarray, gains: np.ndarray
+) -> np.ndarray:
+    """A start for an equilibrium search of the augmented loop at a hover: xi(0) with
+    the translational filters where a hover at rest holds them (zeta_p = zeta_P =
+    -(g/lambda) e3, zeta_F = (m_c + M_c) g e3). From the run's start (empty filters)
+    the regressors vanish and the total mass has no pole: Newton's Jacobian is
+    singular there."""
+    xi = np.array(initial_state(problem, spec), dtype=float)
+    if spec.estimation:
+        layout = state_layout(problem, spec)
+        lam = float(gains[ROBUST_FIELDS.index("estimation.filter")])
+        m, M, g = float(pc[0]), float(pc[1]), float(pc[8])
+        for name, value in (("zeta_p", -g / lam), ("zeta_P", -g / lam), ("zeta_F", (m + M) * g)):
+            xi[layout[name][0] + 2] = value
+    return xi
