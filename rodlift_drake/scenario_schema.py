@@ -467,25 +467,11 @@ SCHEMA = Section(
                             "1/s",
                             above=0.0,
                         ),
-                        "s": Field(
-                            "number",
-                            2.4,
-                            "saturation of the observer's acceleration",
-                            "m/s2",
-                            above=0.0,
-                        ),
                         "rod_bandwidth": Field(
                             "number",
                             4.0,
                             "problem 1: bandwidth of the rod's angular-velocity observer",
                             "1/s",
-                            above=0.0,
-                        ),
-                        "rod_s": Field(
-                            "number",
-                            20.0,
-                            "problem 1: saturation of its angular acceleration",
-                            "rad/s2",
                             above=0.0,
                         ),
                     },  # fmt: skip
@@ -563,8 +549,7 @@ SCHEMA = Section(
                         "inertia_bounds": Field(
                             "vector",
                             _inertia_bounds,
-                            "problem 1: the rod inertia's bounds [jxy_min, jxy_max] "
-                            "(projection)",
+                            "problem 1: the rod inertia's bounds [jxy_min, jxy_max] (projection)",
                             "kg m2",
                             size=2,
                             default_doc="0.25 and 4 times controller_model.jxy",

@@ -1,14 +1,14 @@
 """Stability of the closed loop with the robust controller's state (``rodlift stability``
-on the augmented loop s = (z, xi)), under the figures' parameter mismatch, checked by
-independent routes: the equilibrium's integral and estimate against the force balance
-of a hover written out here (the thrust carries the true weight (m + M) g), the Drake
-Diagram's reduced linearization against the CasADi composition of the plant pushed
-through f_p with the controller's state (``y_tangent_check``), and the claim of
-Theorems 14, 16, 21 (only (+,+) stable) on the augmented loop."""
+on the augmented loop s = (z, xi)), checked by independent routes: the equilibrium's
+observer state and estimates against the statics of a hover written out here (the
+thrust carries the true weight (m + M) g, the joint torque holds the rod's weight),
+the Diagram's reduced linearization against the CasADi composition of the plant
+pushed through f_p with the controller's state (``y_tangent_check``), the augmented
+spectrum against the paper controller's (the same hover without robust parts), and
+the claim of Theorems 14, 16, 21 (only (+,+) stable) on the augmented loop."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -20,27 +20,42 @@ from rodlift_drake.model.robust import RobustSpec, state_size
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 NO_FLOQUET = StabilityOptions(floquet=False)
+BOTH = {"integral": True, "estimation": True}
+SLOW = pytest.mark.slow
+# the schema's defaults
+BANDWIDTH, GAMMA_SPLIT, RATE_CAP, SIGMA = 3.0, 20.0, 20.0, 0.001
 
 
-def hover_scenario(problem: str, robust: dict) -> dict:
-    data = yaml.safe_load((DIAGRAMS / f"hover_{problem}.yaml").read_text())
-    data["robust"] = robust
+def hover_scenario(problem: str, robust: dict | None, nominal: bool = False) -> dict:
+    name = f"hover_{problem}_nominal" if nominal else f"hover_{problem}"
+    data = yaml.safe_load((DIAGRAMS / f"{name}.yaml").read_text())
+    if robust:
+        data["robust"] = robust
     return data
 
 
-def hover_integral(summary: dict) -> float:
-    """z_p,3 of the force balance at hover: the controller's thrust acceleration
-    g - k sigma(z; s) times its mass m_c + M carries (m + M) g, so
-    sigma = -g ((m + M)/(m_c + M) - 1)/k and z = sigma s / sqrt(s^2 - sigma^2)."""
+def hover_observer(summary: dict) -> float:
+    """z_p,3 of the force balance at hover with the observer alone: the controller's
+    thrust acceleration U (its mass m_c + M) carries (m + M) g, so U = g (m + M)/(m_c + M);
+    the observer holds d_hat = g - U (the modelled rate U n - g e3 against the true 0)
+    and z_p = v - d_hat / L with v = 0."""
     m, big_m, g = (summary["plant_params"][k] for k in ("m", "M", "g"))
     m_c = summary["controller_params"]["m"]
-    k, s = 4.0, 0.6  # the schema's defaults
-    sigma = -g * ((m + big_m) / (m_c + big_m) - 1) / k
-    return sigma * s / math.sqrt(s**2 - sigma**2)
+    return -(g - g * (m + big_m) / (m_c + big_m)) / BANDWIDTH
 
 
-BOTH = {"integral": True, "estimation": True}
-SLOW = pytest.mark.slow
+def hover_rod_mass(summary: dict, axis: list[float]) -> float:
+    """Problem 1's estimated rod mass at hover: the joint torque holds the rod's weight,
+    Pi(r) tau = -l m S(r) g e3, so the rod equation's residual is e_r = l (m_hat - m) Y_S,
+    Y_S = g S(r) e3; the gradient -g_m n (m_hat - m) / (1 + g_m n / c), n = l^2 |Y_S|^2,
+    balances the pull sigma (m_hat / m_c - 1) m_c to the prior: solved for m_hat."""
+    m, l, g = (summary["plant_params"][k] for k in ("m", "l", "g"))
+    m_c = summary["controller_params"]["m"]
+    r = np.asarray(axis) / np.linalg.norm(axis)
+    n = l**2 * g**2 * (1.0 - r[2] ** 2)
+    gain = GAMMA_SPLIT * n / (1.0 + GAMMA_SPLIT * n / RATE_CAP)
+    # gain (m - m_hat) = sigma (m_hat - m_c): linear in m_hat
+    return (gain * m + SIGMA * m_c) / (gain + SIGMA)
 
 
 @pytest.mark.parametrize(
@@ -54,68 +69,83 @@ SLOW = pytest.mark.slow
     ids=["manipulator-ie", "manipulator-i", "slung-ie", "slung-i"],
 )
 def test_augmented_equilibria_under_mismatch(problem, robust):
-    """The equilibria of the augmented loop carry the integral or the estimate that
-    cancels the model error (route: the hover force balance above; with estimation
-    the estimate is the true rod mass, 0.3 kg), (+,+) alone is stable (route: the
-    paper's Theorems), and the Diagram's reduced A has the spectrum of the CasADi
-    loop (y, xi)' on T_y Y x R^k (route: symbolic composition, not the Diagram;
-    measured at most 1.2e-13; the residuals 1.3e-13, the balance and the estimate
-    to 6e-15). Problem 2's offset estimate is not excited at hover (the rod does not
-    turn): it rests at its prior, its filters at zero, and its pole is -sigma, the
-    pull back to the prior (route: its law with Phi = 0)."""
+    """The equilibria of the augmented loop carry the observer state or the estimates
+    that cancel the model error (routes: the hover statics above; with estimation the
+    total mass m_hat + M_hat is the plant's, which the controller never sees, and in
+    problem 1 m_hat is the rod mass the joint torque holds, up to the pull's bias;
+    problem 2's split rests at its prior: nothing excites it at hover), (+,+) alone is
+    stable (route: the paper's Theorems), and the Diagram's reduced A is the CasADi
+    loop's (y, xi)' on T_y Y x R^k (route: symbolic composition, not the Diagram;
+    measured at most 2.8e-13). The two are compared as matrices: the filters' pole
+    -lambda is many-fold and defective (Jordan chains through the estimator), so its
+    eigenvalues move by the square root of a rounding (measured up to 1.4e-7)."""
     report = stability(hover_scenario(problem, robust), options=NO_FLOQUET)
     summary = report.summary
     spec = RobustSpec(robust.get("integral", False), robust.get("estimation", False))
     n_xi = state_size(problem, spec)
-    assert n_xi == {"manipulator": 4, "slung": 3}[problem] + (
-        {"manipulator": 1, "slung": 8}[problem] if spec.estimation else 0
-    )
+    joint = problem == "manipulator"
+    assert n_xi == (6 if joint else 3) * spec.integral + (21 if joint else 18) * spec.estimation
     assert summary["reduction"]["quotient_dimension"] == 14 + n_xi
     assert summary["paper_claim"]["hover_confirmed"]
+    axis = hover_scenario(problem, None)["reference"].get("axis", [0.0, 0.0, 1.0])
     eps = np.finfo(float).eps
     for entry in summary["equilibria"]:
         state = entry["controller_state"]
         assert len(state) == n_xi and entry["quotient_map_rank"] == 14 + n_xi
         assert len(entry["poles"]) == 14 + n_xi
-        # Newton stops at |P s'| < 1e-11 (newton_equilibrium's tol); measured <= 1.3e-13
+        # Newton stops at |P s'| < 1e-11 (newton_equilibrium's tol); measured <= 1e-13
         assert entry["residual"] < 1e-11
         # Newton's last residual moves the state by ~|J^-1| residual, |J^-1| ~ 1 / the
-        # slowest pole (0.83; 1e-3 for problem 2's offset estimate, -sigma), plus 8 eps of
-        # the value itself; measured at most 0.13 of this bound
-        poles = np.asarray(entry["poles"], dtype=float)
-        slowest = float(np.hypot(poles[:, 0], poles[:, 1]).min())
+        # slowest pole (sigma = 1e-3 for the unexcited estimates), plus 8 eps of the value
+        bound = entry["residual"] / SIGMA + 8 * eps
 
-        def bound(value: float, entry=entry, slowest=slowest) -> float:
-            return entry["residual"] / slowest + 8 * eps * max(1.0, abs(value))
-
-        assert abs(state["z_p_x"]) + abs(state["z_p_y"]) < 2 * bound(0.0)
-        if "estimation" in robust:
-            m = summary["plant_params"]["m"]
-            assert abs(entry["estimated_m"] - m) < bound(m)
-            assert abs(state["z_p_z"]) < bound(0.0)
+        assert abs(state["z_p_x"]) + abs(state["z_p_y"]) < 2 * bound
+        if spec.estimation:
+            total = sum(summary["plant_params"][k] for k in ("m", "M"))
+            assert abs(entry["estimated_m"] + entry["estimated_M"] - total) < bound * total
+            if joint:
+                expected = hover_rod_mass(summary, axis)
+                assert abs(entry["estimated_m"] - expected) < bound
+            else:
+                assert abs(entry["estimated_m"] - summary["controller_params"]["m"]) < bound
+            assert abs(state["z_p_z"]) < bound
         else:
-            assert abs(state["z_p_z"] - hover_integral(summary)) < bound(state["z_p_z"])
-        if problem == "slung" and "estimation" in robust:
-            assert abs(state["kappa"] - 1.0) < bound(1.0)
-            zeta = max(abs(state[f"zeta_{c}"]) + abs(state[f"zeta_w_{c}"]) for c in "xyz")
-            assert zeta < 2 * bound(0.0)
+            assert abs(state["z_p_z"] - hover_observer(summary)) < bound
         check = entry["y_tangent_check"]
-        # as at the nominal hover (test_analysis_equilibria): the eigenvalues of two
-        # matrices equal to ~8 eps |J| move by kappa times that (1e-11); the tangency is
-        # 22-term products, sqrt(22) eps = 1e-15 (worst 22 eps = 4.9e-15); measured
-        # 1.2e-13, 6.5e-16
-        assert check["eigenvalue_difference"] < 1e-11 and check["tangency_error"] < 3e-15
-        # as there: ~1e2 eps of |A| for the invariance, sqrt(n) 2 eps for P E = 0;
-        # measured 3.3e-15, 3.2e-16
-        assert entry["invariance_error"] < 2e-14 and entry["kernel_error"] < 4e-15
+        # two routes to the same matrix, ~1e2 eps of |A| at a point Newton left at a
+        # residual up to 1.2e-12 (measured at most 2.8e-13); the tangency and the
+        # invariance of that point (measured 1.7e-14 and 1.8e-14 at (+,+) with
+        # estimation, below 7e-15 elsewhere); P E = 0 to sqrt(n) 2 eps (measured 2e-16)
+        assert check["matrix_difference"] < 1e-12 and check["tangency_error"] < 5e-14
+        assert entry["invariance_error"] < 5e-14 and entry["kernel_error"] < 1e-14
     plus = summary["equilibria"][0]
     assert plus["branch"] == "++" and plus["stable"]
-    real = sorted(pole[0] for pole in plus["poles"])
-    if problem == "slung" and "estimation" in robust:
-        sigma = 0.001  # the schema's default offset_sigma
-        assert abs(real[-1] + sigma) < 1e-9
-        real = real[:-1]
-    assert real[-1] < -0.1
+
+
+@pytest.mark.parametrize("problem", ["manipulator", pytest.param("slung", marks=SLOW)])
+def test_the_augmented_loop_keeps_the_paper_controllers_poles(problem):
+    """At the nominal hover the augmented (+,+) spectrum is the paper controller's (the
+    same hover without robust parts, an independent linearization) plus the robust
+    states' own poles: the observers' -L, -L_r, the filters' -lambda, the estimates'
+    and, slowest, -sigma for what a hover does not excite (problem 1 the rod's
+    inertia; problem 2 the mass split and the offset k). Apart from those, the
+    slowest pole is the paper's, -0.866 (the old integrals' was -0.434). Measured: the
+    paper's poles found to 2e-8 (the defective pairs)."""
+    paper = stability(hover_scenario(problem, None, nominal=True), options=NO_FLOQUET)
+    robust = stability(hover_scenario(problem, BOTH, nominal=True), options=NO_FLOQUET)
+    ours = [complex(*p) for p in robust.summary["equilibria"][0]["poles"]]
+    theirs = [complex(*p) for p in paper.summary["equilibria"][0]["poles"]]
+    left = list(ours)
+    for pole in theirs:
+        k = int(np.argmin([abs(pole - q) for q in left]))
+        assert abs(pole - left[k]) < 1e-6, pole
+        left.pop(k)
+    extra = sorted(left, key=lambda q: -q.real)
+    unexcited = 1 if problem == "manipulator" else 2
+    assert all(abs(q + SIGMA) < 1e-9 for q in extra[:unexcited])
+    slowest_paper = max(q.real for q in theirs)
+    assert abs(slowest_paper + np.sqrt(3) / 2) < 1e-6  # -kv/2 of the paper's gains
+    assert max(q.real for q in extra[unexcited:]) < slowest_paper
 
 
 @pytest.mark.slow
@@ -128,5 +158,6 @@ def test_floquet_is_skipped_with_a_reason_for_the_robust_loop(tmp_path):
     assert "not analysed" in report.summary["floquet_skipped"]
     assert "Floquet skipped" in report.table()
     written = np.load(tmp_path / "stab" / "models" / "equilibrium_pp.npz")
-    assert list(written["controller_state_labels"]) == ["z_p_x", "z_p_y", "z_p_z", "z_r", "a"]
-    assert written["A"].shape == (19, 19) and written["B"].shape[0] == 19
+    labels = list(written["controller_state_labels"])
+    assert labels[:8] == ["z_p_x", "z_p_y", "z_p_z", "z_r_x", "z_r_y", "z_r_z", "mu_m", "mu_M"]
+    assert len(labels) == 27 and written["A"].shape == (14 + 27, 14 + 27)

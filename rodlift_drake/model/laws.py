@@ -53,24 +53,25 @@ class Observer:
     """A disturbance observer of a velocity-like signal s whose modelled rate is s_m'
     (the flow's block ``name`` holds chi): d_hat = L (s - chi), chi' = s_m' + d_hat, so
     that d_hat' = L (s' - s_m' - d_hat) = L (d - d_hat) for the true rate s' = s_m' + d.
-    The law adds -sigma(d_hat; s) (``force``) to the acceleration it commands. Along the
-    model (d = 0) d_hat' = -L d_hat whatever the tracking error: the observer's error
-    is decoupled from the loop it serves, whose linearization keeps its own poles and
+    The law adds -d_hat (``force``) to the acceleration it commands. Along the model
+    (d = 0) d_hat' = -L d_hat whatever the tracking error: the observer's error is
+    decoupled from the loop it serves, whose linearization keeps its own poles and
     gains the observer's, -L (integral action with the integral's slow cubic replaced
-    by a cascade). Its part of V is |d_hat|^2 / 2, whose rate along the model is
-    -L |d_hat|^2."""
+    by a cascade). The force is not saturated: d_hat is a first-order filter of the
+    disturbance itself, and any saturation that is not the identity at d would leave
+    the floor sigma(d) - d. Its part of V is |d_hat|^2 / 2, whose rate along the model
+    is -L |d_hat|^2."""
 
     name: str
     chi: ca.SX
     signal: ca.SX
     bandwidth: ca.SX
-    s: ca.SX
 
     def estimate(self) -> ca.SX:
         return self.bandwidth * (self.signal - self.chi)
 
     def force(self) -> ca.SX:
-        return -sat(self.estimate(), self.s)
+        return -self.estimate()
 
     def rate(self, modelled: ca.SX) -> ca.SX:
         """chi' from the signal's modelled rate s_m' (with the force applied)."""
@@ -142,6 +143,7 @@ class MassEstimator:
         jxy) the drift S(r') v - g S(r) e3 and the joint torque Pi(r) tau."""
         g_T, g_m, g_j, cap, sigma, leak = self.gains
         lam, f, res = self.lam, self.filters, self.residuals(l)
+        est_now = self.estimates()
         D = res["Y_P"] - res["Y_p"]
         grad_m, norm_m = ca.dot(D, res["e_t"]), ca.sumsqr(D)
         rates = {
@@ -154,22 +156,18 @@ class MassEstimator:
         if self.mu.shape[0] == 3:
             grad_m += l * ca.dot(res["Y_S"], res["e_r"])
             norm_m += l**2 * ca.sumsqr(res["Y_S"])
-            jxy_rate = g_j * ca.dot(res["Phi_w"], res["e_r"]) / (
-                1 + g_j * ca.sumsqr(res["Phi_w"]) / cap
+            jxy_rate = (
+                g_j * ca.dot(res["Phi_w"], res["e_r"]) / (1 + g_j * ca.sumsqr(res["Phi_w"]) / cap)
             )
             rates["zeta"] = res["Y_S"] + drift
             rates["zeta_w"] = res["Phi_w"]
             rates["zeta_tau"] = lam * (torque - f["zeta_tau"])
-        m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap)
+        # the pulls act on the split and on jxy, not on the total
+        m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap) - sigma * (est_now[0] - self.prior[0])
         est = ca.vertcat(m_rate, T_rate - m_rate)
         if jxy_rate is not None:
-            est = ca.vertcat(est, jxy_rate)
-        pull = ca.vertcat(sigma, 0, sigma)[: self.mu.shape[0]]
-        mu_rate = (
-            est / self.prior
-            - pull * (self.mu - 1)
-            - leak * dead_zone(self.mu, self.low, self.high)
-        )
+            est = ca.vertcat(est, jxy_rate - sigma * (est_now[2] - self.prior[2]))
+        mu_rate = est / self.prior - leak * dead_zone(self.mu, self.low, self.high)
         return {"mu": mu_rate, **rates}
 
 
@@ -282,7 +280,7 @@ def sphere_backstepping(
     V = kVp (1 - n.n_d) + (kVd/2)|S(n)(w - w_c)|^2,
     W = -kVp kp |S(n) n_d|^2 - kVd kd |S(n)(w - w_c)|^2 (plus the outer loop's W
     when ``cascade`` = b = -S(n) dV_outer/dv couples the two). With ``observer``
-    (of w, modelled w' = Pi(n) tau): tau gains Pi(n) F, F = -sigma(d_hat), V gains
+    (of w, modelled w' = Pi(n) tau): tau gains Pi(n) F, F = -d_hat, V gains
     |d_hat|^2 / 2 and W the terms kVd (w - w_c)^T Pi(n) F - L |d_hat|^2 of the model."""
     norm_u = ca.norm_2(u)
     n_d = u / norm_u
@@ -379,7 +377,7 @@ def thrust_propelled(
 ) -> ThrustPropelledOutput:
     """VTOL tracking of (p_d, p_d', p_d'') on the flow's blocks ``names`` =
     (position, velocity, thrust direction, its angular velocity):
-    u = u_DI(p - p_d, v - p_d') [- sigma(d_hat)] + p_d'' + g e3, U = u.n, n -> u/|u|.
+    u = u_DI(p - p_d, v - p_d') [- d_hat] + p_d'' + g e3, U = u.n, n -> u/|u|.
     ``rates(U)`` gives the problem's transformed-field rows known once the thrust is
     (those of position, velocity and thrust direction). ``observer`` (block ``z_p``, of
     the velocity): the robust loop's disturbance observer

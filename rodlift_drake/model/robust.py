@@ -6,12 +6,12 @@ The controller gains a continuous state xi (``state_layout``):
 
 - ``z_p`` (3): the position loop's disturbance observer (both problems,
   ``laws.Observer``): d_hat = L (v - z_p), z_p' = (the velocity's modelled rate)
-  + d_hat, and the thrust vector gains -sigma(d_hat; s). Along the model
+  + d_hat, and the thrust vector gains -d_hat. Along the model
   d_hat' = -L d_hat whatever the tracking error, so the loop keeps the paper's poles
   and gains -L: an integral appended to the paper's PD cannot (the sum of a cubic's
   roots is -kv, the paper's).
 - ``z_r`` (3, problem 1): the same on the rod's angular velocity w (modelled
-  w' = Pi(r) tau_m): the rod torque gains -Pi(r) sigma(d_w; s_r). It holds the joint
+  w' = Pi(r) tau_m): the rod torque gains -Pi(r) d_w. It holds the joint
   torque a wrong mass or inertia leaves uncancelled in (28b), which turns with the
   bodies.
 - ``mu`` (2, or 3 in problem 1), ``zeta_p``, ``zeta_P``, ``zeta_F`` (3 each) and in
@@ -52,9 +52,7 @@ from rodlift_drake.model.problems import Problem, problem_of
 #: Layout of the robust gain vector (its own input of the robust controller).
 ROBUST_FIELDS = (
     "integral.bandwidth",
-    "integral.s",
     "integral.rod_bandwidth",
-    "integral.rod_s",
     "estimation.filter",
     "estimation.gamma_total",
     "estimation.gamma_split",
@@ -241,11 +239,9 @@ def robust_parts(
     blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
     position = rod = None
     if spec.integral:
-        position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth, k.integral_s)
+        position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth)
         if problem_of(problem).has_joint_torque:
-            rod = Observer(
-                "z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth, k.integral_rod_s
-            )
+            rod = Observer("z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth)
     params = current_constants(problem, spec, xi, pc)
     return RobustParts(params, blocks, k, position, rod)
 
