@@ -497,7 +497,7 @@ SCHEMA = Section(
                         ),
                         "gamma_split": Field(
                             "number",
-                            20.0,
+                            200.0,
                             "adaptation gain of the split, the rod mass m (excited where "
                             "the rod's axis accelerates, and in problem 1 where the joint "
                             "holds the rod tilted)",

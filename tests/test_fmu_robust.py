@@ -1,5 +1,5 @@
-"""The controller FMU with the robust controller's state xi (integrals, thrust-scale
-estimate), under the figures' parameter mismatch, checked by independent routes:
+"""The controller FMU with the robust controller's state xi (observers, mass estimates
+and their filters), under the figures' parameter mismatch, checked by independent routes:
 
 - Model Exchange: the plant and controller FMUs integrated together by fmpy's CVode
   (xi a continuous state of the controller FMU) against the Drake closed loop of the
@@ -10,7 +10,7 @@ estimate), under the figures' parameter mismatch, checked by independent routes:
   with x held, the same exchange order), and halving the step halves the deviation
   from the Drake run;
 - the directional derivatives in xi against central differences of the FMU, and the
-  estimate's d m_hat / d a = m_c + M by hand;
+  estimates' d m_hat / d mu_m = m_c, d M_hat / d mu_M = M_c by hand;
 - the closed-loop Jacobian from the two FMUs' directional derivatives against the
   augmented loop of ``rodlift stability`` (Drake ``Linearize`` of the Diagram);
 - FMU state get/set/serialize carries xi.
@@ -41,6 +41,7 @@ from rodlift_drake.model.functions import (
     plant_functions,
     reference_jet_function,
 )
+from rodlift_drake.model.robust import initial_state, state_labels, state_size
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_fmu import cosim
@@ -69,18 +70,24 @@ def drake_manipulator():
 
 def test_controller_variables_carry_the_robust_state():
     """The model description declares xi as continuous states with derivatives, the
-    estimate as an output, the robust gains as tunable parameters (route: the
-    scenario's robust section and the state layout written out here)."""
+    estimates as outputs, the robust gains as tunable parameters (route: the
+    scenario's robust section and the state layout of the model)."""
     _, controller = robust_pair("paper_manipulator_robust")
     md = read_model_description(str(controller))
     names = {v.name: v for v in md.modelVariables}
-    states = ["xi.z_p_x", "xi.z_p_y", "xi.z_p_z", "xi.z_r", "xi.a"]
+    spec = load_scenario(scenario("paper_manipulator_robust")).robust
+    states = [f"xi.{label}" for label in state_labels("manipulator", spec)]
+    assert states[:8] == [
+        "xi.z_p_x", "xi.z_p_y", "xi.z_p_z", "xi.z_r_x", "xi.z_r_y", "xi.z_r_z", "xi.mu_m",
+        "xi.mu_M",
+    ]  # fmt: skip
     assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in states]
-    assert md.numberOfContinuousStates == 5
-    assert [float(names[s].start) for s in states] == [0.0, 0.0, 0.0, 0.0, 1.0]
+    assert md.numberOfContinuousStates == len(states) == 27
+    assert [float(names[s].start) for s in states] == initial_state("manipulator", spec)
     assert names["estimated_m"].causality == "output"
-    assert names["robust.integral.k"].variability == "tunable"
-    assert float(names["robust.integral.k"].start) == 4.0
+    assert names["estimated_M"].causality == "output"
+    assert names["robust.integral.bandwidth"].variability == "tunable"
+    assert float(names["robust.integral.bandwidth"].start) == 3.0
 
 
 @slow
@@ -189,34 +196,42 @@ def _me_instance(controller: Path) -> FmuInstance:
 
 
 def test_directional_derivatives_in_the_controller_state():
-    """d(u, der(xi), estimated_m)/d xi from the FMU's GetDirectionalDerivative against
-    central differences of the FMU's own values (step 1e-6; measured 1.3e-10 relative),
-    and d estimated_m / d a = m_c + M (m_hat = a (m_c + M) - M, by hand)."""
+    """d(u, der(xi), estimated_m, estimated_M)/d xi from the FMU's
+    GetDirectionalDerivative against central differences of the FMU's own values (step
+    1e-6; measured MEASURED relative), and d estimated_m / d mu_m = m_c,
+    d estimated_M / d mu_M = M_c (m_hat = m_c mu_m, M_hat = M_c mu_M, by hand)."""
     data = scenario("paper_manipulator_robust")
     sc = load_scenario(data)
     controller = built_fmu(data, "controller")
     rng = np.random.default_rng(5)
-    unknowns = ["u", "der(xi)", "estimated_m"]
+    unknowns = ["u", "der(xi)", "estimated_m", "estimated_M"]
+    labels = state_labels("manipulator", sc.robust)
+    n = len(labels)
+    i_m, i_big = labels.index("mu_m"), labels.index("mu_M")
     with _me_instance(controller) as c:
         c.set_time(1.3)
         c.set("x", sc.x0)
         worst = 0.0
         for _ in range(3):
-            xi = sc.xi0() + rng.normal(scale=0.05, size=5)
+            xi = sc.xi0() + rng.normal(scale=0.05, size=n)
             c.set_states(xi)
             J = c.jacobian(unknowns, ["xi"])
             fd = np.zeros_like(J)
-            for j in range(5):
+            for j in range(n):
                 cols = []
                 for sign in (1, -1):
-                    c.set_states(xi + sign * 1e-6 * np.eye(5)[j])
-                    cols.append(np.concatenate([c.get("u"), c.derivatives(), c.get("estimated_m")]))
+                    c.set_states(xi + sign * 1e-6 * np.eye(n)[j])
+                    cols.append(
+                        np.concatenate([c.get("u"), c.derivatives(), c.get("estimated_m"),
+                                        c.get("estimated_M")])
+                    )  # fmt: skip
                 fd[:, j] = (cols[0] - cols[1]) / 2e-6
             c.set_states(xi)
             worst = max(worst, float(np.max(np.abs(J - fd)) / max(1.0, np.abs(J).max())))
             m_c, big_m = sc.controller_params.m, sc.controller_params.M
-            # d(a (m_c + M) - M)/da is the sum m_c + M itself: exact up to an ulp of 1.7
-            assert abs(J[-1, 4] - (m_c + big_m)) < 1e-14 and np.all(J[-1, :4] == 0)
+            # a product by a constant: exact up to an ulp
+            assert abs(J[-2, i_m] - m_c) < 1e-15 and abs(J[-1, i_big] - big_m) < 1e-15
+            assert np.count_nonzero(J[-2:]) == 2
     print(f"\n[robust FMU] directional derivatives vs central differences: {worst:.3g}")
     assert worst < 5e-10
 
@@ -234,7 +249,8 @@ def test_closed_loop_jacobian_matches_the_augmented_stability_analysis():
     )
     diff = match(lin.quotient_eigenvalues, np.linalg.eigvals(model["A"]))
     print(f"\n[robust FMU linearization] eigenvalues vs stability {diff:.3g}")
-    assert lin.A.shape == (25, 25) and lin.jacobian.equilibrium_residual < 1e-12
+    n = 20 + state_size("manipulator", load_scenario(data).robust)
+    assert lin.A.shape == (n, n) and lin.jacobian.equilibrium_residual < 1e-12
     # as test_analysis_equilibria: two Jacobians equal to ~8 eps |J| move eigenvalues of
     # condition kappa (<= ~3e2 at the manipulator's hover) by kappa 8 eps |J| <= 1e-11;
     # the invariance ~1e2 eps of |A| = 2e-14
@@ -287,17 +303,18 @@ def test_slung_model_exchange_loop_matches_the_drake_run():
 
 @slow
 def test_slung_estimates_are_outputs_with_their_derivatives():
-    """Problem 2's controller FMU outputs both estimates the controller uses: at
-    random states a, kappa, estimated_m = a (m_c + M) - M and estimated_k = kappa k_c
-    with k_c = jxy_c / (l m_c) (by hand, from the scenario's controller_model), and
-    the directional derivatives d estimated_k / d (a, kappa) = (0, k_c) (measured
-    exact to 1e-17)."""
+    """Problem 2's controller FMU outputs the estimates the controller uses: at random
+    states mu_m, mu_M, kappa, estimated_m = m_c mu_m, estimated_M = M_c mu_M and
+    estimated_k = kappa k_c with k_c = jxy_c / (l m_c) (by hand, from the scenario's
+    controller_model), and the directional derivatives d estimated_k / d (mu_m, kappa)
+    = (0, k_c) (measured exact to 1e-17)."""
     data = scenario("paper_slung_robust")
     sc = load_scenario(data)
     controller = built_fmu(data, "controller")
     md = read_model_description(str(controller))
     order = [v.variable.name for v in md.derivatives]
-    i_a, i_kappa = order.index("der(xi.a)"), order.index("der(xi.kappa)")
+    i_m, i_big = order.index("der(xi.mu_m)"), order.index("der(xi.mu_M)")
+    i_kappa = order.index("der(xi.kappa)")
     c_p = sc.controller_params
     k_c = c_p.jxy / (c_p.l * c_p.m)
     rng = np.random.default_rng(11)
@@ -306,12 +323,12 @@ def test_slung_estimates_are_outputs_with_their_derivatives():
         c.set("x", sc.x0)
         for _ in range(3):
             xi = sc.xi0()
-            xi[i_a], xi[i_kappa] = rng.uniform(0.95, 1.05), rng.uniform(0.8, 1.2)
+            xi[i_m], xi[i_big] = rng.uniform(0.95, 1.05), rng.uniform(0.95, 1.05)
+            xi[i_kappa] = rng.uniform(0.8, 1.2)
             c.set_states(xi)
-            m_hat = xi[i_a] * (c_p.m + c_p.M) - c_p.M
-            # a product and a difference of terms ~1.7 on either side: 2 ulps = 4.4e-16;
-            # kappa k_c ~ 0.03 and its derivative k_c: a few ulps of 0.03 (1e-17)
-            assert abs(float(c.get("estimated_m")[0]) - m_hat) < 1e-15
+            # products by constants: an ulp of 0.3, 1.4 and 0.03
+            assert abs(float(c.get("estimated_m")[0]) - xi[i_m] * c_p.m) < 1e-16
+            assert abs(float(c.get("estimated_M")[0]) - xi[i_big] * c_p.M) < 3e-16
             assert abs(float(c.get("estimated_k")[0]) - xi[i_kappa] * k_c) < 1e-16
             J = c.jacobian(["estimated_k"], ["xi"])
-            assert abs(J[0, i_kappa] - k_c) < 1e-15 and abs(J[0, i_a]) < 1e-15
+            assert abs(J[0, i_kappa] - k_c) < 1e-15 and abs(J[0, i_m]) < 1e-15

@@ -18,6 +18,7 @@ import pytest
 
 from helpers import worst_of
 from rodlift_drake.scenario import load_scenario
+from rodlift_drake.simulation import simulate
 from rodlift_drake.verify.multibody import build_oracle
 from rodlift_drake.verify.sampling import constrained_state, random_input
 
@@ -69,3 +70,50 @@ def test_the_bodies_equations_hold_in_the_multibody_plant(problem):
         worst = [worst_of(a, b) for a, b in zip(worst, res, strict=True)]
     print(f"\n[{problem} bodies' equations] translation {worst[0]:.3g}, rotation {worst[1]:.3g}")
     assert worst[0] < 1e-12 and worst[1] < 1e-12
+
+
+def test_the_filtered_identities_hold_along_a_run_and_the_estimates_converge():
+    """The paper's mismatch (controller m_c = 0.9 m, jxy_c = 0.8 jxy, UAV mass 1.1 M),
+    problem 1 with both robust parts, 8 s: along the run, with the plant's true
+    constants, m Y_p + M Y_P = zeta_F and jxy Phi_w - l m Y_S = zeta_tau from the
+    logged plant state and filter states (Y_p = lambda (v - zeta_p), ...), up to the
+    integration error (measured 2.3e-9 N against forces of 17 N, 1.1e-9 N m); and the
+    estimates, which start 10 % off, end within 0.2 % of the plant's masses (measured
+    MEASURED): the reference (the 8 s circle, the 2 m start) excites the split."""
+    sc = load_scenario(DIAGRAMS / "paper_manipulator_robust.yaml")
+    data = {**sc.resolved, "duration": 8.0}
+    data["controller_model"] = {**data["controller_model"], "M": 1.54}
+    res = simulate(data)
+    true = res.scenario.plant_params
+    lam = 2.0  # estimation.filter, the schema's default
+    layout = _layout(res)
+    xi, x = res.logs["xi"], res.logs["x"]
+    trans, rot, scale = 0.0, 0.0, 0.0
+    for i in range(x.shape[1]):
+        s = x[:, i]
+        rod = s[3:12].reshape(3, 3)
+        r, v, V = rod @ E3, s[24:27], s[30:33]
+        w = rod @ (s[27:30] - E3 * s[29])
+        block = {k: xi[a:b, i] for k, (a, b) in layout.items()}
+        Y_p, Y_P = lam * (v - block["zeta_p"]), lam * (V - block["zeta_P"])
+        Y_S, Phi_w = lam * (_skew(r) @ v - block["zeta"]), lam * (w - block["zeta_w"])
+        trans = max(trans, np.abs(true.m * Y_p + true.M * Y_P - block["zeta_F"]).max())
+        rot = max(
+            rot,
+            np.abs(true.jxy * Phi_w - true.l * true.m * Y_S - block["zeta_tau"]).max(),
+        )
+        scale = max(scale, np.abs(block["zeta_F"]).max())
+    m_hat, M_hat = res.logs["estimated_m"][0], res.logs["estimated_M"][0]
+    print(
+        f"\n[filtered identities] translation {trans:.3g} (of {scale:.3g} N), rotation "
+        f"{rot:.3g}; m_hat {m_hat[-1]:.6g}, M_hat {M_hat[-1]:.6g}"
+    )
+    assert trans < 1e-7 * scale and rot < 1e-7
+    assert abs(m_hat[0] / true.m - 0.9) < 1e-12 and abs(M_hat[0] / true.M - 1.1) < 1e-12
+    assert abs(m_hat[-1] / true.m - 1) < 2e-3 and abs(M_hat[-1] / true.M - 1) < 2e-3
+
+
+def _layout(res) -> dict:
+    from rodlift_drake.model.robust import state_layout
+
+    return state_layout(res.scenario.problem, res.scenario.robust)

@@ -85,12 +85,19 @@ LOG_BLOCKS = {
     "distance_y": ("$d_{\\mathbb Y}(y, y^\\star_{+,+}) = \\lVert y - y^\\star_{+,+}\\rVert$", "-"),
     "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
     "xi": (
-        "with robust parts on: the controller's state (the integrals `z_p`, problem 1's "
-        "`z_r`, the thrust-scale estimate `a`; problem 2's offset estimate `kappa` = "
-        "k_hat / k_c and its filter states `zeta`, `zeta_w`)",
-        "m, rad, -, m/s, rad/s",
+        "with robust parts on: the controller's state (the observers `z_p`, problem 1's "
+        "`z_r`; the mass estimates `mu_m`, `mu_M`, problem 1's `mu_jxy` as ratios to their "
+        "priors and their filter states `zeta_p`, `zeta_P`, `zeta_F`, problem 1's `zeta`, "
+        "`zeta_w`, `zeta_tau`; problem 2's offset estimate `kappa` = k_hat / k_c and its "
+        "filter states `zeta`, `zeta_w`)",
+        "m/s, rad/s, -, m/s2, N, N m",
     ),
     "estimated_m": ("with robust.estimation: the rod mass the controller uses", "kg"),
+    "estimated_M": ("with robust.estimation: the UAV mass the controller uses", "kg"),
+    "estimated_jxy": (
+        "problem 1 with robust.estimation: the rod inertia jxy the controller uses",
+        "kg m2",
+    ),
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses",
         "m",
@@ -147,6 +154,11 @@ SUMMARY_KEYS = {
     "rod_spin_max": "problem 2 only: the largest $\\lvert e_3^T\\omega\\rvert$ of the run, rad/s",
     "lyapunov_final": "$V$ at the last sample",
     "estimated_m": "with robust.estimation: the rod mass the controller uses at the end, kg",
+    "estimated_M": "with robust.estimation: the UAV mass the controller uses at the end, kg",
+    "estimated_jxy": (
+        "problem 1 with robust.estimation: the rod inertia jxy the controller uses at the end, "
+        "kg m2"
+    ),
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses at the end, m"
     ),
