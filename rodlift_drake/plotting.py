@@ -140,7 +140,8 @@ def _vehicle_panels(fig, result: SimulationResult, rows: int) -> None:
 
 def _robust_panels(fig, result: SimulationResult, rows: int) -> None:
     from rodlift_drake.model.plant import flat_output_offset
-    from rodlift_drake.model.robust import state_labels
+    from rodlift_drake.model.problems import problem_of
+    from rodlift_drake.model.robust import ROBUST_FIELDS, state_layout
 
     sc, t, logs = result.scenario, result.times, result.logs
     ax = fig.add_subplot(rows, 2, 7)
@@ -148,6 +149,11 @@ def _robust_panels(fig, result: SimulationResult, rows: int) -> None:
         true, prior = sc.plant_params, sc.controller_params
         ax.plot(t, logs["estimated_m"][0] / true.m, label=r"$\hat m / m$", color="tab:purple")
         ax.axhline(prior.m / true.m, ls=":", color="tab:purple", alpha=0.6, label="prior $m_c/m$")
+        ax.plot(t, logs["estimated_M"][0] / true.M, label=r"$\hat M / M$", color="tab:olive")
+        if prior.M != true.M:
+            ax.axhline(
+                prior.M / true.M, ls=":", color="tab:olive", alpha=0.6, label="prior $M_c/M$"
+            )
         if "estimated_k" in logs:  # problem 2's offset k = jxy/(l m)
             k, k_c = (flat_output_offset(c.m, c.jxy, c.l) for c in (true, prior))
             ax.plot(t, logs["estimated_k"][0] / k, label=r"$\hat k / k$", color="tab:cyan")
@@ -160,10 +166,18 @@ def _robust_panels(fig, result: SimulationResult, rows: int) -> None:
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax = fig.add_subplot(rows, 2, 8)
-    for i, name in enumerate(state_labels(sc.problem, sc.robust)):
-        if name.startswith("z_"):  # not the estimates and their filters
-            ax.plot(t, logs["xi"][i], label=name)
-    ax.set_title("(h) integral states (z_p [m], z_r [rad])")
+    # the observers' estimates d_hat = L (s - chi), s the velocity block of y (z_p) and
+    # the rod's w (z_r)
+    blocks = problem_of(sc.problem).blocks
+    gains = dict(zip(ROBUST_FIELDS, sc.robust_gains, strict=True))
+    for name, (a, b) in state_layout(sc.problem, sc.robust).items():
+        if name in ("z_p", "z_r"):
+            at = 3 * blocks.index(blocks[1] if name == "z_p" else "w")
+            bandwidth = gains["integral.bandwidth" if name == "z_p" else "integral.rod_bandwidth"]
+            d_hat = bandwidth * (logs["y"][at : at + 3] - logs["xi"][a:b])
+            for j, c in enumerate("xyz"):
+                ax.plot(t, d_hat[j], label=f"{name}: $\\hat d_{c}$")
+    ax.set_title("(h) observers' disturbance estimates (z_p [m/s2], z_r [rad/s2])")
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     if sc.robust.integral:

@@ -73,13 +73,12 @@ def _mat(prefix: str) -> list[str]:
 
 def estimate_names(problem: str, robust: RobustSpec) -> list[str]:
     """The estimates a run logs and summarizes: with estimation, the rod mass
-    (``estimated_m``), the UAV mass (``estimated_M``), in problem 1 the rod's
-    transverse inertia (``estimated_jxy``) and in problem 2 the tracked point's offset
-    jxy/(l m) (``estimated_k``)."""
+    (``estimated_m``), the UAV mass (``estimated_M``) and in problem 2 the tracked
+    point's offset jxy/(l m) (``estimated_k``)."""
     if not robust.estimation:
         return []
-    last = "estimated_k" if problem_of(problem).offset_estimate else "estimated_jxy"
-    return ["estimated_m", "estimated_M", last]
+    offset = ["estimated_k"] if problem_of(problem).offset_estimate else []
+    return ["estimated_m", "estimated_M", *offset]
 
 
 def log_labels(

@@ -346,7 +346,6 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
     for key, name, prior, unit in (
         ("bounds", "m", controller.m, "kg"),
         ("uav_bounds", "M", controller.M, "kg"),
-        ("inertia_bounds", "jxy", controller.jxy, "kg m2"),
     ):
         low, high = estimation[key]
         if estimation["enabled"] and not 0 < low < prior < high:
@@ -366,7 +365,7 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
         **{f"integral.{k}": integral[k] for k in integral if k != "enabled"},
         **{
             f"estimation.{k}": estimation[k]
-            for k in ("filter", "gamma_total", "gamma_split", "gamma_inertia", "rate_cap")
+            for k in ("filter", "gamma_total", "gamma_split", "rate_cap")
         },
         "estimation.sigma": estimation["sigma"],
         "estimation.leak": estimation["leak"],

@@ -83,11 +83,6 @@ def _uav_mass_bounds(ctx: dict, _siblings: dict) -> list[float]:
     return [0.5 * M, 2.0 * M]
 
 
-def _inertia_bounds(ctx: dict, _siblings: dict) -> list[float]:
-    j = ctx["controller_model"]["jxy"]
-    return [0.25 * j, 4.0 * j]
-
-
 def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
     c = ctx["controller_model"]
     k = flat_output_offset(c["m"], c["jxy"], c["l"])
@@ -504,14 +499,6 @@ SCHEMA = Section(
                             "s2/kg",
                             above=0.0,
                         ),
-                        "gamma_inertia": Field(
-                            "number",
-                            10.0,
-                            "problem 1: adaptation gain of the rod's transverse inertia jxy "
-                            "(excited where the rod turns)",
-                            "s3",
-                            above=0.0,
-                        ),
                         "rate_cap": Field(
                             "number",
                             20.0,
@@ -522,8 +509,8 @@ SCHEMA = Section(
                         "sigma": Field(
                             "number",
                             0.001,
-                            "pull of the split and of jxy back to their priors where nothing "
-                            "excites them (hover)",
+                            "pull of the split (the rod mass) back to its prior where nothing "
+                            "excites it (hover)",
                             "1/s",
                             minimum=0.0,
                         ),
@@ -545,14 +532,6 @@ SCHEMA = Section(
                             "kg",
                             size=2,
                             default_doc="0.5 and 2 times controller_model.M",
-                        ),
-                        "inertia_bounds": Field(
-                            "vector",
-                            _inertia_bounds,
-                            "problem 1: the rod inertia's bounds [jxy_min, jxy_max] (projection)",
-                            "kg m2",
-                            size=2,
-                            default_doc="0.25 and 4 times controller_model.jxy",
                         ),
                         "offset_gamma": Field(
                             "number",
@@ -587,9 +566,9 @@ SCHEMA = Section(
                             default_doc="0.25 and 4 times the controller's jxy/(l m)",
                         ),
                     },  # fmt: skip
-                    "online estimates of the masses m and M (problem 1 also jxy; problem 2 "
-                    "the offset jxy/(l m)) from the bodies' equations, used by every block "
-                    "(certainty equivalence)",
+                    "online estimates of the masses m and M (problem 2 also the offset "
+                    "jxy/(l m)) from the bodies' equations, used by every block (certainty "
+                    "equivalence)",
                 ),
             },
             "robust tracking of a rod and a UAV of uncertain masses (both parts off: the "

@@ -101,8 +101,6 @@ def derived_logs(
         logs["xi"] = xi
     if sc.robust.estimation:
         logs["estimated_m"], logs["estimated_M"] = used[0:1], used[1:2]
-    if "estimated_jxy" in estimate_names(sc.problem, sc.robust):
-        logs["estimated_jxy"] = used[2:3]
     if "estimated_k" in estimate_names(sc.problem, sc.robust):
         logs["estimated_k"] = flat_output_offset(used[0:1], used[2:3], used[7:8])
     return logs

@@ -82,7 +82,7 @@ def test_controller_variables_carry_the_robust_state():
         "xi.mu_M",
     ]  # fmt: skip
     assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in states]
-    assert md.numberOfContinuousStates == len(states) == 27
+    assert md.numberOfContinuousStates == len(states) == 26
     assert [float(names[s].start) for s in states] == initial_state("manipulator", spec)
     assert names["estimated_m"].causality == "output"
     assert names["estimated_M"].causality == "output"

@@ -84,7 +84,7 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
     spec = RobustSpec(robust.get("integral", False), robust.get("estimation", False))
     n_xi = state_size(problem, spec)
     joint = problem == "manipulator"
-    assert n_xi == (6 if joint else 3) * spec.integral + (21 if joint else 18) * spec.estimation
+    assert n_xi == (6 if joint else 3) * spec.integral + (20 if joint else 18) * spec.estimation
     assert summary["reduction"]["quotient_dimension"] == 14 + n_xi
     assert summary["paper_claim"]["hover_confirmed"]
     axis = hover_scenario(problem, None)["reference"].get("axis", [0.0, 0.0, 1.0])
@@ -127,10 +127,11 @@ def test_the_augmented_loop_keeps_the_paper_controllers_poles(problem):
     """At the nominal hover the augmented (+,+) spectrum is the paper controller's (the
     same hover without robust parts, an independent linearization) plus the robust
     states' own poles: the observers' -L, -L_r, the filters' -lambda, the estimates'
-    and, slowest, -sigma for what a hover does not excite (problem 1 the rod's
-    inertia; problem 2 the mass split and the offset k). Apart from those, the
-    slowest pole is the paper's, -0.866 (the old integrals' was -0.434). Measured: the
-    paper's poles found to 2e-8 (the defective pairs)."""
+    and, in problem 2, -sigma twice for what a hover does not excite (the mass split
+    and the offset k; problem 1's tilted rod excites its mass through the joint
+    torque). Apart from those, the slowest pole is the paper's, -0.866 (the old
+    integrals' was -0.434). Measured: the paper's poles found to 2e-8 (the defective
+    pairs)."""
     paper = stability(hover_scenario(problem, None, nominal=True), options=NO_FLOQUET)
     robust = stability(hover_scenario(problem, BOTH, nominal=True), options=NO_FLOQUET)
     ours = [complex(*p) for p in robust.summary["equilibria"][0]["poles"]]
@@ -141,7 +142,7 @@ def test_the_augmented_loop_keeps_the_paper_controllers_poles(problem):
         assert abs(pole - left[k]) < 1e-6, pole
         left.pop(k)
     extra = sorted(left, key=lambda q: -q.real)
-    unexcited = 1 if problem == "manipulator" else 2
+    unexcited = 0 if problem == "manipulator" else 2
     assert all(abs(q + SIGMA) < 1e-9 for q in extra[:unexcited])
     slowest_paper = max(q.real for q in theirs)
     assert abs(slowest_paper + np.sqrt(3) / 2) < 1e-6  # -kv/2 of the paper's gains
@@ -160,4 +161,4 @@ def test_floquet_is_skipped_with_a_reason_for_the_robust_loop(tmp_path):
     written = np.load(tmp_path / "stab" / "models" / "equilibrium_pp.npz")
     labels = list(written["controller_state_labels"])
     assert labels[:8] == ["z_p_x", "z_p_y", "z_p_z", "z_r_x", "z_r_y", "z_r_z", "mu_m", "mu_M"]
-    assert len(labels) == 27 and written["A"].shape == (14 + 27, 14 + 27)
+    assert len(labels) == 26 and written["A"].shape == (14 + 26, 14 + 26)

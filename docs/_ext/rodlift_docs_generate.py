@@ -86,7 +86,7 @@ LOG_BLOCKS = {
     "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
     "xi": (
         "with robust parts on: the controller's state (the observers `z_p`, problem 1's "
-        "`z_r`; the mass estimates `mu_m`, `mu_M`, problem 1's `mu_jxy` as ratios to their "
+        "`z_r`; the mass estimates `mu_m`, `mu_M` as ratios to their "
         "priors and their filter states `zeta_p`, `zeta_P`, `zeta_F`, problem 1's `zeta`, "
         "`zeta_w`, `zeta_tau`; problem 2's offset estimate `kappa` = k_hat / k_c and its "
         "filter states `zeta`, `zeta_w`)",
@@ -94,10 +94,6 @@ LOG_BLOCKS = {
     ),
     "estimated_m": ("with robust.estimation: the rod mass the controller uses", "kg"),
     "estimated_M": ("with robust.estimation: the UAV mass the controller uses", "kg"),
-    "estimated_jxy": (
-        "problem 1 with robust.estimation: the rod inertia jxy the controller uses",
-        "kg m2",
-    ),
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses",
         "m",
@@ -155,10 +151,6 @@ SUMMARY_KEYS = {
     "lyapunov_final": "$V$ at the last sample",
     "estimated_m": "with robust.estimation: the rod mass the controller uses at the end, kg",
     "estimated_M": "with robust.estimation: the UAV mass the controller uses at the end, kg",
-    "estimated_jxy": (
-        "problem 1 with robust.estimation: the rod inertia jxy the controller uses at the end, "
-        "kg m2"
-    ),
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses at the end, m"
     ),

@@ -278,7 +278,6 @@ def _equilibrium_entry(
             used = np.asarray(used).reshape(-1)
             entry["estimated_m"] = float(used[FIELDS.index("m")])
             entry["estimated_M"] = float(used[FIELDS.index("M")])
-            entry["estimated_jxy"] = float(used[FIELDS.index("jxy")])
     model = {
         "A": red.A_q,
         "B": B_q,

@@ -6,8 +6,8 @@ derivatives.
 - ``sphere_backstepping``: two-step backstepping on S^2 (``TorqueBacksteppingController``).
 - ``sphere_pd``: PD with feedforward on S^2 (``TorqueAttitudeControlPD``).
 - ``Observer``, ``MassEstimator``, ``OffsetEstimator``: a disturbance observer (the
-  robust loops' integral action), the masses' (and problem 1's rod inertia's)
-  estimate from filtered regressors and problem 2's offset estimate
+  robust loops' integral action), the masses' estimate from filtered regressors and
+  problem 2's offset estimate
   (``rodlift_drake.model.robust``).
 - ``thrust_propelled``: VTOL tracking p'' = U n - g e3, n' = S(w) n, w' = Pi(n) tau
   (the form of Y1 in (30a) and of the (p_c, v_c, r, w) part of (61)).
@@ -87,63 +87,61 @@ class Observer:
 
 @dataclass(frozen=True)
 class MassEstimator:
-    """The masses (m, M) and, with a joint torque, the rod's transverse inertia jxy,
-    from the two bodies' equations through a first-order filter lambda/(s + lambda)
-    (no accelerations measured).
+    """The masses (m, M) from the two bodies' equations through a first-order filter
+    lambda/(s + lambda) (no accelerations measured).
 
     Translation (the internal force cancels): m (v' + g e3) + M (V' + g e3) = f n, f the
     thrust, n its axis, v and V the rod's and the UAV's velocities. With
     zeta_p' = lambda (v - zeta_p) - g e3, zeta_P' = lambda (V - zeta_P) - g e3,
     zeta_F' = lambda (f n - zeta_F): Y_p = lambda (v - zeta_p), Y_P = lambda (V - zeta_P)
     and m Y_p + M Y_P = zeta_F, exact from a start at rest with empty filters (else up
-    to exp(-lambda t)). Rotation (problem 1, no spin): jxy w' = l m S(r)(v' + g e3) + Pi(r)
-    tau, tau the joint torque on the rod (inertial frame); with problem 2's filters
-    zeta (of S(r) v, with the drift S(r') v - g S(r) e3) and zeta_w (of w), and
-    zeta_tau' = lambda (Pi(r) tau - zeta_tau): jxy Phi_w - l m Y_S = zeta_tau.
+    to exp(-lambda t)). Rotation (with a joint torque, ``rotation``; no spin):
+    jxy w' = l m S(r)(v' + g e3) + Pi(r) tau, tau the joint torque on the rod (inertial
+    frame); with problem 2's filters zeta (of S(r) v, with the drift S(r') v - g S(r) e3)
+    and zeta_w (of w), and zeta_tau' = lambda (Pi(r) tau - zeta_tau):
+    jxy Phi_w - l m Y_S = zeta_tau, used with the prior jxy for m.
 
     The estimates follow the normalised gradients of the residuals
-    e_t = zeta_F - m Y_p - M Y_P and e_r = zeta_tau - jxy Phi_w + l m Y_S, in the
-    coordinates total T = m + M (regressor Y_P) and split m (regressor
+    e_t = zeta_F - m Y_p - M Y_P and e_r = zeta_tau - jxy_c Phi_w + l m Y_S, in the
+    coordinates total T = m + M (regressor Y_P) and split m (regressors
     D = Y_P - Y_p, the filtered l r'', and l Y_S): T' = g_T Y_P.e_t / (1 + g_T |Y_P|^2 / c),
-    m' = -g_m (D.e_t + l Y_S.e_r) / (1 + g_m (|D|^2 + l^2 |Y_S|^2) / c),
-    jxy' = g_j Phi_w.e_r / (1 + g_j |Phi_w|^2 / c) (c the rate cap), minus small pulls
-    sigma to the priors of what nothing excites (the split and jxy at a hover, where
-    D = Phi_w = 0) and the dead-zone leak into the bounds. The estimate's error does
-    not pass through the tracking error: the regressors are the bodies' motion.
-    ``mu`` holds the ratios to the priors (m, M[, jxy])."""
+    m' = -g_m (D.e_t + l Y_S.e_r) / (1 + g_m (|D|^2 + l^2 |Y_S|^2) / c) - sigma (m - m_c)
+    (c the rate cap; the small pull sigma holds the split at its prior where nothing
+    excites it, D = Y_S = 0), M = T - m, and the dead-zone leak into the bounds. The
+    estimate's error does not pass through the tracking error: the regressors are the
+    bodies' motion. ``mu`` holds the ratios to the priors (m, M)."""
 
     mu: ca.SX
-    prior: ca.SX  # (m_c, M_c[, jxy_c])
-    filters: dict  # zeta_p, zeta_P, zeta_F[, zeta, zeta_w, zeta_tau]
+    prior: ca.SX  # (m_c, M_c)
+    filters: dict  # zeta_p, zeta_P, zeta_F[, zeta, zeta_w, zeta_tau] and the signals
     lam: ca.SX
-    gains: tuple  # (g_T, g_m, g_j, cap, sigma, leak)
+    gains: tuple  # (g_T, g_m, cap, sigma, leak)
     low: ca.SX
     high: ca.SX
+    rotation: ca.SX | None = None  # jxy_c, with a joint torque
 
     def estimates(self) -> ca.SX:
         return self.prior * self.mu
 
     def residuals(self, l: ca.SX) -> dict:  # noqa: E741
         lam, f = self.lam, self.filters
-        est = self.estimates()
-        m, M = est[0], est[1]
+        m, M = self.prior[0] * self.mu[0], self.prior[1] * self.mu[1]
         out = {
             "Y_p": lam * (f["v"] - f["zeta_p"]),
             "Y_P": lam * (f["V"] - f["zeta_P"]),
         }
         out["e_t"] = f["zeta_F"] - m * out["Y_p"] - M * out["Y_P"]
-        if self.mu.shape[0] == 3:
+        if self.rotation is not None:
             out["Y_S"] = lam * (f["Srv"] - f["zeta"])
             out["Phi_w"] = lam * (f["w"] - f["zeta_w"])
-            out["e_r"] = f["zeta_tau"] - est[2] * out["Phi_w"] + l * m * out["Y_S"]
+            out["e_r"] = f["zeta_tau"] - self.rotation * out["Phi_w"] + l * m * out["Y_S"]
         return out
 
     def rates(self, l: ca.SX, force: ca.SX, g: ca.SX, drift=None, torque=None) -> dict:  # noqa: E741
-        """The estimates' and filters' rates, from the thrust force f n, g and (with
-        jxy) the drift S(r') v - g S(r) e3 and the joint torque Pi(r) tau."""
-        g_T, g_m, g_j, cap, sigma, leak = self.gains
+        """The estimates' and filters' rates, from the thrust force f n, g and (with the
+        rotation) the drift S(r') v - g S(r) e3 and the joint torque Pi(r) tau."""
+        g_T, g_m, cap, sigma, leak = self.gains
         lam, f, res = self.lam, self.filters, self.residuals(l)
-        est_now = self.estimates()
         D = res["Y_P"] - res["Y_p"]
         grad_m, norm_m = ca.dot(D, res["e_t"]), ca.sumsqr(D)
         rates = {
@@ -152,21 +150,16 @@ class MassEstimator:
             "zeta_F": lam * (force - f["zeta_F"]),
         }
         T_rate = g_T * ca.dot(res["Y_P"], res["e_t"]) / (1 + g_T * ca.sumsqr(res["Y_P"]) / cap)
-        jxy_rate = None
-        if self.mu.shape[0] == 3:
+        if self.rotation is not None:
             grad_m += l * ca.dot(res["Y_S"], res["e_r"])
             norm_m += l**2 * ca.sumsqr(res["Y_S"])
-            jxy_rate = (
-                g_j * ca.dot(res["Phi_w"], res["e_r"]) / (1 + g_j * ca.sumsqr(res["Phi_w"]) / cap)
-            )
             rates["zeta"] = res["Y_S"] + drift
             rates["zeta_w"] = res["Phi_w"]
             rates["zeta_tau"] = lam * (torque - f["zeta_tau"])
-        # the pulls act on the split and on jxy, not on the total
-        m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap) - sigma * (est_now[0] - self.prior[0])
+        # the pull acts on the split, not on the total
+        m_hat = self.prior[0] * self.mu[0]
+        m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap) - sigma * (m_hat - self.prior[0])
         est = ca.vertcat(m_rate, T_rate - m_rate)
-        if jxy_rate is not None:
-            est = ca.vertcat(est, jxy_rate - sigma * (est_now[2] - self.prior[2]))
         mu_rate = est / self.prior - leak * dead_zone(self.mu, self.low, self.high)
         return {"mu": mu_rate, **rates}
 

@@ -14,16 +14,14 @@ The controller gains a continuous state xi (``state_layout``):
   w' = Pi(r) tau_m): the rod torque gains -Pi(r) d_w. It holds the joint
   torque a wrong mass or inertia leaves uncancelled in (28b), which turns with the
   bodies.
-- ``mu`` (2, or 3 in problem 1), ``zeta_p``, ``zeta_P``, ``zeta_F`` (3 each) and in
-  problem 1 ``zeta``, ``zeta_w``, ``zeta_tau`` (3 each): the masses m, M (and in
-  problem 1 the rod's transverse inertia jxy) as ratios mu to the priors, estimated
-  from the two bodies' equations through a first-order filter
+- ``mu`` (2), ``zeta_p``, ``zeta_P``, ``zeta_F`` (3 each) and in problem 1 ``zeta``,
+  ``zeta_w``, ``zeta_tau`` (3 each): the masses m, M as ratios mu to the priors,
+  estimated from the two bodies' equations through a first-order filter
   (``laws.MassEstimator``). The translational equation with the internal force
   cancelled gives the total m + M always (gravity excites it) and the split where
   the rod's axis accelerates; problem 1's rod equation gives m wherever the joint
-  torque holds the rod tilted and jxy where the rod turns. Certainty equivalence:
-  the controller's constants become (m_hat, M_hat[, jxy_hat]) wherever it used them
-  (f, ubar, the flatness maps, the laws).
+  torque holds the rod tilted. Certainty equivalence: the controller's constants
+  become (m_hat, M_hat) wherever it used them (f, ubar, the flatness maps, the laws).
 - ``kappa``, ``zeta``, ``zeta_w`` (1 + 3 + 3, problem 2): the offset k = jxy/(l m)
   of the tracked point p - k r, estimated as k_hat = k_c kappa from the rod's Euler
   equation through the same filter (``laws.OffsetEstimator``); the controller uses
@@ -56,7 +54,6 @@ ROBUST_FIELDS = (
     "estimation.filter",
     "estimation.gamma_total",
     "estimation.gamma_split",
-    "estimation.gamma_inertia",
     "estimation.rate_cap",
     "estimation.sigma",
     "estimation.leak",
@@ -64,8 +61,6 @@ ROBUST_FIELDS = (
     "estimation.m_max",
     "estimation.M_min",
     "estimation.M_max",
-    "estimation.jxy_min",
-    "estimation.jxy_max",
     "estimation.offset_gamma",
     "estimation.offset_sigma",
     "estimation.offset_filter",
@@ -96,11 +91,6 @@ def robust_tag(spec: RobustSpec) -> str:
     return f"_{tag}" if tag else ""
 
 
-def estimated_count(problem: str | Problem) -> int:
-    """How many constants the mass estimate holds: (m, M), and jxy with a joint torque."""
-    return 3 if problem_of(problem).has_joint_torque else 2
-
-
 def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[int, int]]:
     """name -> (start, stop) of the controller state xi."""
     prob = problem_of(problem)
@@ -110,7 +100,7 @@ def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[in
         if prob.has_joint_torque:  # the rod's axis has its own loop
             names.append(("z_r", 3))
     if spec.estimation:
-        names += [("mu", estimated_count(prob)), ("zeta_p", 3), ("zeta_P", 3), ("zeta_F", 3)]
+        names += [("mu", 2), ("zeta_p", 3), ("zeta_P", 3), ("zeta_F", 3)]
         if prob.has_joint_torque:
             names += [("zeta", 3), ("zeta_w", 3), ("zeta_tau", 3)]
         if prob.offset_estimate:
@@ -139,34 +129,23 @@ class RobustSymbols:
 def estimated_constants(
     pc: ca.SX, mu: ca.SX, problem: str | Problem, kappa: ca.SX | float = 1.0
 ) -> ca.SX:
-    """The controller's constants with m_hat = m_c mu_m, M_hat = M_c mu_M and, in
-    problem 1, jxy_hat = jxy_c mu_j; problem 2 jxy_hat = k_hat l m_hat, so that its
-    offset jxy/(l m) is k_hat = k_c kappa."""
+    """The controller's constants with m_hat = m_c mu_m, M_hat = M_c mu_M; problem 2
+    also jxy_hat = k_hat l m_hat, so that its offset jxy/(l m) is k_hat = k_c kappa."""
     prior = PhysicalConstants.of(pc)
     m_hat, M_hat = prior.m * mu[0], prior.M * mu[1]
-    if problem_of(problem).offset_estimate:
-        jxy = prior.k * kappa * prior.l * m_hat
-    elif mu.shape[0] == 3:
-        jxy = prior.jxy * mu[2]
-    else:
-        jxy = prior.jxy
+    jxy = prior.k * kappa * prior.l * m_hat if problem_of(problem).offset_estimate else prior.jxy
     return ca.vertcat(m_hat, M_hat, jxy, pc[3:])
-
-
-def prior_estimates(pc: ca.SX, problem: str | Problem) -> ca.SX:
-    """The priors of the mass estimate: (m_c, M_c[, jxy_c])."""
-    return pc[0 : estimated_count(problem)]
 
 
 def mass_estimator_of(
     blocks: dict, signals: dict, k: RobustSymbols, pc: ca.SX, problem: str | Problem
 ) -> MassEstimator:
     """``signals``: the measured v, V (and, problem 1, S(r) v and w) of the filters."""
-    prior = prior_estimates(pc, problem)
-    n = estimated_count(problem)
-    low = ca.vertcat(k.estimation_m_min, k.estimation_M_min, k.estimation_jxy_min)[:n] / prior
-    high = ca.vertcat(k.estimation_m_max, k.estimation_M_max, k.estimation_jxy_max)[:n] / prior
-    names = ("zeta_p", "zeta_P", "zeta_F") + (("zeta", "zeta_w", "zeta_tau") if n == 3 else ())
+    prior = pc[0:2]
+    low = ca.vertcat(k.estimation_m_min, k.estimation_M_min) / prior
+    high = ca.vertcat(k.estimation_m_max, k.estimation_M_max) / prior
+    rotation = problem_of(problem).has_joint_torque
+    names = ("zeta_p", "zeta_P", "zeta_F") + (("zeta", "zeta_w", "zeta_tau") if rotation else ())
     return MassEstimator(
         mu=blocks["mu"],
         prior=prior,
@@ -175,13 +154,13 @@ def mass_estimator_of(
         gains=(
             k.estimation_gamma_total,
             k.estimation_gamma_split,
-            k.estimation_gamma_inertia,
             k.estimation_rate_cap,
             k.estimation_sigma,
             k.estimation_leak,
         ),
         low=low,
         high=high,
+        rotation=PhysicalConstants.of(pc).jxy if rotation else None,
     )
 
 
@@ -327,7 +306,7 @@ def current_constants(
 
 def initial_state(problem: str | Problem, spec: RobustSpec) -> list[float]:
     """xi(0): the observers and filters empty (consistent with a start at rest), the
-    estimates at their priors mu = 1 (m_hat = m_c, M_hat = M_c[, jxy_hat = jxy_c]) and
+    estimates at their priors mu = 1 (m_hat = m_c, M_hat = M_c) and
     kappa = 1 (k_hat = k_c)."""
     xi = []
     for name, (a, b) in state_layout(problem, spec).items():
@@ -340,7 +319,7 @@ def state_labels(problem: str | Problem, spec: RobustSpec) -> list[str]:
     out = []
     for name, (a, b) in state_layout(problem, spec).items():
         if name == "mu":
-            out += ["mu_m", "mu_M", "mu_jxy"][: b - a]
+            out += ["mu_m", "mu_M"]
         else:
             out += [f"{name}_{c}" for c in "xyz"[: b - a]] if b - a == 3 else [name]
     return out
