@@ -73,13 +73,15 @@ def test_the_bodies_equations_hold_in_the_multibody_plant(problem):
 
 
 def test_the_filtered_identities_hold_along_a_run_and_the_estimates_converge():
-    """The paper's mismatch (controller m_c = 0.9 m, jxy_c = 0.8 jxy, UAV mass 1.1 M),
+    """The paper's mismatch with the UAV's mass wrong too (controller m_c = 0.9 m,
+    jxy_c = 0.8 jxy, M_c = 1.1 M),
     problem 1 with both robust parts, 8 s: along the run, with the plant's true
     constants, m Y_p + M Y_P = zeta_F and jxy Phi_w - l m Y_S = zeta_tau from the
     logged plant state and filter states (Y_p = lambda (v - zeta_p), ...), up to the
-    integration error (measured 2.3e-9 N against forces of 17 N, 1.1e-9 N m); and the
-    estimates, which start 10 % off, end within 0.2 % of the plant's masses (measured
-    MEASURED): the reference (the 8 s circle, the 2 m start) excites the split."""
+    integration error (measured 1.4e-12 N against forces of 17 N, 2.4e-12 N m); and
+    the estimates, which start 10 % off, end within 0.1 % of the plant's masses
+    (measured 3.9e-4 for m, 8.6e-5 for M at 8 s): the reference (the 8 s circle, the
+    2 m start) excites the split, and the joint torque holds the tilted rod."""
     sc = load_scenario(DIAGRAMS / "paper_manipulator_robust.yaml")
     data = {**sc.resolved, "duration": 8.0}
     data["controller_model"] = {**data["controller_model"], "M": 1.54}
@@ -108,9 +110,9 @@ def test_the_filtered_identities_hold_along_a_run_and_the_estimates_converge():
         f"\n[filtered identities] translation {trans:.3g} (of {scale:.3g} N), rotation "
         f"{rot:.3g}; m_hat {m_hat[-1]:.6g}, M_hat {M_hat[-1]:.6g}"
     )
-    assert trans < 1e-7 * scale and rot < 1e-7
+    assert trans < 1e-11 and rot < 1e-11
     assert abs(m_hat[0] / true.m - 0.9) < 1e-12 and abs(M_hat[0] / true.M - 1.1) < 1e-12
-    assert abs(m_hat[-1] / true.m - 1) < 2e-3 and abs(M_hat[-1] / true.M - 1) < 2e-3
+    assert abs(m_hat[-1] / true.m - 1) < 1e-3 and abs(M_hat[-1] / true.M - 1) < 1e-3
 
 
 def _layout(res) -> dict:
