@@ -437,16 +437,6 @@ def _p2_attraction_guide(c: Check) -> None:
 
 
 # the robust controller under mismatches it was not tuned on
-def _right(name: str) -> list[dict]:
-    problem = name.split("_")[0]
-    return where(table(name), uav=truth(problem).M)
-
-
-def _wrong(name: str, light: bool) -> list[dict]:
-    big_m = truth(name.split("_")[0]).M
-    return [r for r in table(name) if (r[UAV] < big_m if light else r[UAV] > big_m)]
-
-
 def _robust_limits(c: Check) -> None:
     for name, limits in (
         ("manipulator_robust_untuned", {POS: 0.002, ROD_ERR: 0.2}),
@@ -455,116 +445,48 @@ def _robust_limits(c: Check) -> None:
         success = load_campaign(CAMPAIGNS / f"{name}.yaml").success
         for key, limit in limits.items():
             c.holds(success[key] == {"max": limit}, f"{name}: {key} {success[key]}")
-        m = truth(name.split("_")[0]).m
-        lim = success["estimated_m"]
-        c.span("2-2", [-pct(lim["min"] / m), pct(lim["max"] / m)], f"{name}: estimated_m, +-%")
+        t = truth(name.split("_")[0])
+        for key, value in (("estimated_m", t.m), ("estimated_M", t.M)):
+            lim = success[key]
+            c.span("2-2", [-pct(lim["min"] / value), pct(lim["max"] / value)], f"{name}: {key}")
+        c.number("0.3", t.m, "the true rod mass, kg")
+        c.number("1.4", t.M, "the true UAV mass, kg")
     k = truth("slung").jxy / (truth("slung").l * truth("slung").m)  # k = jxy/(l m), by hand
     lim = load_campaign(CAMPAIGNS / "slung_robust_untuned.yaml").success["estimated_k"]
     c.span("2-2", [-pct(lim["min"] / k), pct(lim["max"] / k)], "estimated_k limits, +-%")
+    for name in ("manipulator_robust_untuned", "slung_robust_untuned"):
+        big_m = truth(name.split("_")[0]).M
+        c.span("0.9-1.1", [r[UAV] / big_m for r in table(name)], f"{name}: UAV mass factors")
 
 
-def _p1_robust_right(c: Check) -> None:
-    rows, t = _right("manipulator_robust_untuned"), truth("manipulator")
-    c.number("30", len(rows), "cases with the UAV mass right")
-    c.span("0.14-0.29", [1000 * r[POS] for r in rows], "position error, mm")
-    c.below(0.002, [r[POS] for r in rows], "the position target holds everywhere (m)")
-    c.span("0.5-1.5", [r[M] / t.m for r in rows], "believed masses, x the truth")
-    c.span("0.5-1.5", [r[JXY] / t.jxy for r in rows], "believed inertias, x the truth")
-    c.below(0.05, [100 * abs(r["estimated_m"] / t.m - 1) for r in rows], "estimate's error, %")
+def _estimate_errors(name: str, key: str, true: float) -> list[float]:
+    return [100 * abs(r[key] / true - 1) for r in table(name)]
 
 
-def _p1_robust_rod(c: Check) -> None:
-    rows, t = _right("manipulator_robust_untuned"), truth("manipulator")
-    holds = {(r[M] / t.m, r[JXY] / t.jxy) for r in rows if r[ROD_ERR] <= 0.2}
-    stated = {
-        (mf, jf)
-        for mf, jf in {(r[M] / t.m, r[JXY] / t.jxy) for r in rows}
-        if mf <= 0.9 + 1e-9 or (min(abs(mf - 1.0), abs(mf - 1.5)) < 1e-9 and jf >= 1.3 - 1e-9)
-    }
-    c.same(stated, holds, "(mass, inertia) factors where the 0.2 deg target holds")
-    worst = max(rows, key=lambda r: r[ROD_ERR])
-    c.number("0.30", worst[ROD_ERR], "largest rod axis error, deg")
-    c.number("1.2", worst[M] / t.m, "its mass factor")
-    c.number("0.5", worst[JXY] / t.jxy, "its inertia factor")
+def _p1_robust(c: Check) -> None:
+    name, t = "manipulator_robust_untuned", truth("manipulator")
+    rows = table(name)
+    c.number("90", len(ok(rows)), "successes")
+    c.number("90", len(rows), "cases")
+    c.number("0.051", max(1000 * r[POS] for r in rows), "largest position error, mm")
+    c.number("0.0075", max(r[ROD_ERR] for r in rows), "largest rod axis error, deg")
+    c.number("0.10", max(_estimate_errors(name, "estimated_m", t.m)), "rod mass estimate, %")
+    c.number("0.021", max(_estimate_errors(name, "estimated_M", t.M)), "UAV mass estimate, %")
+    for key in (POS, ROD_ERR):  # the largest errors: the inertia believed 1.5x
+        worst = max(rows, key=lambda r, key=key: r[key])
+        c.number("1.5", worst[JXY] / t.jxy, f"inertia factor of the largest {key}")
 
 
-def _p1_robust_rod_theory(c: Check) -> None:
-    rows, t = _right("manipulator_robust_untuned"), truth("manipulator")
-    c.span("0.14-0.29", [1000 * r[POS] for r in rows], "position error, mm")
-    c.below(0.05, [100 * abs(r["estimated_m"] / t.m - 1) for r in rows], "estimate's error, %")
-    _p1_robust_rod(c)  # the same set and the same largest error as the README's sentence
-
-
-def _p2_robust_right(c: Check, theory: bool = False) -> None:
-    rows, t = _right("slung_robust_untuned"), truth("slung")
+def _p2_robust(c: Check) -> None:
+    name, t = "slung_robust_untuned", truth("slung")
     k = t.jxy / (t.l * t.m)
-    c.number("30", len(ok(rows)), "successes with the UAV mass right")
-    c.number("30", len(rows), "cases with the UAV mass right")
-    c.span("0.019-0.083", [1000 * r[POS] for r in rows], "position error, mm")
-    c.below(0.001, [100 * abs(r["estimated_m"] / t.m - 1) for r in rows], "mass estimate, %")
-    c.below(0.2, [100 * abs(r["estimated_k"] / k - 1) for r in rows], "offset estimate, %")
-    if not theory:  # the prior's error "reaches a factor 3"
-        priors = [r[JXY] / (t.l * r[M]) / k for r in rows]
-        c.number("3", max(max(priors), 1 / min(priors)), "largest prior error, factor")
-
-
-def _uav_wrong_targets(c: Check) -> None:
-    """The tracking targets (README: problem 1 2 mm and 0.2 deg, problem 2 3.5 mm)."""
-    for name, targets in (
-        ("manipulator_robust_untuned", {POS: 0.002, ROD_ERR: 0.2}),
-        ("slung_robust_untuned", {POS: 0.0035}),
-    ):
-        rows = _wrong(name, True) + _wrong(name, False)
-        c.number("60", len(rows), f"{name}: cases with the UAV mass 5 % wrong")
-        for key, limit in targets.items():
-            c.holds(all(r[key] > limit for r in rows), f"{name}: {key} <= {limit} in some case")
-        c.holds(all(r["status"] == "failed" for r in rows), f"{name}: a case succeeds")
-
-
-def _uav_wrong_split(c: Check, heavy: str) -> None:
-    """m_hat + M_c = m + M (1.700 kg) to within 0.0003 kg, except problem 1 with the
-    UAV believed heavy (1.696-1.703 kg); m_hat itself, light and heavy."""
-    both = ("manipulator_robust_untuned", "slung_robust_untuned")
-    total = truth("slung").m + truth("slung").M
-    c.number("1.700", total, "the true total mass, kg")
-    for name in both:
-        for light in (True, False):
-            sums = [r["estimated_m"] + r[UAV] for r in _wrong(name, light)]
-            side = "light" if light else "heavy"
-            if name.startswith("manipulator") and not light:
-                c.span("1.696-1.703", sums, f"{name}, UAV believed {side}: m_hat + M_c, kg")
-            else:
-                gaps = [abs(v - total) for v in sums]
-                c.below(0.0003, gaps, f"{name}, UAV believed {side}: |m_hat + M_c - m - M|")
-    light = [r["estimated_m"] for n in both for r in _wrong(n, True)]
-    c.span("0.370-0.370", light, "m_hat, UAV believed 5 % light, kg")
-    c.span(heavy, [r["estimated_m"] for n in both for r in _wrong(n, False)], "m_hat, heavy, kg")
-
-
-def _uav_wrong_split_readme(c: Check) -> None:
-    _uav_wrong_split(c, "0.226-0.233")
-
-
-def _p2_robust_theory(c: Check) -> None:
-    _p2_robust_right(c, theory=True)
-
-
-def _p1_uav_wrong(c: Check) -> None:
-    light, heavy = (_wrong("manipulator_robust_untuned", w) for w in (True, False))
-    c.span("4.6-4.6", [1000 * r[POS] for r in light], "position error (light), mm")
-    c.span("1.5-1.8", [r[ROD_ERR] for r in light], "rod axis error (light), deg")
-    c.span("6.1-9.4", [1000 * r[POS] for r in heavy], "position error (heavy), mm")
-    c.span("2.8-8.1", [r[ROD_ERR] for r in heavy], "rod axis error (heavy), deg")
-
-
-def _p2_uav_wrong(c: Check) -> None:
-    t = truth("slung")
-    k = t.jxy / (t.l * t.m)
-    light, heavy = (_wrong("slung_robust_untuned", w) for w in (True, False))
-    c.below(0.2, [100 * abs(r["estimated_k"] / k - 1) for r in light + heavy], "offset, %")
-    c.holds(all(r[POS] > 0.0035 for r in light + heavy), "the 3.5 mm target is met somewhere")
-    c.span("4.1-5.2", [1000 * r[POS] for r in light], "position error (light), mm")
-    c.span("3.85-3.85", [1000 * r[POS] for r in heavy], "position error (heavy), mm")
+    rows = table(name)
+    c.number("90", len(ok(rows)), "successes")
+    c.number("90", len(rows), "cases")
+    c.number("0.069", max(1000 * r[POS] for r in rows), "largest position error, mm")
+    c.number("0.062", max(_estimate_errors(name, "estimated_m", t.m)), "rod mass estimate, %")
+    c.number("0.013", max(_estimate_errors(name, "estimated_M", t.M)), "UAV mass estimate, %")
+    c.number("0.20", max(_estimate_errors(name, "estimated_k", k)), "offset estimate, %")
 
 
 def _robust_edge(c: Check) -> None:
@@ -575,16 +497,6 @@ def _robust_edge(c: Check) -> None:
             all(r["duration_s"] == r["requested_duration_s"] for r in rows),
             f"{name}: a case ended early",
         )
-
-
-def _robust_theory_wrong(c: Check) -> None:
-    _uav_wrong_split(c, "0.23-0.23")
-    m1 = _wrong("manipulator_robust_untuned", True) + _wrong("manipulator_robust_untuned", False)
-    c.span("4.6-9.4", [1000 * r[POS] for r in m1], "problem 1's position error, mm")
-    c.span("1.5-8.1", [r[ROD_ERR] for r in m1], "problem 1's rod axis error, deg")
-    m2 = _wrong("slung_robust_untuned", True) + _wrong("slung_robust_untuned", False)
-    c.span("3.85-5.2", [1000 * r[POS] for r in m2], "problem 2's position error, mm")
-    _uav_wrong_targets(c)
 
 
 def _paper_limits(c: Check) -> None:
@@ -773,63 +685,25 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "robust-limits",
         "campaigns README",
         "success is the robust targets over the last 2 s (problem 1: 2 mm and 0.2 deg; problem 2: "
-        "3.5 mm) and the final estimated rod mass within 2 % of the truth (problem 2: also the "
-        "estimated offset jxy/(l m)).",
+        "3.5 mm) and the final estimated masses within 2 % of the truth (rod 0.3 kg, UAV 1.4 kg; "
+        "problem 2: also the estimated offset jxy/(l m)).",
         _robust_limits,
     ),
     (
         "p1-robust",
         "campaigns README",
-        "Problem 1, rod mass and inertia only (UAV mass right, 30 cases): the position holds "
-        "everywhere, 0.14-0.29 mm for believed masses 0.5x-1.5x and transverse inertias 0.5x-1.5x,"
-        " and the estimate ends within 0.05 % of 0.3 kg in every case.",
-        _p1_robust_right,
-    ),
-    (
-        "p1-robust-rod",
-        "campaigns README",
-        "The rod-axis target of 0.2 deg holds for believed masses up to 0.9x (and at 1.0x and 1.5x"
-        " with the inertia overestimated by 30 % or more, not at 1.2x); an overestimated rod mass "
-        "with an underestimated inertia leaves up to 0.30 deg (m x 1.2, jxy x 0.5).",
-        _p1_robust_rod,
+        "Problem 1: all 90 of 90 succeed, whatever the UAV's believed mass: the position ends "
+        "within 0.051 mm, the rod axis within 0.0075 deg, and the estimates within 0.10 % (rod) "
+        "and 0.021 % (UAV) of the truth. The largest errors have the rod inertia overestimated by "
+        "50 %",
+        _p1_robust,
     ),
     (
         "p2-robust",
         "campaigns README",
-        "all 30 of 30 succeed: the position ends within 0.019-0.083 mm, the mass estimate within "
-        "0.001 % of 0.3 kg, and the offset's estimate within 0.2 % of the true k = jxy/(l m) (its "
-        "pull to the prior biases it in proportion to the prior's error, which reaches a factor 3 "
-        "here).",
-        _p2_robust_right,
-    ),
-    (
-        "uav-wrong",
-        "campaigns README",
-        "A 5 % error in the UAV's mass breaks every target in both problems.",
-        _uav_wrong_targets,
-    ),
-    (
-        "uav-wrong-split",
-        "campaigns README",
-        "(m_hat + M_c = 1.700 kg to within 0.0003 kg, except problem 1 with the UAV believed "
-        "heavy: 1.696-1.703 kg), so the estimate attributes the UAV's error to the rod: m_hat ends"
-        " at 0.370 kg (UAV believed 5 % light) or 0.226-0.233 kg (5 % heavy).",
-        _uav_wrong_split_readme,
-    ),
-    (
-        "p1-uav-wrong",
-        "campaigns README",
-        "Problem 1 then tracks a wrong centre of mass: 4.6 mm and 1.5-1.8 deg (light), 6.1-9.4 mm "
-        "and 2.8-8.1 deg (heavy).",
-        _p1_uav_wrong,
-    ),
-    (
-        "p2-uav-wrong",
-        "campaigns README",
-        "Problem 2's offset estimate needs no mass (it comes from the rod's motion alone) and "
-        "stays within 0.2 % of the truth, but the wrong mass split still misses the 3.5 mm target:"
-        " 4.1-5.2 mm (light) and 3.85 mm (heavy)",
-        _p2_uav_wrong,
+        "Problem 2: all 90 of 90 succeed: the position ends within 0.069 mm, the estimates "
+        "within 0.062 % (rod), 0.013 % (UAV) and 0.20 % (offset) of the truth.",
+        _p2_robust,
     ),
     (
         "robust-edge",
@@ -840,28 +714,16 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
     (
         "p1-robust-theory",
         "robust theory",
-        "Problem 1 keeps its position within 0.14-0.29 mm everywhere and its estimate within 0.05 "
-        "% of the truth; the rod axis meets 0.2 deg for believed masses up to 0.9x, and from the "
-        "true mass on only with the inertia overestimated by 30 % or more (at 1.0x and 1.5x; at "
-        "1.2x never), missing by at most 0.30 deg.",
-        _p1_robust_rod_theory,
+        "problem 1: all 90 cases succeed (the position within 0.051 mm, the rod axis within "
+        "0.0075 deg, the estimates within 0.10 % and 0.021 %)",
+        _p1_robust,
     ),
     (
         "p2-robust-theory",
         "robust theory",
-        "Problem 2 succeeds in all 30 cases: 0.019-0.083 mm, the mass estimate within 0.001 % and "
-        "the offset's within 0.2 % of the truth",
-        _p2_robust_theory,
-    ),
-    (
-        "uav-wrong-theory",
-        "robust theory",
-        "($\\hat m + M_c = 1.700$ kg to within 0.0003 kg; 1.696-1.703 kg in problem 1 with the UAV "
-        "believed heavy), so the UAV's error is attributed to the rod ($\\hat m$ = 0.370 or 0.23 "
-        "kg), and problem 1 tracks a wrong centre of mass (4.6-9.4 mm, 1.5-8.1 deg); problem 2's "
-        "offset estimate, which needs no mass, stays right, but its position misses 3.5 mm by "
-        "little (3.85-5.2 mm); every target is missed.",
-        _robust_theory_wrong,
+        "problem 2: all 90 succeed (the position within 0.069 mm, the estimates within 0.062 %, "
+        "0.013 % and, for the offset, 0.20 %)",
+        _p2_robust,
     ),
     (
         "paper-limits",
@@ -911,8 +773,8 @@ TABLE = {
     "slung_mismatch": (1000, {M: (0.5, 1.5), JXY: (0.5, 1.5)}),
     "slung_mismatch_grid": (121, {M: (0.92, 1.08), JXY: (0.5, 1.5)}),
     "slung_attraction": (64, {ROD: (0, 30), TILT: (0, 30)}),
-    "manipulator_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
-    "slung_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.95, 1.05)}),
+    "manipulator_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.9, 1.1)}),
+    "slung_robust_untuned": (90, {M: (0.5, 1.5), JXY: (0.5, 1.5), UAV: (0.9, 1.1)}),
     # the vehicle campaigns (tests/test_vehicle_campaigns.py): vehicle keys in N and s
     "vehicle_manipulator_thrust": (11, {VT: (6.5, 8.5)}),
     "vehicle_manipulator_lag": (19, {VL: (0.0, 0.4)}),
@@ -934,7 +796,7 @@ README_ROWS = {
     "slung_attraction": "| 2 | initial rod tilt and UAV tilt, 0-30 deg (0, 1, 2, 5, 10, 15, 20, "
     "30), grid | 8 x 8 |",
     "manipulator_robust_untuned": "| 1, robust controller | `m` 0.5x-1.5x, `jxy` 0.5x-1.5x, UAV "
-    "mass `M` 0.95x-1.05x, grid | 6 x 5 x 3 |",
+    "mass `M` 0.9x-1.1x, grid | 6 x 5 x 3 |",
     "slung_robust_untuned": "| 2, robust controller | the same | 6 x 5 x 3 |",
     "vehicle_manipulator_thrust": "| 1, paper controller (paper's constants), `carrier_1_7kg` "
     "vehicle | rotor `thrust_max_N` 6.5-8.5 N, grid | 11 |",

@@ -3,7 +3,7 @@
 # are for the record.
 name: manipulator_robust_untuned
 description: Robust controller (problem 1, integral and estimation) with believed
-  rod mass 0.5x-1.5x, rod inertia jxy 0.5x-1.5x and UAV mass 0.95x-1.05x the truth;
+  rod mass 0.5x-1.5x, rod inertia jxy 0.5x-1.5x and UAV mass 0.9x-1.1x the truth;
   20 s of the paper's reference.
 base:
   name: paper_manipulator_robust
@@ -61,9 +61,9 @@ vary:
     - 0.0105
   controller_model.M:
     grid:
-    - 1.33
+    - 1.26
     - 1.4
-    - 1.47
+    - 1.54
 success:
   position_error_tail_max_m:
     max: 0.002
@@ -72,6 +72,9 @@ success:
   estimated_m:
     min: 0.294
     max: 0.306
+  estimated_M:
+    min: 1.372
+    max: 1.428
 total_cases: 90
 versions:
   python: 3.11.7
