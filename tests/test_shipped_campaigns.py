@@ -472,9 +472,9 @@ def _p1_robust(c: Check) -> None:
     c.number("0.0075", max(r[ROD_ERR] for r in rows), "largest rod axis error, deg")
     c.number("0.10", max(_estimate_errors(name, "estimated_m", t.m)), "rod mass estimate, %")
     c.number("0.021", max(_estimate_errors(name, "estimated_M", t.M)), "UAV mass estimate, %")
-    for key in (POS, ROD_ERR):  # the largest errors: the inertia believed 1.5x
+    for key, factor in ((POS, "1.5"), (ROD_ERR, "0.5")):  # the largest errors' inertia
         worst = max(rows, key=lambda r, key=key: r[key])
-        c.number("1.5", worst[JXY] / t.jxy, f"inertia factor of the largest {key}")
+        c.number(factor, worst[JXY] / t.jxy, f"inertia factor of the largest {key}")
 
 
 def _p2_robust(c: Check) -> None:
@@ -694,8 +694,8 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "campaigns README",
         "Problem 1: all 90 of 90 succeed, whatever the UAV's believed mass: the position ends "
         "within 0.051 mm, the rod axis within 0.0075 deg, and the estimates within 0.10 % (rod) "
-        "and 0.021 % (UAV) of the truth. The largest errors have the rod inertia overestimated by "
-        "50 %",
+        "and 0.021 % (UAV) of the truth. The largest errors have the rod inertia 50 % off (the "
+        "position's overestimated, the rod axis's underestimated)",
         _p1_robust,
     ),
     (
