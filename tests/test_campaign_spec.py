@@ -142,23 +142,23 @@ def test_the_estimate_is_a_success_metric_only_with_estimation_on():
 
 def test_keys_of_a_switch_given_as_true_can_be_varied():
     """A base with ``robust: {estimation: true}`` (on, defaults) lets a campaign vary
-    ``robust.estimation.gamma``, each case carrying its value (route: the cases'
+    ``robust.estimation.gamma_total``, each case carrying its value (route: the cases'
     scenarios); a switch that is off is refused naming it."""
     base = {**BASE, "robust": {"estimation": True}}
     camp = mut.load_campaign(
         {
             "base": base,
             "engine": "diagram",
-            "vary": {"robust.estimation.gamma": {"grid": [0.01, 0.1]}},
+            "vary": {"robust.estimation.gamma_total": {"grid": [0.01, 0.1]}},
         }
     )
     gammas = [load_scenario(c.scenario).robust_gains for c in camp.cases()]
-    index = ROBUST_FIELDS.index("estimation.gamma")
+    index = ROBUST_FIELDS.index("estimation.gamma_total")
     assert [g[index] for g in gammas] == [0.01, 0.1]
     off = {**BASE, "robust": {"estimation": False}}
-    with pytest.raises(ScenarioError, match=r"robust\.estimation\.gamma: estimation is off"):
+    with pytest.raises(ScenarioError, match=r"robust\.estimation\.gamma_total: estimation is off"):
         mut.load_campaign(
-            {"base": off, "engine": "diagram", "set": {"robust.estimation.gamma": 0.1}}
+            {"base": off, "engine": "diagram", "set": {"robust.estimation.gamma_total": 0.1}}
         )
 
 

@@ -22,7 +22,7 @@ from pydrake.systems.primitives import Linearize
 
 from helpers import worst_of
 from rodlift_drake.model import laws
-from rodlift_drake.model.robust import RobustSpec, state_labels, state_size
+from rodlift_drake.model.robust import RobustSpec, state_labels, state_layout, state_size
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_drake.systems.diagram import build_closed_loop
@@ -247,10 +247,15 @@ def test_slung_robust_engines():
 
 def test_linearize_of_the_augmented_loop_matches_finite_differences():
     """Drake's Linearize of the robust Diagram (plant and controller states) at the
-    nominal hover equilibrium (integrals empty, estimate at the truth), through
-    every block's AutoDiffXd conversion, against central differences of the
-    Diagram's own derivatives; the augmented (+,+) hover is stable up to the
-    neutral directions."""
+    nominal hover equilibrium, through every block's AutoDiffXd conversion, against
+    central differences of the Diagram's own derivatives; the augmented (+,+) hover
+    is stable up to the neutral directions. The controller's state at the hover is
+    written out by hand (Linearize refuses a point that is not an equilibrium, to
+    1e-8): the observers at 0 (no disturbance, v = 0), the estimates at the truth,
+    the filters where the statics hold them, zeta_p = zeta_P = -(g/lambda) e3,
+    zeta_F = (m + M) g e3 (the thrust carries the weight), zeta = -(g/lambda) S(r) e3,
+    zeta_w = 0 and zeta_tau = -l m g S(r) e3 (the joint torque holds the rod's
+    weight)."""
     sc = load_scenario(
         {
             "problem": "manipulator",
@@ -264,10 +269,23 @@ def test_linearize_of_the_augmented_loop_matches_finite_differences():
     loop = build_closed_loop(sc.closed_loop_config(), with_loggers=False)
     ctx = loop.diagram.CreateDefaultContext()
     s0 = ctx.get_continuous_state_vector().CopyToVector()
+    n_xi = state_size("manipulator", sc.robust)
+    assert list(s0[20:]) == sc.xi0().tolist()  # the controller's state follows the plant's
+    c, lam = sc.plant_params, 2.0  # estimation.filter, the schema's default
+    r = np.array([0.3, 0.0, 1.0]) / np.hypot(0.3, 1.0)
+    tilt = np.cross(r, [0.0, 0.0, 1.0])  # S(r) e3
+    statics = {
+        "zeta_p": [0, 0, -c.g / lam], "zeta_P": [0, 0, -c.g / lam],
+        "zeta_F": [0, 0, (c.m + c.M) * c.g], "zeta": -c.g / lam * tilt,
+        "zeta_tau": -c.l * c.m * c.g * tilt,
+    }  # fmt: skip
+    for name, (a, b) in state_layout("manipulator", sc.robust).items():
+        if name in statics:
+            s0[20 + a : 20 + b] = statics[name]
+    ctx.SetContinuousState(s0)
     lin = Linearize(loop.diagram, ctx, equilibrium_check_tolerance=1e-8)
     A = lin.A()
-    n = 20 + state_size("manipulator", sc.robust)
-    assert A.shape == (n, n)
+    assert A.shape == (20 + n_xi, 20 + n_xi)
     fd = np.zeros_like(A)
     h = 1e-6
     for j in range(len(s0)):
