@@ -23,7 +23,7 @@ NO_FLOQUET = StabilityOptions(floquet=False)
 BOTH = {"integral": True, "estimation": True}
 SLOW = pytest.mark.slow
 # the schema's defaults
-BANDWIDTH, GAMMA_SPLIT, RATE_CAP, SIGMA = 3.0, 20.0, 20.0, 0.001
+BANDWIDTH, GAMMA_SPLIT, RATE_CAP, SIGMA = 3.0, 200.0, 20.0, 0.001
 
 
 def hover_scenario(problem: str, robust: dict | None, nominal: bool = False) -> dict:
