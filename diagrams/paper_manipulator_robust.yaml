@@ -1,9 +1,10 @@
 # Paper Sec. 7, Fig. 8 scenario (problem 1) with the figure's parameter mismatch
 # (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on:
-# bounded integral action (position loop, across the thrust while estimating, and
-# the rod axis's thrust-coupling direction) and the online thrust-scale estimate
-# m_hat used by every block. The paper's controller misses by 12.5 cm and 19.5 deg
-# here (paper_manipulator.yaml); this one by about 0.2 mm and 0.2 deg.
+# disturbance observers on the position loop and the rod's angular velocity (integral
+# action that keeps the paper's poles), and the masses m, M estimated from the bodies'
+# own equations (filtered regressors), used by every block. The paper's controller
+# misses by 12.5 cm and 19.5 deg here (paper_manipulator.yaml); this one by 0.020 mm
+# and 0.0028 deg (docs: theory/robust).
 name: paper_manipulator_robust
 problem: manipulator
 engine: fused                     # the whole loop as one compiled function (same results as the Diagram)

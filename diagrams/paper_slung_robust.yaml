@@ -1,10 +1,10 @@
 # Paper Sec. 7, Fig. 9 scenario (problem 2) with the figure's parameter mismatch
-# (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on:
-# bounded integral action on the position loop (across the thrust while estimating)
-# and the online estimates used by every block: the thrust scale, hence m_hat, and
-# the tracked point's offset k = jxy/(l m) from the rod's Euler equation. The paper's
-# controller misses by 12.8 cm here (paper_slung.yaml); this one by 2.1e-5 m at 30 s
-# (2.9 mm with the mass estimate alone: the floor the wrong k leaves).
+# (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on: a
+# disturbance observer on the position loop (integral action that keeps the paper's
+# poles) and the online estimates used by every block: the masses m, M from the
+# bodies' translational equations, and the tracked point's offset k = jxy/(l m) from
+# the rod's Euler equation. The paper's controller misses by 12.8 cm here
+# (paper_slung.yaml); this one by 6.1e-6 m at 30 s (docs: theory/robust).
 name: paper_slung_robust
 problem: slung
 engine: fused                     # the whole loop as one compiled function (same results as the Diagram)
