@@ -225,11 +225,7 @@ def controller(
         signals = {"v": s.v, "V": s.V, "Srv": skew(r) @ s.v, "w": b["w"]}
         estimator = mass_estimator_of(parts.blocks, signals, parts.gains, pv, MANIPULATOR)
         drift = skew(skew(b["w"]) @ r) @ s.v - prior.g * skew(r) @ E3
-        own.update(
-            estimator.rates(
-                prior.l, u[0] * b["n"], prior.g, drift, proj(r) @ s.r @ u[4:7]
-            )
-        )
+        own.update(estimator.rates(prior.l, u[0] * b["n"], prior.g, drift, proj(r) @ s.r @ u[4:7]))
         loop = apriori_rates(
             sys.modules[__name__], y, v, ph, pv, parts.blocks, own, MANIPULATOR, ubar
         )
