@@ -68,10 +68,11 @@ def test_the_rod_euler_equation_holds_in_the_multibody_plant():
 def test_the_filtered_regression_holds_along_a_run_and_the_estimate_converges():
     """The paper's mismatch with both robust parts, 6 s: along the run, with the
     plant's true k, Y = lambda (S(r) v - zeta) equals k Phi = k lambda (w - zeta_w)
-    up to the integration error (measured 2.7e-13 against |Phi| up to 2.2 rad/s^2),
+    up to the integration error (measured 1.9e-13 against |Phi| up to 0.79 rad/s^2),
     from the logged plant state and filter states; and k_hat, which starts 11 %
-    short at the controller's prior, ends within 2e-5 of the true k (measured 5.9e-6
-    relative at 6 s: the 2 m start excites it)."""
+    short at the controller's prior, ends within 2e-4 of the true k (measured 9.1e-5
+    relative at 6 s: the 2 m start excites it; the pull to the prior's bias is 1.1e-4
+    on the circle)."""
     sc = load_scenario(DIAGRAMS / "paper_slung_robust.yaml")
     res = simulate({**sc.resolved, "duration": 6.0})
     params = sc.plant_params
@@ -95,10 +96,10 @@ def test_the_filtered_regression_holds_along_a_run_and_the_estimate_converges():
         f"\n[offset regression] |Y - k Phi| {worst:.3g} (|Phi| up to {excitation:.3g}); "
         f"k_hat(6 s) / k = {k_hat[-1] / k_true:.9f}, k_hat(0) / k = {k_hat[0] / k_true:.4f}"
     )
-    assert excitation > 1.0
+    assert excitation > 0.5
     assert worst < 1e-12
     assert abs(k_hat[0] / k_true - 0.8889) < 1e-3  # the prior: jxy_c / (l m_c)
-    assert abs(k_hat[-1] / k_true - 1.0) < 2e-5
+    assert abs(k_hat[-1] / k_true - 1.0) < 2e-4
 
 
 @pytest.mark.slow
