@@ -1,10 +1,11 @@
 # The robust controller on a real carrier: the paper's Sec. 7 scenario (problem 2) with
 # the figure's parameter mismatch (the controller believes m_c = 0.9 m, j_c = 0.8 j),
 # flown by the 1.7 kg carrier preset (four 8.5 N rotors, a 30 ms motor lag, lag
-# compensation on). The robust controller runs with its estimates only (the thrust
-# scale, hence m_hat, and the offset k): the position integral's force reaches the UAV
+# compensation on). The robust controller runs with its estimates only (the masses
+# m, M and the offset k): the first version's position integral force reached the UAV
 # torque through four derivatives of problem 2's flatness chain, and in the start
-# transient it asks for 3.2 N m, beyond what these rotors make (3.0 N m at hover);
+# transient asked for 3.2 N m, beyond what these rotors make (3.0 N m at hover; the
+# observer of the second round was not tried here);
 # the estimates alone remove the mismatch's floor (docs: guides/vehicle).
 name: vehicle_slung_robust
 problem: slung
