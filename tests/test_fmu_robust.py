@@ -94,7 +94,7 @@ def test_controller_variables_carry_the_robust_state():
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_model_exchange_loop_matches_the_drake_run(drake_manipulator, fmi_version):
     """20 s of the paper's reference: the FMUs integrated by CVode reproduce the Drake
-    run's state to 6.1e-8 (measured; fmpy's CVode at rtol 1e-10 against CVODES) and its
+    run's state to 7.5e-9 (measured; fmpy's CVode at rtol 1e-10 against CVODES) and its
     summary metrics; FMI 3.0 gives the FMI 2.0 trajectory exactly."""
     plant, controller = robust_pair("paper_manipulator_robust", fmi_version)
     result = cosim.cosimulate(plant, controller, "fmpy-me", 20.0, STEP, 10)
@@ -240,8 +240,9 @@ def test_directional_derivatives_in_the_controller_state():
 def test_closed_loop_jacobian_matches_the_augmented_stability_analysis():
     """At the (+,+) hover equilibrium of the robust loop under mismatch (z and xi from
     ``rodlift stability``), the Jacobian the importer builds from the two FMUs has the
-    spectrum of the Drake Diagram's reduced linearization (measured 1.3e-13), the
-    equilibrium residual vanishes and the verdict is stable."""
+    spectrum of the Drake Diagram's reduced linearization (measured 1.0e-8, the
+    defective filter poles), the equilibrium residual vanishes and the verdict is
+    stable."""
     data = scenario("hover_manipulator", robust={"integral": True, "estimation": True})
     model = stability(data, options=StabilityOptions(floquet=False)).models["++"]
     lin = linearize(
@@ -251,10 +252,11 @@ def test_closed_loop_jacobian_matches_the_augmented_stability_analysis():
     print(f"\n[robust FMU linearization] eigenvalues vs stability {diff:.3g}")
     n = 20 + state_size("manipulator", load_scenario(data).robust)
     assert lin.A.shape == (n, n) and lin.jacobian.equilibrium_residual < 1e-12
-    # as test_analysis_equilibria: two Jacobians equal to ~8 eps |J| move eigenvalues of
-    # condition kappa (<= ~3e2 at the manipulator's hover) by kappa 8 eps |J| <= 1e-11;
-    # the invariance ~1e2 eps of |A| = 2e-14
-    assert diff < 1e-11 and lin.spectrum.invariance_error < 2e-14 and lin.stable
+    # two Jacobians equal to ~8 eps |J|: the filters' many-fold pole -lambda is
+    # defective (Jordan chains through the estimate), and its eigenvalues move by about
+    # the square root of that (measured 1.0e-8; the other poles as before, 1e-13); the
+    # invariance ~1e2 eps of |A| = 2e-14
+    assert diff < 1e-7 and lin.spectrum.invariance_error < 2e-14 and lin.stable
 
 
 def test_fmu_state_round_trip_carries_the_controller_state():
@@ -288,7 +290,7 @@ def test_fmu_state_round_trip_carries_the_controller_state():
 @slow
 def test_slung_model_exchange_loop_matches_the_drake_run():
     """Problem 2 (30 s, integral and estimate): as for problem 1, the FMUs integrated
-    by CVode against the Drake run (measured 2.9e-6 in x; the tail error agrees to 5.7e-10)."""
+    by CVode against the Drake run (measured 2.0e-7 in x; the tail error agrees to 2.2e-10)."""
     plant, controller = robust_pair("paper_slung_robust")
     result = cosim.cosimulate(plant, controller, "fmpy-me", 30.0, STEP, 10)
     drake = simulate(load_scenario(scenario("paper_slung_robust")))
