@@ -4,7 +4,9 @@ Every engine checks the guards along the run (the Diagram engine after every
 integrator step with ``check``, the fused engine on every logged sample of a chunk
 with ``first_violation``) and stops at the first reason, which names the quantity,
 its value, the limit (the scenario key) and the time. The limits are the
-scenario's ``guards``.
+scenario's ``guards``. With ``obstacles``, a body closer to a box than
+``guards.min_clearance_m`` stops the run too (``rodlift_drake.obstacles``: the exact
+signed distance, naming the body, the box and the time).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class Guards:
             lim["max_body_rate_rad_s"],
             lim["min_alignment"] if self._alignment_domain else -np.inf,
         )
+        self._min_clearance = lim["min_clearance_m"]
         self._started = time.perf_counter()
 
     def start(self) -> None:
@@ -78,6 +81,10 @@ class Guards:
             error, speed, rate, rtn = self._one(x, jet)[0]
             max_error, max_speed, max_rate, min_rtn = self._bounds
             if error <= max_error and speed <= max_speed and rate <= max_rate and rtn >= min_rtn:
+                if sc.obstacles is not None:  # a bound first: the exact distance only near a box
+                    hit = sc.obstacles.first_collision(np.array([t]), x, self._min_clearance)[1]
+                    if hit is not None:
+                        return hit
                 return self.check_wall(t)
         return self.first_violation(np.array([t]), np.asarray(x).reshape(36, 1))[1]
 
@@ -135,6 +142,12 @@ class Guards:
             hits = np.flatnonzero(mask)
             if hits.size and hits[0] < first:
                 first, why = int(hits[0]), message(int(hits[0]))
+        if sc.obstacles is not None:
+            k, hit = sc.obstacles.first_collision(
+                times[:first], np.where(finite, x, 0.0)[:, :first], self._min_clearance
+            )
+            if hit is not None:
+                first, why = k, hit
         if why is None and n and wall:
             used_up = self.check_wall(float(times[-1]))
             if used_up is not None:

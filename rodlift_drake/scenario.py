@@ -34,6 +34,7 @@ from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.model.vehicle import Vehicle
 from rodlift_drake.model.wind import Wind
+from rodlift_drake.obstacles import Obstacles, obstacles_of
 from rodlift_drake.params import Params
 from rodlift_drake.reference import HoverReference, PaperReference, Reference, check_reference
 from rodlift_drake.scenario_schema import (
@@ -80,6 +81,7 @@ class Scenario:
     sensors: SensorNoise | None = None  # None: the controller reads the exact state
     wind: Wind | None = None  # None: still air
     control: SampledControl | None = None  # None: the continuous controller
+    obstacles: Obstacles | None = None  # None: no obstacles
     _resolved: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -446,6 +448,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         sensors=_sensors(res.get("sensors")),
         wind=_wind(res.get("wind"), x0),
         control=_control(res.get("control")),
+        obstacles=obstacles_of(res, 2.0 * float(plant_params.l)),
         _resolved=res,
     )
 

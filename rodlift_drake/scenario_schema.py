@@ -16,6 +16,7 @@ from rodlift_drake.model.problems import PROBLEMS as PROBLEM_OBJECTS
 from rodlift_drake.model.vehicle import LAYOUTS
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.model.wind import LEVELS as WIND_LEVELS
+from rodlift_drake.obstacles import bodies_section, obstacles_field
 from rodlift_drake.params import UNITS, paper
 from rodlift_drake.reference import PAPER_TILT_DEG
 from rodlift_drake.schema import Field, Optional, Section, Switch, Variant
@@ -749,8 +750,20 @@ SCHEMA = Section(
                 "the sampled-data controller; absent, the continuous controller",
             )
         ),
+        "obstacles": obstacles_field(
+            "axis-aligned boxes ({min, max}): the summary reports the bodies' least clearance "
+            "to them, and the guards stop a run whose bodies hit one"
+        ),
+        "bodies": bodies_section(False),
         "guards": Section(
             {
+                "min_clearance_m": Field(
+                    "number",
+                    0.0,
+                    "with obstacles: stop when the rod or the UAV comes closer than this to "
+                    "one (0: when they touch)",
+                    "m",
+                ),
                 "min_alignment": Field(
                     "number",
                     0.05,

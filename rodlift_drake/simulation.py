@@ -181,10 +181,19 @@ def _summary(
         "metrics_constants": "plant (true) constants",
         "robust": {"integral": sc.robust.integral, "estimation": sc.robust.estimation},
         **_vehicle_summary(sc, logs),
+        **_clearance_summary(sc, raw),
         **_conditions_summary(sc),
         **raw.stats,
         "aborted": raw.aborted,
     }
+
+
+def _clearance_summary(sc: Scenario, raw: engines.RawRun) -> dict[str, Any]:
+    """With obstacles: the bodies' least clearance along the logged true state, when,
+    which body, which box and where (``rodlift_drake.obstacles``)."""
+    if sc.obstacles is None:
+        return {}
+    return sc.obstacles.least(raw.times, raw.x)
 
 
 def _vehicle_summary(sc: Scenario, logs: dict[str, np.ndarray]) -> dict[str, float]:

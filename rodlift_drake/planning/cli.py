@@ -2,8 +2,9 @@
 planner``) and write DIR/scenario.yaml (the base scenario flying the planned
 reference, from the task's start at rest: ``rodlift simulate`` runs it),
 DIR/plan.json (``status``, ``duration_s``, ``min_clearance_m`` and ``rotor_margin_N``
-along the planned reference, ``solve_time_s`` and the dense check) and DIR/plan.png,
-whole or not at all. Exit code 0 when planned, 2 on invalid input or when no plan
+along the planned reference, ``solve_time_s`` and the dense check), DIR/plan.png and
+DIR/animation.html (Meshcat: the planned bodies and the obstacles), whole or not at
+all. Exit code 0 when planned, 2 on invalid input or when no plan
 meets the task (the message names what binds).
 """
 
@@ -30,7 +31,9 @@ def planned_scenario(task, result) -> dict[str, Any]:
     """The base scenario's file, its reference the plan's waypoints (rest ends), its
     initial state the reference's equilibrium at t = 0 (the start, at rest), its
     duration the plan's and ``planner.hold_s`` at the goal, on the diagram engine
-    (the fused engine takes the paper's family only)."""
+    (the fused engine takes the paper's family only), with the task's obstacles and
+    bodies (the run's summary reports the flown clearance; the guards stop a
+    collision)."""
     from rodlift_drake.schema import load_yaml
 
     data = load_yaml(task.base)
@@ -39,6 +42,11 @@ def planned_scenario(task, result) -> dict[str, Any]:
     data["duration"] = round(result.duration + task.planner["hold_s"], 9)
     data["reference"] = {"type": "waypoints", "ends": "rest", "points": result.points}
     data["initial_state"] = {"type": "equilibrium"}
+    data["obstacles"] = [{"min": lo.tolist(), "max": hi.tolist()} for lo, hi in task.boxes]
+    data["bodies"] = {
+        "rod": {"length_m": task.rod_length, "radius_m": task.rod_radius},
+        "uav": {"radius_m": task.uav_radius},
+    }
     return data
 
 
@@ -88,7 +96,22 @@ def run_plan(task_path: str | Path, out: str | Path, quiet: bool = False) -> dic
         )
         (staging / "plan.json").write_text(json.dumps(summary, indent=2) + "\n")
         plot_plan(task, times, joint, axis, staging / "plan.png")
+        (staging / "animation.html").write_text(plan_animation(task, base, result))
     return summary
+
+
+def plan_animation(task, base, result) -> str:
+    """The planned reference's bodies (the state x* = h(y*) the controller steers to)
+    with the task's obstacles, as a Meshcat page (``rodlift_drake.animation``)."""
+    from rodlift_drake.animation import FRAMES_PER_SECOND, scene_html
+    from rodlift_drake.obstacles import Obstacles
+    from rodlift_drake.planning import planner
+
+    n = int(result.duration * FRAMES_PER_SECOND) + 2
+    times, x = planner.planned_states(task, base, result, n)
+    ref = planner.planned_reference(task, result).jet_matrix(task.problem, times)[0:3]
+    bodies = Obstacles(tuple(task.boxes), task.rod_length, task.rod_radius, task.uav_radius)
+    return scene_html(times, x, ref, float(base.plant_params.l), bodies)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -99,7 +122,7 @@ def _run(args: argparse.Namespace) -> int:
             f"clearance {summary['min_clearance_m']:.4f} m, rotor margin "
             f"{summary['rotor_margin_N']:.3f} N"
         )
-    print(written_files(args.out, ["scenario.yaml", "plan.json", "plan.png"]))
+    print(written_files(args.out, ["scenario.yaml", "plan.json", "plan.png", "animation.html"]))
     return 0
 
 
@@ -120,4 +143,4 @@ def add_parsers(subparsers, parents) -> None:
     p.set_defaults(run=_run)
 
 
-__all__ = ["add_parsers", "planned_scenario", "run_plan"]
+__all__ = ["add_parsers", "plan_animation", "planned_scenario", "run_plan"]

@@ -30,6 +30,7 @@ import numpy as np
 
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.model.problems import problem_of
+from rodlift_drake.obstacles import bodies_section, obstacles_field, parse_bodies, parse_boxes
 from rodlift_drake.schema import Field, Section, check_mapping, load_yaml, resolve_section
 
 _POSE = Section(
@@ -90,30 +91,8 @@ TASK_SCHEMA = Section(
                 ),
             }
         ),
-        "bodies": Section(
-            {
-                "rod": Section(
-                    {
-                        "length_m": Field(
-                            "number", None, "from the joint along -r", "m", required=True
-                        ),
-                        "radius_m": Field("number", 0.02, "the rod's radius", "m"),
-                    }
-                ),
-                "uav": Section({"radius_m": Field("number", 0.25, "the UAV's sphere", "m")}),
-            }
-        ),
-        "obstacles": Field(
-            "records",
-            [],
-            "axis-aligned boxes",
-            item=Section(
-                {
-                    "min": Field("vector", None, "lower corner", "m", size=3, required=True),
-                    "max": Field("vector", None, "upper corner", "m", size=3, required=True),
-                }
-            ),
-        ),
+        "bodies": bodies_section(True),
+        "obstacles": obstacles_field(),
         "clearance_m": Field("number", 0.05, "kept from every box", "m", minimum=0),
         "planner": Section(
             {
@@ -222,25 +201,8 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         if r is not None and not prob.has_axis_reference:
             raise ScenarioError(f"via.{i}.r: problem {prob.name!r} has no axis reference")
         via.append({"p": np.asarray(point["p"]), "r": r})
-    rod, uav = res["bodies"]["rod"], res["bodies"]["uav"]
-    for key, value in (
-        ("bodies.rod.length_m", rod["length_m"]),
-        ("bodies.rod.radius_m", rod["radius_m"]),
-        ("bodies.uav.radius_m", uav["radius_m"]),
-    ):
-        if not value >= 0:
-            raise ScenarioError(f"{key}: must be >= 0, got {value!r}")
-    if not rod["length_m"] > 0:
-        raise ScenarioError(f"bodies.rod.length_m: must be > 0, got {rod['length_m']!r}")
-    boxes = []
-    for i, box in enumerate(res["obstacles"]):
-        lo, hi = np.asarray(box["min"]), np.asarray(box["max"])
-        for k in range(3):
-            if not lo[k] < hi[k]:
-                raise ScenarioError(
-                    f"obstacles.{i}: min[{k}] = {lo[k]:g} must be below max[{k}] = {hi[k]:g}"
-                )
-        boxes.append((lo, hi))
+    rod_length, rod_radius, uav_radius = parse_bodies(res["bodies"], None)
+    boxes = parse_boxes(res["obstacles"])
     return Task(
         name=res["name"] or name,
         problem=prob.name,
@@ -250,9 +212,9 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         via=via,
         duration=duration,
         limits=dict(res["limits"]),
-        rod_length=float(rod["length_m"]),
-        rod_radius=float(rod["radius_m"]),
-        uav_radius=float(uav["radius_m"]),
+        rod_length=rod_length,
+        rod_radius=rod_radius,
+        uav_radius=uav_radius,
         boxes=boxes,
         clearance=float(res["clearance_m"]),
         planner=dict(res["planner"]),
