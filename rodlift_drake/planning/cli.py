@@ -82,6 +82,9 @@ def run_plan(task_path: str | Path, out: str | Path, quiet: bool = False) -> dic
         "rotor_margin_N": result.check.get("rotor_margin_N"),
         "solve_time_s": result.solve_time,
         "iterations": result.iterations,
+        "samples": result.samples,
+        "sample_rounds": result.rounds,
+        "note": result.message,
         "check": result.check,
     }
     times, x = planner.planned_states(task, base, result, FIGURE_SAMPLES)

@@ -71,12 +71,25 @@ from rodlift_drake.waypoints import MinimumSnapSpline, waypoint_reference
 CHECK_RATE_HZ = 1000.0
 #: The body-rate bound of the plan, as a fraction of the guards' limit.
 RATE_FRACTION = 0.8
-#: Weight of the normalised snap in the least-time objective.
+#: Weight of the normalised snap in the least-time objective, and its largest share
+#: of the objective at the start.
 SMOOTHNESS_WEIGHT = 1e-6
+SMOOTHNESS_SHARE = 1e-3
 #: Tilts (deg) tried at each point of the initial guess.
 GUESS_TILTS_DEG = tuple(range(0, 86, 5))
 #: The dense check's shortfall of clearance (m) that is accepted without a refinement.
 REFINE_TOLERANCE_M = 5e-4
+#: A dense value beyond its bound by more than this (relative to the bound; the
+#: clearance rows' bound is 0: 1e-9 m^2 there) makes its worst time an extra sample
+#: (``worst_taus``).
+EXTRA_TOLERANCE = 1e-3
+#: IPOPT's iterations for the fixed slow duration that warm-starts a least time (a
+#: start needs no optimum: an iterate within the limits will do).
+SLOW_ITERATIONS = 50
+#: The least time after a slow start: at most TIME_STAGES solves, each bounded below
+#: by TIME_STEP times the last duration.
+TIME_STAGES = 6
+TIME_STEP = 0.5
 #: IPOPT's Hessian: exact (CasADi) or limited-memory.
 HESSIAN = "exact"
 
@@ -121,6 +134,8 @@ class Plan:
     check: dict[str, Any] = field(default_factory=dict)
     message: str = ""
     allowance: float = 0.0
+    samples: int = 0  # the times the constraints were imposed at (the last solve)
+    rounds: int = 0  # the solves with the dense check's worst times added
 
 
 def _basis(n_points: int, taus: np.ndarray, order: int) -> np.ndarray:
@@ -333,32 +348,76 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
     the bodies may come a little closer: the constraints ask ``planner.allowance_m``
     more, and when the dense check still finds less than ``clearance_m``, the plan is
     solved again from its result with the allowance raised by the shortfall (at most
-    ``planner.refinements`` times). ``solve_time`` and ``iterations`` add up every
-    solve."""
+    ``planner.refinements`` times). Before that, the constraints are evaluated
+    densely on the solved curves (``worst_taus``): where any leaves its bounds
+    between the samples, its worst time is added as a sample and the plan solved
+    again from its result (at most ``planner.sample_rounds`` rounds).
+    ``solve_time`` and ``iterations`` add up every solve."""
     sc = scenario if scenario is not None else load_scenario(task.base)
     geo = _Geometry(task, sc)
     _check_task(task, sc, geo)
     allowance = task.planner["allowance_m"]
-    result = _solve(task, sc, geo, allowance, None)
-    spent, iterations = result.solve_time, result.iterations
+    spent, iterations = 0.0, 0
+    start = task.planner["start"]
+    if start == "auto":  # the swing that follows p* makes a least time from the guess diverge
+        start = "direct" if problem_of(task.problem).has_axis_reference else "slow"
+    if start == "slow" and task.duration is None:
+        result = Plan(status="not tried", duration=0.0, points=[], solve_time=0.0, iterations=0)
+    else:
+        result = _solve(task, sc, geo, allowance, None)
+        spent, iterations = result.solve_time, result.iterations
     if result.status != "solved" and task.duration is None:
         # the least time failed from the guess: first a fixed, slower duration (twice
         # the guess), then the least time from there
         slow = dataclasses.replace(task, duration=2.0 * _duration_guess(task))
-        result = _solve(slow, sc, geo, allowance, None)
+        result = _solve(slow, sc, geo, allowance, None, max_iterations=SLOW_ITERATIONS)
         spent, iterations = spent + result.solve_time, iterations + result.iterations
-        if result.status == "solved":
-            result = _solve(task, sc, geo, allowance, result)
-            spent, iterations = spent + result.solve_time, iterations + result.iterations
+        # then the least time in stages, each within TIME_STEP of the last duration
+        # (the curves scale as T^-k: a long step in T throws IPOPT off)
+        for _ in range(TIME_STAGES):
+            if result.status not in ("solved", "Maximum_Iterations_Exceeded"):
+                break  # an iterate that ran out of iterations still starts the next stage
+            last = result.duration
+            low = TIME_STEP * last
+            stage = _solve(task, sc, geo, allowance, result, t_bounds=(low, last))
+            spent, iterations = spent + stage.solve_time, iterations + stage.iterations
+            if stage.status != "solved" and result.status == "solved":
+                # keep the last stage solved: a plan, if not the least time
+                result.message = (
+                    f"the least time below {last:.4g} s was not found (IPOPT: {stage.status})"
+                )
+                break
+            result = stage
+            if result.duration > low * (1 + 1e-3):
+                break  # the least time lies inside the stage
+    # the dense check's worst times as extra samples, re-solved from the plan
+    extra, rounds = np.empty(0), 0
+    for _ in range(task.planner["sample_rounds"]):
+        if result.status != "solved":
+            break
+        worst = worst_taus(task, sc, result, allowance)
+        worst = worst[~np.isin(worst, extra)]
+        if worst.size == 0:
+            break
+        extra = np.r_[extra, worst]
+        again = _solve(task, sc, geo, allowance, result, extra)
+        spent, iterations, rounds = (
+            spent + again.solve_time,
+            iterations + again.iterations,
+            rounds + 1,
+        )
+        if again.status != "solved":  # keep the last plan solved (its dense check decides)
+            break
+        result = again
     for _ in range(task.planner["refinements"]):
         short = task.clearance - result.check.get("min_clearance_m", math.inf)
         if result.status != "solved" or short <= REFINE_TOLERANCE_M:
             break
         allowance += short + REFINE_TOLERANCE_M
-        result = _solve(task, sc, geo, allowance, result)
+        result = _solve(task, sc, geo, allowance, result, extra)
         spent, iterations = spent + result.solve_time, iterations + result.iterations
     result.solve_time, result.iterations = spent, iterations
-    result.allowance = allowance
+    result.allowance, result.rounds = allowance, rounds
     return result
 
 
@@ -372,14 +431,9 @@ def _duration_guess(task: Task) -> float:
     )
 
 
-def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Plan | None) -> Plan:
-    """One solve, from the guess or from ``warm``'s points and duration."""
-    prob = problem_of(task.problem)
-    order = prob.jet_order
-    opts = task.planner
-    n_free = opts["points"]
-    n_via = len(task.via)
-    # the points: start, free ones spread between the via points, goal
+def _slots(task: Task) -> list[str]:
+    """The points of the plan: start, the free ones spread between the via points, goal."""
+    n_free, n_via = task.planner["points"], len(task.via)
     slots = ["start"]
     per_gap = [
         n_free // (n_via + 1) + (1 if g < n_free % (n_via + 1) else 0) for g in range(n_via + 1)
@@ -389,9 +443,38 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
         if g < n_via:
             slots.append(f"via.{g}")
     slots.append("goal")
-    n = len(slots)
-    n_s = opts["samples"]
+    return slots
+
+
+def sample_taus(task: Task, extra: np.ndarray | None = None) -> np.ndarray:
+    """The normalised times the constraints are imposed at: ``planner.samples``
+    midpoints of equal intervals of [0, 1], and the ``extra`` ones (sorted)."""
+    n_s = task.planner["samples"]
     taus = (np.arange(n_s) + 0.5) / n_s
+    if extra is not None and len(extra):
+        taus = np.unique(np.r_[taus, np.asarray(extra, float)])
+    return taus
+
+
+def _solve(
+    task: Task,
+    sc: Scenario,
+    geo: _Geometry,
+    allowance: float,
+    warm: Plan | None,
+    extra: np.ndarray | None = None,
+    max_iterations: int | None = None,
+    t_bounds: tuple[float, float] | None = None,
+) -> Plan:
+    """One solve, from the guess or from ``warm``'s points and duration, with the
+    constraints at ``sample_taus(task, extra)``."""
+    prob = problem_of(task.problem)
+    order = prob.jet_order
+    opts = task.planner
+    slots = _slots(task)
+    n = len(slots)
+    taus = sample_taus(task, extra)
+    n_s = taus.size
     basis = _basis(n, taus, order)
     p_guess, r_guess = _initial_guess(task, geo, n)
     if warm is not None:
@@ -438,7 +521,8 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
         t_var = opti.variable()
         guess = _duration_guess(task)
         opti.set_initial(t_var, guess if warm is None else warm.duration)
-        opti.subject_to(opti.bounded(0.2, t_var, 1000.0))
+        t_low, t_high = t_bounds or (0.2, 1000.0)
+        opti.subject_to(opti.bounded(t_low, t_var, t_high))
         duration = t_var
     else:
         duration = task.duration
@@ -451,11 +535,20 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
     opti.subject_to(jets == raw_jet)
     values_at = fn.map(n_s)(jets)
     opti.subject_to(opti.bounded(np.tile(lower, (1, n_s)), values_at, np.tile(upper, (1, n_s))))
-    snap = ca.sumsqr(p_all @ basis[4].T) / n_s
+    # the snap on the equal intervals alone (the extra samples leave the objective)
+    snap_basis = (
+        _basis(n, sample_taus(task), 4)[4] if extra is not None and len(extra) else basis[4]
+    )
+    snap = ca.sumsqr(p_all @ snap_basis.T) / snap_basis.shape[0]
     if axis_ref:
-        snap += ca.sumsqr(d_all @ basis[4].T) / n_s
+        snap += ca.sumsqr(d_all @ snap_basis.T) / snap_basis.shape[0]
     if task.duration is None:
-        opti.minimize(duration + SMOOTHNESS_WEIGHT * snap)
+        # the snap's weight at most SMOOTHNESS_SHARE of the duration at the start (a
+        # problem-2 curve of order 6 has a snap of 1e8 and more: the least time would
+        # drown in it)
+        t0, snap0 = (float(v) for v in opti.value(ca.vertcat(duration, snap), opti.initial()))
+        weight = min(SMOOTHNESS_WEIGHT, SMOOTHNESS_SHARE * t0 / max(snap0, 1e-12))
+        opti.minimize(duration + weight * snap)
     else:
         opti.minimize(snap / 1e4)
     opti.solver(
@@ -464,7 +557,7 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
         {
             "print_level": 0,
             "sb": "yes",
-            "max_iter": opts["max_iterations"],
+            "max_iter": max_iterations or opts["max_iterations"],
             "tol": 1e-6,
             "mu_strategy": "adaptive",
             "hessian_approximation": HESSIAN,
@@ -495,9 +588,56 @@ def _solve(task: Task, sc: Scenario, geo: _Geometry, allowance: float, warm: Pla
         points=points,
         solve_time=solve_time,
         iterations=int(stats.get("iter_count", -1)),
+        samples=int(n_s),
     )
     result.check = check_plan(task, sc, result)
     return result
+
+
+def worst_taus(
+    task: Task, sc: Scenario, result: Plan, allowance: float, rate_hz: float = CHECK_RATE_HZ
+) -> np.ndarray:
+    """The normalised times where the plan's own constraints (``sample_function``,
+    with ``allowance``), evaluated densely on the plan's curves, leave their bounds by
+    more than ``EXTRA_TOLERANCE`` relative to the bound: in every
+    interval of times where one of them does, the time it does most. Between the
+    samples the curves' high derivatives (problem 2's demand follows p*'s sixth) can
+    swing past the bounds; these times, added as samples, constrain them there."""
+    prob = problem_of(task.problem)
+    slots = _slots(task)
+    n_dense = max(2, int(result.duration * rate_hz) + 1)
+    taus = np.linspace(0.0, 1.0, n_dense)
+    basis = _basis(len(slots), taus, prob.jet_order)
+    p_val = ca.DM(np.array([pt["p"] for pt in result.points]).T)
+    d_val = (
+        ca.DM(np.array([pt["r"] for pt in result.points]).T) if prob.has_axis_reference else None
+    )
+    jets = np.asarray(_raw_jets(basis, p_val, d_val, 1.0 / result.duration))
+    fn, lower, upper = sample_function(task, sc, allowance)
+    values = np.asarray(fn.map(n_dense)(jets))
+    tol = EXTRA_TOLERANCE * np.maximum(
+        1e-6,
+        np.maximum(
+            np.abs(np.where(np.isfinite(lower), lower, 0)),
+            np.abs(np.where(np.isfinite(upper), upper, 0)),
+        ),
+    )
+    excess = np.maximum(lower - values, values - upper) - tol  # (rows, n_dense)
+    picked: set[int] = set()
+    for row in excess:
+        bad = row > 0
+        if not bad.any():
+            continue
+        # the contiguous runs of violated times, and each run's worst time
+        edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            picked.add(int(a + np.argmax(row[a:b])))
+    # one time for each cluster closer than a quarter of the samples' spacing
+    kept: list[float] = []
+    for tau in sorted(taus[i] for i in picked):
+        if not kept or tau - kept[-1] > 0.25 / task.planner["samples"]:
+            kept.append(float(tau))
+    return np.array(kept)
 
 
 def _clearance_function(task: Task, allowance: float) -> ca.Function:

@@ -116,6 +116,21 @@ TASK_SCHEMA = Section(
                 "refinements": Field(
                     "integer", 2, "re-solves with a larger allowance if short", minimum=0
                 ),
+                "start": Field(
+                    "choice",
+                    "auto",
+                    "a free duration: solve the least time from the guess (direct), or a "
+                    "fixed duration of twice the guess first and the least time from it "
+                    "(slow); auto: direct when the rod's axis is a flat output (problem 1), "
+                    "else slow (the rod's swing follows p*)",
+                    choices=("auto", "direct", "slow"),
+                ),
+                "sample_rounds": Field(
+                    "integer",
+                    3,
+                    "re-solves with the dense check's worst times added as samples",
+                    minimum=0,
+                ),
                 "swing": Field(
                     "boolean",
                     True,
