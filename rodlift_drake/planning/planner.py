@@ -72,7 +72,7 @@ CHECK_RATE_HZ = 1000.0
 #: The body-rate bound of the plan, as a fraction of the guards' limit.
 RATE_FRACTION = 0.8
 #: Weight of the normalised snap in the least-time objective, and its largest share
-#: of the objective at the start.
+#: of the objective at the start of a stage (``plan``).
 SMOOTHNESS_WEIGHT = 1e-6
 SMOOTHNESS_SHARE = 1e-3
 #: Tilts (deg) tried at each point of the initial guess.
@@ -348,10 +348,11 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
     the bodies may come a little closer: the constraints ask ``planner.allowance_m``
     more, and when the dense check still finds less than ``clearance_m``, the plan is
     solved again from its result with the allowance raised by the shortfall (at most
-    ``planner.refinements`` times). Before that, the constraints are evaluated
-    densely on the solved curves (``worst_taus``): where any leaves its bounds
-    between the samples, its worst time is added as a sample and the plan solved
-    again from its result (at most ``planner.sample_rounds`` rounds).
+    ``planner.refinements`` times). Before that, while the dense check finds a limit
+    broken (``binding``), the constraints are evaluated densely on the solved curves
+    (``worst_taus``): where any leaves its bounds between the samples, its worst
+    time is added as a sample and the plan solved again from its result (at most
+    ``planner.sample_rounds`` rounds).
     ``solve_time`` and ``iterations`` add up every solve."""
     sc = scenario if scenario is not None else load_scenario(task.base)
     geo = _Geometry(task, sc)
@@ -393,8 +394,8 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
     # the dense check's worst times as extra samples, re-solved from the plan
     extra, rounds = np.empty(0), 0
     for _ in range(task.planner["sample_rounds"]):
-        if result.status != "solved":
-            break
+        if result.status != "solved" or not binding(task, sc, result.check):
+            break  # only a plan whose dense check breaks a limit gets more samples
         worst = worst_taus(task, sc, result, allowance)
         worst = worst[~np.isin(worst, extra)]
         if worst.size == 0:
@@ -543,11 +544,13 @@ def _solve(
     if axis_ref:
         snap += ca.sumsqr(d_all @ snap_basis.T) / snap_basis.shape[0]
     if task.duration is None:
-        # the snap's weight at most SMOOTHNESS_SHARE of the duration at the start (a
-        # problem-2 curve of order 6 has a snap of 1e8 and more: the least time would
-        # drown in it)
-        t0, snap0 = (float(v) for v in opti.value(ca.vertcat(duration, snap), opti.initial()))
-        weight = min(SMOOTHNESS_WEIGHT, SMOOTHNESS_SHARE * t0 / max(snap0, 1e-12))
+        weight = SMOOTHNESS_WEIGHT
+        if t_bounds is not None:
+            # a stage: the snap's weight at most SMOOTHNESS_SHARE of the duration at its
+            # start (a problem-2 curve of order 6 through a via point has a snap of 1e8
+            # and more: the least time would drown in it)
+            t0, snap0 = (float(v) for v in opti.value(ca.vertcat(duration, snap), opti.initial()))
+            weight = min(weight, SMOOTHNESS_SHARE * t0 / max(snap0, 1e-12))
         opti.minimize(duration + weight * snap)
     else:
         opti.minimize(snap / 1e4)
