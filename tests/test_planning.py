@@ -278,3 +278,94 @@ def test_the_window_task_planned_and_flown(tmp_path):
     assert rotors.min() >= vehicle.thrust_min_N and rotors.max() <= vehicle.thrust_max_N
     final = np.array([log[f"p_{c}"][-1] for c in "xyz"])
     assert np.linalg.norm(final - task.goal["p"]) < 0.01  # measured 7e-4 m
+
+
+SLUNG_GAP = ROOT / "diagrams" / "tasks" / "slung_gap.yaml"
+
+
+@pytest.mark.slow
+def test_the_slung_gap_planned_and_flown_and_the_swing_matters(tmp_path):
+    """Problem 2, the rod lowered into a slot (``diagrams/tasks/slung_gap.yaml``):
+    ``rodlift plan`` solves within the limits (its dense check: the clearance, the
+    rotors), and flown by the robust controller on the 1.7 kg carrier (the diagram
+    engine) the true bodies keep a positive clearance (the run's own summary, the
+    exact distances on the plant's log, re-checked here by ``clearance_of_states``),
+    every rotor within its band, the tracked point within 1 cm of the goal. The same
+    task planned with the bodies placed at rest at p* (``planner.swing: false``, the
+    rod's swing ignored): its own constraints hold, but the bodies placed by the
+    flatness maps (the swing) enter a box (the dense check), and flown, the collision
+    guard stops the run (exit 3) naming the rod. Measured: plan 3.89 s long, planned
+    clearance 0.062 m; flown 0.06 m; the swing-ignoring plan -0.09 m."""
+    out = tmp_path / "plan"
+    assert main(["plan", str(SLUNG_GAP), "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "plan.json").read_text())
+    assert summary["status"] == "solved"
+    assert summary["min_clearance_m"] >= 0.05 - planner.REFINE_TOLERANCE_M
+    assert summary["rotor_margin_N"] >= 0.0
+    flown = tmp_path / "flown"
+    assert main(["simulate", str(out / "scenario.yaml"), "--out", str(flown), "--quiet"]) == 0
+    run = json.loads((flown / "summary.json").read_text())
+    assert run["aborted"] is None and run["min_clearance_m"] > 0.0
+    task = load_task(SLUNG_GAP)
+    log = _flown(flown / "log.csv")
+    joint = np.stack([log[f"P_{c}"] for c in "xyz"], axis=1)
+    axis = np.stack([log[f"r_{i}3"] for i in (1, 2, 3)], axis=1)
+    c = body_clearance(joint, axis, task.boxes, task.rod_length, task.rod_radius, task.uav_radius)
+    assert min(c["rod"].min(), c["uav"].min()) == pytest.approx(run["min_clearance_m"], abs=1e-6)
+    vehicle = load_scenario(task.base).vehicle
+    assert run["rotor_thrust_min_N"] >= vehicle.thrust_min_N
+    assert run["rotor_thrust_max_N"] <= vehicle.thrust_max_N
+    assert run["position_error_final_m"] < 0.01
+    # the swing ignored
+    data = yaml.safe_load(SLUNG_GAP.read_text())
+    data["base"] = str(SLUNG_GAP.parent / data["base"])
+    data["planner"] = {**data.get("planner", {}), "swing": False}
+    rest = parse_task(data)
+    sc = load_scenario(rest.base)
+    ignored = planner.plan(rest, sc)
+    assert ignored.check["min_clearance_m"] < 0.0
+    from rodlift_drake.planning.cli import planned_scenario
+
+    path = tmp_path / "ignored.yaml"
+    path.write_text(yaml.safe_dump(planned_scenario(rest, ignored)))
+    code = main(["simulate", str(path), "--out", str(tmp_path / "ignored"), "--quiet"])
+    assert code == 3
+    why = json.loads((tmp_path / "ignored" / "summary.json").read_text())["aborted"]
+    assert why.startswith("the rod hit obstacles.")
+
+
+def test_timed_via_points_are_passed_at_their_times():
+    """A fixed 4 s move with a via point to pass at t = 1.5 s (no obstacles, 2 free
+    points, 16 samples): the planned reference, evaluated by ``WaypointReference``
+    (its own spline solve on the plan's points), passes the via point at 1.5 s (to
+    1e-9 m, measured 1e-15) and is at rest at both ends; a timed via point with a free
+    duration, times out of order and a mix of timed and untimed points are refused
+    naming the key."""
+    data = {
+        "name": "via",
+        "problem": "manipulator",
+        "base": str(BASE),
+        "start": {"p": [0.0, 0.0, 1.0]},
+        "goal": {"p": [2.0, 0.0, 1.0]},
+        "via": [{"p": [0.8, 0.6, 1.3], "t": 1.5}],
+        "duration": 4.0,
+        "bodies": {"rod": {"length_m": 1.0}},
+        "planner": {"points": 2, "samples": 16},
+    }
+    task = parse_task(data)
+    result = planner.plan(task, load_scenario(BASE))
+    assert result.status == "solved"
+    ref = planner.planned_reference(task, result)
+    jets = ref.jet_matrix("manipulator", np.array([0.0, 1.5, 4.0]))
+    assert np.allclose(jets[0:3, 1], [0.8, 0.6, 1.3], atol=1e-9)
+    assert np.allclose(jets[0:3, 0], [0.0, 0.0, 1.0], atol=1e-9)
+    assert np.allclose(jets[3:15, [0, 2]], 0.0, atol=1e-9)  # at rest at the ends
+    assert [pt["t"] for pt in result.points][2] == pytest.approx(1.5)
+    with pytest.raises(ScenarioError, match=r"via\.0\.t: a via point's time needs a fixed"):
+        parse_task({**data, "duration": "free"})
+    two = [{"p": [0.5, 0, 1], "t": 2.0}, {"p": [1, 0, 1], "t": 1.0}]
+    with pytest.raises(ScenarioError, match=r"via\.1\.t = 1 s: the via points' times must"):
+        parse_task({**data, "via": two})
+    mixed = [{"p": [0.5, 0, 1], "t": 2.0}, {"p": [1, 0, 1]}]
+    with pytest.raises(ScenarioError, match=r"via\.1\.t: give every via point a time or none"):
+        parse_task({**data, "via": mixed})

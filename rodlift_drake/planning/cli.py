@@ -25,6 +25,8 @@ examples:
 
 #: The figure's samples along the plan.
 FIGURE_SAMPLES = 600
+#: The least integrator accuracy of the planned scenario (``planned_scenario``).
+PLANNED_ACCURACY = 1e-8
 
 
 def planned_scenario(task, result) -> dict[str, Any]:
@@ -33,7 +35,7 @@ def planned_scenario(task, result) -> dict[str, Any]:
     duration the plan's and ``planner.hold_s`` at the goal, on the diagram engine
     (the fused engine takes the paper's family only), with the task's obstacles and
     bodies (the run's summary reports the flown clearance; the guards stop a
-    collision)."""
+    collision), its integrator's accuracy at least ``PLANNED_ACCURACY``."""
     from rodlift_drake.schema import load_yaml
 
     data = load_yaml(task.base)
@@ -42,6 +44,13 @@ def planned_scenario(task, result) -> dict[str, Any]:
     data["duration"] = round(result.duration + task.planner["hold_s"], 9)
     data["reference"] = {"type": "waypoints", "ends": "rest", "points": result.points}
     data["initial_state"] = {"type": "equilibrium"}
+    # the plan is smooth to the order K the laws need, its (K+1)-th derivative jumps
+    # at its points, and the vehicle's lag compensation differentiates the command
+    # once more: the loop's right-hand side jumps there, and an error control of
+    # 1e-10 asks for steps below the guards' least step to cross the jump
+    integrator = dict(data.get("integrator") or {})
+    integrator["accuracy"] = max(float(integrator.get("accuracy", 0.0)), PLANNED_ACCURACY)
+    data["integrator"] = integrator
     data["obstacles"] = [{"min": lo.tolist(), "max": hi.tolist()} for lo, hi in task.boxes]
     data["bodies"] = {
         "rod": {"length_m": task.rod_length, "radius_m": task.rod_radius},

@@ -75,6 +75,8 @@ RATE_FRACTION = 0.8
 #: of the objective at the start of a stage (``plan``).
 SMOOTHNESS_WEIGHT = 1e-6
 SMOOTHNESS_SHARE = 1e-3
+#: The initial guess's free points off the straight line (m), their axes off (rad).
+GUESS_OFFSET_M = 1e-3
 #: Tilts (deg) tried at each point of the initial guess.
 GUESS_TILTS_DEG = tuple(range(0, 86, 5))
 #: The dense check's shortfall of clearance (m) that is accepted without a refinement.
@@ -138,10 +140,12 @@ class Plan:
     rounds: int = 0  # the solves with the dense check's worst times added
 
 
-def _basis(n_points: int, taus: np.ndarray, order: int) -> np.ndarray:
+def _basis(
+    n_points: int, taus: np.ndarray, order: int, nodes: np.ndarray | None = None
+) -> np.ndarray:
     """B[k, s, i]: the k-th derivative at taus[s] of the rest-ended minimum-snap curve
-    through the unit value at point i (points at i / (n - 1))."""
-    nodes = np.linspace(0.0, 1.0, n_points)
+    through the unit value at point i (points at ``nodes``, by default i / (n - 1))."""
+    nodes = np.linspace(0.0, 1.0, n_points) if nodes is None else np.asarray(nodes, float)
     out = np.zeros((order + 1, taus.size, n_points))
     for i in range(n_points):
         values = [[1.0 if j == i else 0.0] for j in range(n_points)]
@@ -447,6 +451,24 @@ def _slots(task: Task) -> list[str]:
     return slots
 
 
+def _nodes(task: Task, slots: list[str]) -> np.ndarray:
+    """The points' normalised times: evenly spaced, or, with timed via points (a fixed
+    duration), the via points at t / T and the free points evenly spaced between."""
+    n = len(slots)
+    if not task.via or task.via[0].get("t") is None:
+        return np.linspace(0.0, 1.0, n)
+    assert task.duration is not None  # the task's validation
+    fixed = {0: 0.0, n - 1: 1.0}
+    for i, slot in enumerate(slots):
+        if slot.startswith("via."):
+            fixed[i] = task.via[int(slot[4:])]["t"] / task.duration
+    ends = sorted(fixed)
+    nodes = np.zeros(n)
+    for a, b in zip(ends[:-1], ends[1:], strict=True):
+        nodes[a : b + 1] = np.linspace(fixed[a], fixed[b], b - a + 1)
+    return nodes
+
+
 def sample_taus(task: Task, extra: np.ndarray | None = None) -> np.ndarray:
     """The normalised times the constraints are imposed at: ``planner.samples``
     midpoints of equal intervals of [0, 1], and the ``extra`` ones (sorted)."""
@@ -476,8 +498,16 @@ def _solve(
     n = len(slots)
     taus = sample_taus(task, extra)
     n_s = taus.size
-    basis = _basis(n, taus, order)
+    nodes = _nodes(task, slots)
+    basis = _basis(n, taus, order, nodes)
     p_guess, r_guess = _initial_guess(task, geo, n)
+    # the free points off the straight line by GUESS_OFFSET_M and their axes by as
+    # many radians, alternately: on it, with a constant axis, the body rates are
+    # exactly zero, where the derivative of their norm is undefined (NaN)
+    wiggle = GUESS_OFFSET_M * (-1.0) ** np.arange(1, n - 1)
+    p_guess[1:-1, 1] += wiggle
+    r_guess[1:-1, 1] += wiggle
+    r_guess /= np.linalg.norm(r_guess, axis=1, keepdims=True)
     if warm is not None:
         p_guess = np.array([pt["p"] for pt in warm.points])
         if prob.has_axis_reference:
@@ -538,7 +568,7 @@ def _solve(
     opti.subject_to(opti.bounded(np.tile(lower, (1, n_s)), values_at, np.tile(upper, (1, n_s))))
     # the snap on the equal intervals alone (the extra samples leave the objective)
     snap_basis = (
-        _basis(n, sample_taus(task), 4)[4] if extra is not None and len(extra) else basis[4]
+        _basis(n, sample_taus(task), 4, nodes)[4] if extra is not None and len(extra) else basis[4]
     )
     snap = ca.sumsqr(p_all @ snap_basis.T) / snap_basis.shape[0]
     if axis_ref:
@@ -578,7 +608,7 @@ def _solve(
     solve_time = time.perf_counter() - start
     t_final = float(values(duration)) if task.duration is None else float(task.duration)
     p_val = np.asarray(values(p_all)).reshape(3, n)
-    times = np.linspace(0.0, t_final, n)
+    times = t_final * nodes
     points = [{"t": float(times[i]), "p": p_val[:, i].tolist()} for i in range(n)]
     if axis_ref:
         d_val = np.asarray(values(d_all)).reshape(3, n)
@@ -610,7 +640,7 @@ def worst_taus(
     slots = _slots(task)
     n_dense = max(2, int(result.duration * rate_hz) + 1)
     taus = np.linspace(0.0, 1.0, n_dense)
-    basis = _basis(len(slots), taus, prob.jet_order)
+    basis = _basis(len(slots), taus, prob.jet_order, _nodes(task, slots))
     p_val = ca.DM(np.array([pt["p"] for pt in result.points]).T)
     d_val = (
         ca.DM(np.array([pt["r"] for pt in result.points]).T) if prob.has_axis_reference else None

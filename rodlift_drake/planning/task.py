@@ -60,11 +60,18 @@ TASK_SCHEMA = Section(
         "via": Field(
             "records",
             [],
-            "points to pass (in order, no times: the planner places them)",
+            "points to pass (in order; without times the planner places them)",
             item=Section(
                 {
                     "p": Field("vector", None, "the reference's p*", "m", size=3, required=True),
                     "r": Field("vector", None, "rod axis (optional)", size=3),
+                    "t": Field(
+                        "number",
+                        None,
+                        "when to pass it (a fixed duration only; all via points or none)",
+                        "s",
+                        above=0,
+                    ),
                 }
             ),
         ),
@@ -215,7 +222,23 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         r = None if point["r"] is None else _unit(f"via.{i}.r", point["r"])
         if r is not None and not prob.has_axis_reference:
             raise ScenarioError(f"via.{i}.r: problem {prob.name!r} has no axis reference")
-        via.append({"p": np.asarray(point["p"]), "r": r})
+        via.append({"p": np.asarray(point["p"]), "r": r, "t": point["t"]})
+    timed = [v["t"] is not None for v in via]
+    if any(timed):
+        if duration is None:
+            i = timed.index(True)
+            raise ScenarioError(
+                f"via.{i}.t: a via point's time needs a fixed duration (duration: free)"
+            )
+        if not all(timed):
+            raise ScenarioError(f"via.{timed.index(False)}.t: give every via point a time or none")
+        times = [0.0, *[v["t"] for v in via], duration]
+        for i in range(len(via)):
+            if not times[i] < times[i + 1] < times[i + 2]:
+                raise ScenarioError(
+                    f"via.{i}.t = {times[i + 1]:g} s: the via points' times must increase "
+                    f"strictly within (0, duration = {duration:g} s)"
+                )
     rod_length, rod_radius, uav_radius = parse_bodies(res["bodies"], None)
     boxes = parse_boxes(res["obstacles"])
     return Task(
