@@ -162,6 +162,14 @@ SUMMARY_KEYS = {
     "steps": "integration steps taken",
     "derivative_evaluations": "evaluations of the closed-loop derivatives",
     "aborted": "`null`, or the reason a guard stopped the run",
+    "min_clearance_m": "with `obstacles`: the least signed clearance of the rod and the UAV "
+    "to the boxes along the logged true state (m; negative: they overlap)",
+    "min_clearance_t_s": "with `obstacles`: when (the log sample)",
+    "min_clearance_body": "with `obstacles`: which body (`rod` or `uav`)",
+    "min_clearance_obstacle": "with `obstacles`: which box (its index in `obstacles`)",
+    "min_clearance_point_m": "with `obstacles`: the body's point nearest the box then",
+    "min_clearance_rod_m": "with `obstacles`: the rod's least clearance",
+    "min_clearance_uav_m": "with `obstacles`: the UAV's least clearance",
 }
 
 
@@ -172,6 +180,8 @@ def summary_keys() -> str:
     for problem in PROBLEMS:
         for engine, robust in (("diagram", {}), ("fused", {"integral": True, "estimation": True})):
             short = {"problem": problem, "duration": 0.02, "robust": robust}
+            if engine == "diagram":  # the clearance keys: a box far from the bodies
+                short["obstacles"] = [{"min": [5.0, 5.0, 0.0], "max": [6.0, 6.0, 1.0]}]
             result = rodlift_drake.simulate(short, engine=engine)
             for k in result.summary:
                 keys.setdefault(k, set()).add(problem)
