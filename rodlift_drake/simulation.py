@@ -183,6 +183,7 @@ def _summary(
         **_vehicle_summary(sc, logs),
         **_clearance_summary(sc, raw),
         **_conditions_summary(sc),
+        **_fit_summary(sc),
         **raw.stats,
         "aborted": raw.aborted,
     }
@@ -194,6 +195,12 @@ def _clearance_summary(sc: Scenario, raw: engines.RawRun) -> dict[str, Any]:
     if sc.obstacles is None:
         return {}
     return sc.obstacles.least(raw.times, raw.x)
+
+
+def _fit_summary(sc: Scenario) -> dict[str, Any]:
+    """A reference fitted to samples: the file, its digest and the fit's residual."""
+    info = sc.reference.describe()
+    return {"reference_fit": info} if "fit_residual_m" in info else {}
 
 
 def _vehicle_summary(sc: Scenario, logs: dict[str, np.ndarray]) -> dict[str, float]:
