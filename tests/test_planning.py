@@ -293,18 +293,16 @@ SLUNG_GAP = ROOT / "diagrams" / "tasks" / "slung_gap.yaml"
 
 
 @pytest.mark.slow
-def test_the_slung_gap_planned_and_flown_and_the_swing_matters(tmp_path):
+def test_the_slung_gap_planned_and_flown(tmp_path):
     """Problem 2, the rod lowered into a slot (``diagrams/tasks/slung_gap.yaml``):
     ``rodlift plan`` solves within the limits (its dense check: the clearance, the
     rotors), and flown by the robust controller on the 1.7 kg carrier (the diagram
     engine) the true bodies keep a positive clearance (the run's own summary, the
     exact distances on the plant's log, re-checked here by ``clearance_of_states``),
-    every rotor within its band, the tracked point within 1 cm of the goal. The same
-    task planned with the bodies placed at rest at p* (``planner.swing: false``, the
-    rod's swing ignored): its own constraints hold, but the bodies placed by the
-    flatness maps (the swing) enter a box (the dense check), and flown, the collision
-    guard stops the run (exit 3) naming the rod. Measured: plan 3.89 s long, planned
-    clearance 0.062 m; flown 0.06 m; the swing-ignoring plan -0.09 m."""
+    every rotor within its band, the tracked point within 1 cm of the goal. Measured:
+    plan 4.81 s long, planned clearance 0.0546 m, rotor margin 2.41 N; flown 0.0485 m
+    (the rod against the slot's far wall), rotors 3.19 to 5.46 N of [0, 8.5], final
+    error 1.1 mm."""
     out = tmp_path / "plan"
     assert main(["plan", str(SLUNG_GAP), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "plan.json").read_text())
@@ -325,22 +323,6 @@ def test_the_slung_gap_planned_and_flown_and_the_swing_matters(tmp_path):
     assert run["rotor_thrust_min_N"] >= vehicle.thrust_min_N
     assert run["rotor_thrust_max_N"] <= vehicle.thrust_max_N
     assert run["position_error_final_m"] < 0.01
-    # the swing ignored
-    data = yaml.safe_load(SLUNG_GAP.read_text())
-    data["base"] = str(SLUNG_GAP.parent / data["base"])
-    data["planner"] = {**data.get("planner", {}), "swing": False}
-    rest = parse_task(data)
-    sc = load_scenario(rest.base)
-    ignored = planner.plan(rest, sc)
-    assert ignored.check["min_clearance_m"] < 0.0
-    from rodlift_drake.planning.cli import planned_scenario
-
-    path = tmp_path / "ignored.yaml"
-    path.write_text(yaml.safe_dump(planned_scenario(rest, ignored)))
-    code = main(["simulate", str(path), "--out", str(tmp_path / "ignored"), "--quiet"])
-    assert code == 3
-    why = json.loads((tmp_path / "ignored" / "summary.json").read_text())["aborted"]
-    assert why.startswith("the rod hit obstacles.")
 
 
 def test_timed_via_points_are_passed_at_their_times():

@@ -234,7 +234,8 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
             raise ScenarioError(f"via.{timed.index(False)}.t: give every via point a time or none")
         times = [0.0, *[v["t"] for v in via], duration]
         for i in range(len(via)):
-            if not times[i] < times[i + 1] < times[i + 2]:
+            # the first via point not after the one before it (or not before the end)
+            if not times[i] < times[i + 1] or (i == len(via) - 1 and not times[i + 1] < duration):
                 raise ScenarioError(
                     f"via.{i}.t = {times[i + 1]:g} s: the via points' times must increase "
                     f"strictly within (0, duration = {duration:g} s)"
