@@ -293,16 +293,20 @@ SLUNG_GAP = ROOT / "diagrams" / "tasks" / "slung_gap.yaml"
 
 
 @pytest.mark.slow
-def test_the_slung_gap_planned_and_flown(tmp_path):
-    """Problem 2, the rod lowered into a slot (``diagrams/tasks/slung_gap.yaml``):
-    ``rodlift plan`` solves within the limits (its dense check: the clearance, the
-    rotors), and flown by the robust controller on the 1.7 kg carrier (the diagram
-    engine) the true bodies keep a positive clearance (the run's own summary, the
-    exact distances on the plant's log, re-checked here by ``clearance_of_states``),
-    every rotor within its band, the tracked point within 1 cm of the goal. Measured:
-    plan 4.81 s long, planned clearance 0.0546 m, rotor margin 2.41 N; flown 0.0485 m
-    (the rod against the slot's far wall), rotors 3.19 to 5.46 N of [0, 8.5], final
-    error 1.1 mm."""
+def test_the_slung_gap_planned_and_flown_and_the_swing_matters(tmp_path):
+    """Problem 2, the slung rod 0.13 m in front of a wall behind it
+    (``diagrams/tasks/slung_gap.yaml``): ``rodlift plan`` solves within the limits
+    (its dense check: the clearance, the rotors), and flown by the robust controller
+    with the recovery law on the 1.7 kg carrier (the diagram engine) the true bodies keep a positive
+    clearance (the run's summary, re-computed here from the plant's log by
+    ``body_clearance``), every rotor within its band, the tracked point within 1 cm
+    of the goal. The same task planned with the bodies placed at rest at p*
+    (``planner.swing: false``): its own dense check finds the bodies clear, the
+    flatness maps' placement (the swing) puts the rod into the wall, and flown, the
+    collision guard stops the run (exit 3) naming the rod and the wall. Measured:
+    plan 3.33 s long, clearance 0.062 m; flown 0.0614 m, rotors 2.2 to 6.25 N, final
+    error 4.3 mm (the recovery law of the base); the swing ignored: 2.73 s,
+    0.13 m believed, -0.075 m with the swing at 0.47 s, flown stopped at 0.347 s."""
     out = tmp_path / "plan"
     assert main(["plan", str(SLUNG_GAP), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "plan.json").read_text())
@@ -323,6 +327,23 @@ def test_the_slung_gap_planned_and_flown(tmp_path):
     assert run["rotor_thrust_min_N"] >= vehicle.thrust_min_N
     assert run["rotor_thrust_max_N"] <= vehicle.thrust_max_N
     assert run["position_error_final_m"] < 0.01
+    # the swing ignored
+    data = yaml.safe_load(SLUNG_GAP.read_text())
+    data["base"] = str(SLUNG_GAP.parent / data["base"])
+    data["planner"] = {**data.get("planner", {}), "swing": False}
+    rest = parse_task(data)
+    ignored = planner.plan(rest, load_scenario(rest.base))
+    assert ignored.status == "solved"
+    assert ignored.check["min_clearance_m"] >= 0.05 - planner.REFINE_TOLERANCE_M
+    assert ignored.check["min_clearance_with_swing_m"] < 0.0
+    from rodlift_drake.planning.cli import planned_scenario
+
+    path = tmp_path / "ignored.yaml"
+    path.write_text(yaml.safe_dump(planned_scenario(rest, ignored)))
+    code = main(["simulate", str(path), "--out", str(tmp_path / "ignored"), "--quiet"])
+    assert code == 3
+    why = json.loads((tmp_path / "ignored" / "summary.json").read_text())["aborted"]
+    assert why.startswith("the rod hit obstacles.0 at t = ")
 
 
 def test_timed_via_points_are_passed_at_their_times():

@@ -419,8 +419,11 @@ def plan(task: Task, scenario: Scenario | None = None) -> Plan:
         if result.status != "solved" or short <= REFINE_TOLERANCE_M:
             break
         allowance += short + REFINE_TOLERANCE_M
-        result = _solve(task, sc, geo, allowance, result, extra)
-        spent, iterations = spent + result.solve_time, iterations + result.iterations
+        again = _solve(task, sc, geo, allowance, result, extra)
+        spent, iterations = spent + again.solve_time, iterations + again.iterations
+        if again.status != "solved":  # keep the last plan solved (its dense check decides)
+            break
+        result = again
     result.solve_time, result.iterations = spent, iterations
     result.allowance, result.rounds = allowance, rounds
     return result
@@ -706,6 +709,21 @@ def planned_states(task: Task, sc: Scenario, result: Plan, n: int) -> tuple[np.n
     return times, x
 
 
+def rest_states(task: Task, sc: Scenario, ref, times: np.ndarray) -> np.ndarray:
+    """The states (36 x N) of the bodies at rest at the reference's p* (and r*) at
+    ``times``: every derivative of the jet set to zero (the swing ignored)."""
+    prob = problem_of(task.problem)
+    jets = ref.jet_matrix(task.problem, times)
+    rest = np.zeros_like(jets)
+    rest[0:3] = jets[0:3]
+    if prob.has_axis_reference:
+        k = 3 * (prob.jet_order + 1)
+        rest[k : k + 3] = jets[k : k + 3]
+    return np.asarray(
+        state_function(task.problem).map(times.size)(rest, sc.controller_params.vector())
+    )
+
+
 def poses(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The joint (the UAV's centre of mass) and the rod axis r e3, (N, 3) each, of
     states x (36 x N)."""
@@ -733,13 +751,22 @@ def check_plan(task: Task, sc: Scenario, result: Plan) -> dict[str, Any]:
     pv = sc.controller_params.vector()
     out: dict[str, Any] = {"samples": n}
     if task.boxes:
-        c = clearance_of_states(task, x)
+        # the bodies where the planner places them: by the flatness maps, or (swing
+        # false) at rest at p*, and then also where the flatness maps put them
+        placed = x if task.planner["swing"] else rest_states(task, sc, ref, times)
+        c = clearance_of_states(task, placed)
         out.update(
             min_clearance_m=c["min"],
             min_clearance_t_s=float(times[c["index"]]),
             min_clearance_rod_m=c["rod"],
             min_clearance_uav_m=c["uav"],
         )
+        if not task.planner["swing"]:
+            swing = clearance_of_states(task, x)
+            out.update(
+                min_clearance_with_swing_m=swing["min"],
+                min_clearance_with_swing_t_s=float(times[swing["index"]]),
+            )
     need = demand(task.problem, ref, sc.gains, pv, times, sc.vehicle)
     if sc.vehicle is not None:
         least, most = need["rotor_thrust_range"]
