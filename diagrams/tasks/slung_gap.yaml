@@ -10,7 +10,7 @@
 #   rodlift simulate out/slung_gap/scenario.yaml --out out/slung_gap_flown
 name: slung_gap
 problem: slung
-base: ../vehicle_slung_robust_recovery.yaml   # the robust controller with the recovery law
+base: vehicle_slung_robust_recovery.yaml      # the robust controller with the recovery law
 start: {p: [0.0, 0.0, 2.2]}             # the tracked point p* = p - jxy/(l m) r e3, at rest
 goal:  {p: [3.0, 0.0, 2.2]}
 duration: free

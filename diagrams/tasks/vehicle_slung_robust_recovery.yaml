@@ -1,7 +1,8 @@
 # vehicle_slung_robust with the recovery law on (laws.recovery: wider position
 # saturations, a gain schedule of the UAV attitude PD far from its goal): the base of
-# the planning task diagrams/tasks/slung_gap.yaml, whose least-time plan the paper's
-# law loses on this carrier (the UAV turns back 1.2 s in, the rod hits the wall).
+# the planning task slung_gap.yaml beside it (not a shipped run of its own), whose
+# least-time plan the paper's law loses on this carrier (the UAV turns back 1.2 s
+# in, the rod hits the wall).
 # The robust controller on a real carrier: the paper's Sec. 7 scenario (problem 2) with
 # the figure's parameter mismatch (the controller believes m_c = 0.9 m, j_c = 0.8 j),
 # flown by the 1.7 kg carrier preset (four 8.5 N rotors, a 30 ms motor lag, lag
