@@ -30,6 +30,7 @@ import numpy as np
 
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.model.problems import problem_of
+from rodlift_drake.obstacles import bodies_section, obstacles_field, parse_bodies, parse_boxes
 from rodlift_drake.schema import Field, Section, check_mapping, load_yaml, resolve_section
 
 _POSE = Section(
@@ -59,11 +60,18 @@ TASK_SCHEMA = Section(
         "via": Field(
             "records",
             [],
-            "points to pass (in order, no times: the planner places them)",
+            "points to pass (in order; without times the planner places them)",
             item=Section(
                 {
                     "p": Field("vector", None, "the reference's p*", "m", size=3, required=True),
                     "r": Field("vector", None, "rod axis (optional)", size=3),
+                    "t": Field(
+                        "number",
+                        None,
+                        "when to pass it (a fixed duration only; all via points or none)",
+                        "s",
+                        above=0,
+                    ),
                 }
             ),
         ),
@@ -90,30 +98,8 @@ TASK_SCHEMA = Section(
                 ),
             }
         ),
-        "bodies": Section(
-            {
-                "rod": Section(
-                    {
-                        "length_m": Field(
-                            "number", None, "from the joint along -r", "m", required=True
-                        ),
-                        "radius_m": Field("number", 0.02, "the rod's radius", "m"),
-                    }
-                ),
-                "uav": Section({"radius_m": Field("number", 0.25, "the UAV's sphere", "m")}),
-            }
-        ),
-        "obstacles": Field(
-            "records",
-            [],
-            "axis-aligned boxes",
-            item=Section(
-                {
-                    "min": Field("vector", None, "lower corner", "m", size=3, required=True),
-                    "max": Field("vector", None, "upper corner", "m", size=3, required=True),
-                }
-            ),
-        ),
+        "bodies": bodies_section(True),
+        "obstacles": obstacles_field(),
         "clearance_m": Field("number", 0.05, "kept from every box", "m", minimum=0),
         "planner": Section(
             {
@@ -136,6 +122,21 @@ TASK_SCHEMA = Section(
                 ),
                 "refinements": Field(
                     "integer", 2, "re-solves with a larger allowance if short", minimum=0
+                ),
+                "start": Field(
+                    "choice",
+                    "auto",
+                    "a free duration: solve the least time from the guess (direct), or a "
+                    "fixed duration of twice the guess first and the least time from it "
+                    "(slow); auto: direct when the rod's axis is a flat output (problem 1), "
+                    "else slow (the rod's swing follows p*)",
+                    choices=("auto", "direct", "slow"),
+                ),
+                "sample_rounds": Field(
+                    "integer",
+                    3,
+                    "re-solves with the dense check's worst times added as samples",
+                    minimum=0,
                 ),
                 "swing": Field(
                     "boolean",
@@ -221,26 +222,26 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         r = None if point["r"] is None else _unit(f"via.{i}.r", point["r"])
         if r is not None and not prob.has_axis_reference:
             raise ScenarioError(f"via.{i}.r: problem {prob.name!r} has no axis reference")
-        via.append({"p": np.asarray(point["p"]), "r": r})
-    rod, uav = res["bodies"]["rod"], res["bodies"]["uav"]
-    for key, value in (
-        ("bodies.rod.length_m", rod["length_m"]),
-        ("bodies.rod.radius_m", rod["radius_m"]),
-        ("bodies.uav.radius_m", uav["radius_m"]),
-    ):
-        if not value >= 0:
-            raise ScenarioError(f"{key}: must be >= 0, got {value!r}")
-    if not rod["length_m"] > 0:
-        raise ScenarioError(f"bodies.rod.length_m: must be > 0, got {rod['length_m']!r}")
-    boxes = []
-    for i, box in enumerate(res["obstacles"]):
-        lo, hi = np.asarray(box["min"]), np.asarray(box["max"])
-        for k in range(3):
-            if not lo[k] < hi[k]:
+        via.append({"p": np.asarray(point["p"]), "r": r, "t": point["t"]})
+    timed = [v["t"] is not None for v in via]
+    if any(timed):
+        if duration is None:
+            i = timed.index(True)
+            raise ScenarioError(
+                f"via.{i}.t: a via point's time needs a fixed duration (duration: free)"
+            )
+        if not all(timed):
+            raise ScenarioError(f"via.{timed.index(False)}.t: give every via point a time or none")
+        times = [0.0, *[v["t"] for v in via], duration]
+        for i in range(len(via)):
+            # the first via point not after the one before it (or not before the end)
+            if not times[i] < times[i + 1] or (i == len(via) - 1 and not times[i + 1] < duration):
                 raise ScenarioError(
-                    f"obstacles.{i}: min[{k}] = {lo[k]:g} must be below max[{k}] = {hi[k]:g}"
+                    f"via.{i}.t = {times[i + 1]:g} s: the via points' times must increase "
+                    f"strictly within (0, duration = {duration:g} s)"
                 )
-        boxes.append((lo, hi))
+    rod_length, rod_radius, uav_radius = parse_bodies(res["bodies"], None)
+    boxes = parse_boxes(res["obstacles"])
     return Task(
         name=res["name"] or name,
         problem=prob.name,
@@ -250,9 +251,9 @@ def parse_task(data: Any, where: Path | None = None, name: str = "task") -> Task
         via=via,
         duration=duration,
         limits=dict(res["limits"]),
-        rod_length=float(rod["length_m"]),
-        rod_radius=float(rod["radius_m"]),
-        uav_radius=float(uav["radius_m"]),
+        rod_length=rod_length,
+        rod_radius=rod_radius,
+        uav_radius=uav_radius,
         boxes=boxes,
         clearance=float(res["clearance_m"]),
         planner=dict(res["planner"]),
