@@ -35,6 +35,7 @@ from rodlift_drake.model.sensors import SensorNoise
 from rodlift_drake.model.vehicle import PRESETS as VEHICLE_PRESETS
 from rodlift_drake.model.vehicle import Vehicle
 from rodlift_drake.model.wind import Wind
+from rodlift_drake.obstacles import Obstacles, obstacles_of
 from rodlift_drake.params import Params
 from rodlift_drake.reference import HoverReference, PaperReference, Reference, check_reference
 from rodlift_drake.scenario_schema import (
@@ -81,6 +82,7 @@ class Scenario:
     sensors: SensorNoise | None = None  # None: the controller reads the exact state
     wind: Wind | None = None  # None: still air
     control: SampledControl | None = None  # None: the continuous controller
+    obstacles: Obstacles | None = None  # None: no obstacles
     _resolved: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -343,12 +345,18 @@ def _vehicle(data: dict[str, Any] | None, problem: str, plant: Params) -> Vehicl
 
 def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.ndarray]:
     integral, estimation = data["integral"], data["estimation"]
-    m_min, m_max = estimation["bounds"]
-    if estimation["enabled"] and not 0 < m_min < controller.m < m_max:
-        raise ScenarioError(
-            f"robust.estimation.bounds = [{m_min:g}, {m_max:g}] kg must satisfy "
-            f"0 < m_min < controller_model.m = {controller.m:g} < m_max"
-        )
+    bounds = {}
+    for key, name, prior, unit in (
+        ("bounds", "m", controller.m, "kg"),
+        ("uav_bounds", "M", controller.M, "kg"),
+    ):
+        low, high = estimation[key]
+        if estimation["enabled"] and not 0 < low < prior < high:
+            raise ScenarioError(
+                f"robust.estimation.{key} = [{low:g}, {high:g}] {unit} must satisfy "
+                f"0 < {name}_min < controller_model.{name} = {prior:g} < {name}_max"
+            )
+        bounds[f"estimation.{name}_min"], bounds[f"estimation.{name}_max"] = low, high
     k_min, k_max = estimation["offset_bounds"]
     k_c = flat_output_offset(controller.m, controller.jxy, controller.l)
     if estimation["enabled"] and not 0 < k_min < k_c < k_max:
@@ -357,12 +365,14 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
             f"0 < k_min < jxy/(l m) = {k_c:g} m of controller_model < k_max"
         )
     values = {
-        "cross_weight": data["cross_weight"],
         **{f"integral.{k}": integral[k] for k in integral if k != "enabled"},
-        "estimation.gamma": estimation["gamma"],
+        **{
+            f"estimation.{k}": estimation[k]
+            for k in ("filter", "gamma_total", "gamma_split", "rate_cap")
+        },
+        "estimation.sigma": estimation["sigma"],
         "estimation.leak": estimation["leak"],
-        "estimation.m_min": m_min,
-        "estimation.m_max": m_max,
+        **bounds,
         **{
             f"estimation.offset_{k}": estimation[f"offset_{k}"]
             for k in ("gamma", "sigma", "filter")
@@ -461,6 +471,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         sensors=_sensors(res.get("sensors")),
         wind=_wind(res.get("wind"), x0),
         control=_control(res.get("control")),
+        obstacles=obstacles_of(res, 2.0 * float(plant_params.l)),
         _resolved=res,
     )
 

@@ -100,7 +100,7 @@ def derived_logs(
     if sc.robust.any:
         logs["xi"] = xi
     if sc.robust.estimation:
-        logs["estimated_m"] = used[0:1]
+        logs["estimated_m"], logs["estimated_M"] = used[0:1], used[1:2]
     if "estimated_k" in estimate_names(sc.problem, sc.robust):
         logs["estimated_k"] = flat_output_offset(used[0:1], used[2:3], used[7:8])
     return logs
@@ -181,11 +181,20 @@ def _summary(
         "metrics_constants": "plant (true) constants",
         "robust": {"integral": sc.robust.integral, "estimation": sc.robust.estimation},
         **_vehicle_summary(sc, logs),
+        **_clearance_summary(sc, raw),
         **_conditions_summary(sc),
         **_fit_summary(sc),
         **raw.stats,
         "aborted": raw.aborted,
     }
+
+
+def _clearance_summary(sc: Scenario, raw: engines.RawRun) -> dict[str, Any]:
+    """With obstacles: the bodies' least clearance along the logged true state, when,
+    which body, which box and where (``rodlift_drake.obstacles``)."""
+    if sc.obstacles is None:
+        return {}
+    return sc.obstacles.least(raw.times, raw.x)
 
 
 def _fit_summary(sc: Scenario) -> dict[str, Any]:

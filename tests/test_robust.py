@@ -1,12 +1,14 @@
-"""Robust tracking: bounded integral action and the thrust-scale estimate
+"""Robust tracking: disturbance observers and the masses' estimate
 (``rodlift_drake.model.robust``), through the fused engine, the Diagram and Drake's
 Linearize.
 
-Independent routes: the logged V differenced in time against the exact W (both
-computed by the controller, V only as a value); the Diagram (five Drake blocks,
-RK5) against the fused engine (one CasADi function, CVODES); the estimate against
-the plant's true mass, which the controller never sees; the shipped results;
-Drake's Linearize against central differences of the Diagram's derivatives."""
+Independent routes: V differenced in time along a SciPy integration of the loop
+against the exact W (both computed by the controller, V only as a value); the paper
+controller's run (robust parts off) against the nominal run with every part on; the
+Diagram (five Drake blocks, RK5) against the fused engine (one CasADi function,
+CVODES); the estimates against the plant's true constants, which the controller
+never sees; the shipped results; Drake's Linearize against central differences of
+the Diagram's derivatives."""
 
 from __future__ import annotations
 
@@ -20,7 +22,8 @@ from pydrake.systems.primitives import Linearize
 
 from helpers import worst_of
 from rodlift_drake.model import laws
-from rodlift_drake.model.robust import RobustSpec
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.model.robust import RobustSpec, state_labels, state_layout, state_size
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 from rodlift_drake.systems.diagram import build_closed_loop
@@ -39,40 +42,127 @@ SLUNG = pytest.param("slung", marks=pytest.mark.slow)
 
 
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
-@pytest.mark.parametrize(
-    "robust", [{"integral": True}, {"estimation": True}, BOTH], ids=["integral", "estimate", "both"]
-)
-def test_W_is_dV_dt_along_the_nominal_closed_loop(problem, robust):
-    """Nominal plant (its constants are the controller's prior): central differences
-    of the logged V (with the integrals' and the estimate's terms) match the logged
-    W, the exact derivative along the loop with the a priori plant."""
-    res = simulate(nominal(problem, robust=robust, output={"log_period": 0.0005}))
-    t, V, W = res.times, res.logs["lyapunov"][0], res.logs["lyapunov"][1]
-    dV = (V[2:] - V[:-2]) / (t[2:] - t[:-2])
-    err = np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))
-    # the differences' own O(h^2) error: measured up to 1.1e-3 (it falls 16-fold from
-    # h = 2 ms to 0.5 ms at the sharpest turn of W, t = 0.97 s in problem 2)
-    assert err.max() < 3e-3, err.max()
+def test_the_nominal_run_with_every_robust_part_is_the_paper_controllers(problem):
+    """From the paper's start at rest with the controller's constants right, the
+    observers see no disturbance and the regressor identities hold with the priors:
+    every robust state stays where it starts and the run is the paper controller's
+    (route: the same scenario without robust parts). Measured 3 s: 3.3e-12 (problem
+    1) and 2.3e-11 (problem 2) in x, the estimates at their priors to 1e-15."""
+    base = nominal(problem, duration=3.0)
+    plain = simulate(base)
+    both = simulate({**base, "robust": BOTH})
+    assert np.abs(plain.logs["x"] - both.logs["x"]).max() < 1e-10
+    prior = load_scenario(base).controller_params
+    assert abs(both.logs["estimated_m"][0] - prior.m).max() < 1e-12
+    assert abs(both.logs["estimated_M"][0] - prior.M).max() < 1e-12
 
 
-def test_the_rod_integral_works_with_the_pd_law():
-    """Problem 1 with the PD law on the rod axis (its integral form of the S^2 integral)
-    under the figures' mismatch: W = dV/dt along the nominal loop (central differences
-    of V, measured 2.9e-6), and the integral removes the rod axis's error, 31.8 deg
-    without it, 0.32 deg with it (route: the plant's true constants, which the
-    controller never sees)."""
-    laws = {"uav_attitude": "pd", "rod_axis": "pd"}
-    res = simulate(
-        nominal("manipulator", laws=laws, robust={"integral": True}, output={"log_period": 5e-4})
+def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3):
+    """The loop s = (z, xi) with the a priori plant, integrated by SciPy (DOP853, rtol
+    1e-12) from the paper's start with the robust states moved off their start (the
+    estimates 5 % off their priors, the observers and the masses' filters by 0.1-0.3;
+    problem 2 a tenth of that, and its offset filters stay empty: off their start they
+    fling k_hat, whose law is not normalised): V, W and W_stated on the samples every
+    h, and how far xi moved."""
+    import casadi as ca
+    from scipy.integrate import solve_ivp
+
+    from rodlift_drake.model.embedding import state_to_internal
+    from rodlift_drake.model.functions import (
+        check_laws,
+        closed_loop_function,
+        controller_function,
+        plant_functions,
+        transform_functions,
     )
-    t, V, W = res.times, res.logs["lyapunov"][0], res.logs["lyapunov"][1]
-    dV = (V[2:] - V[:-2]) / (t[2:] - t[:-2])
-    assert np.max(np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))) < 1e-5
+    from rodlift_drake.model.robust import current_constants
+
+    sc = load_scenario(nominal(problem, robust=robust))
+    spec, prior = sc.robust, sc.controller_params
+    laws = check_laws(problem, sc.laws)
+    loop = closed_loop_function(problem, laws, sc.cascade, jet_input=True, robust=spec)
+    law = controller_function(problem, laws, sc.cascade, ("V", "W", "W_stated"), spec)
+    f = transform_functions(problem)["f"]
+    x_of_z = plant_functions(problem)["x_of_z"]
+    xi0 = sc.xi0()
+    xi_sym = ca.SX.sym("xi", xi0.size)
+    used = ca.Function(
+        "used", [xi_sym], [current_constants(problem, spec, xi_sym, ca.DM(prior.vector()))]
+    )
+    rng = np.random.default_rng(seed)
+    labels = state_labels(problem, spec)
+    offset = problem_of(problem).offset_estimate
+    scale = 0.1 if offset else 1.0  # problem 2's start is delicate (theory/recovery)
+    for i, label in enumerate(labels):
+        if label.startswith(("mu", "kappa")):
+            xi0[i] += 0.05 * scale
+        elif offset and label.startswith(("zeta_x", "zeta_y", "zeta_z", "zeta_w")):
+            continue  # the offset's filters off their start would fling k_hat (rate ~1e3/s)
+        else:
+            xi0[i] += scale * rng.uniform(0.1, 0.3)
+    s0 = np.concatenate([state_to_internal(sc.x0, prior.l), xi0])
+    nz = s0.size - xi0.size
+    args = (sc.gains, prior.vector(), prior.vector(), sc.robust_gains)
+
+    def rate(t, s):
+        return np.ravel(loop(s, sc.reference.jet_vector(problem, t), *args))
+
+    times = np.arange(0.0, 1.0 + 1e-9, h)
+    sol = solve_ivp(rate, (0.0, 1.0), s0, t_eval=times, method="DOP853", rtol=1e-12, atol=1e-13)
+    assert sol.success, sol.message
+    rows = []
+    for t, s in zip(sol.t, sol.y.T, strict=True):
+        xi = s[nz:]
+        y = f(x_of_z(s[:nz], prior.vector()), used(xi))
+        out = law(y, sc.reference.jet_vector(problem, t), sc.gains, prior.vector(), xi,
+                  sc.robust_gains)  # fmt: skip
+        rows.append([float(v) for v in out])
+    V, W, stated = np.array(rows).T
+    return V, W, stated, float(np.ptp(sol.y[nz:], axis=1).min())
+
+
+@pytest.mark.parametrize("problem", ["manipulator", SLUNG])
+def test_W_is_dV_dt_with_every_robust_state_moving(problem):
+    """The logged W is the exact dV/dt of the closed loop whose plant has the
+    controller's a priori constants, also while every robust state moves (the laws
+    take the estimates as frozen; W keeps their rates): central differences of V
+    along a SciPy integration against W. The difference is the stencil's O(h^2)
+    error: it falls about four-fold when h halves (measured problem 1: 3.9e-4 at
+    h = 2 ms, 9.8e-5 at 1 ms; problem 2: 4.4e-5 and 1.1e-5)."""
+    errors = []
+    for h in (2e-3, 1e-3):
+        V, W, _, moved = _perturbed_run(problem, BOTH, h)
+        dV = (V[2:] - V[:-2]) / (2 * h)
+        errors.append(float((np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))).max()))
+        assert moved > 1e-4  # every robust state moved (the smallest range)
+    print(f"\n[W, robust states moving] |dV/dt - W| {errors[0]:.3g} (2 ms), {errors[1]:.3g} (1 ms)")
+    assert errors[1] < 4e-4
+    assert errors[0] / errors[1] > 3.0  # the differences' O(h^2) error, not a wrong W
+
+
+def test_the_observers_certificate_is_exact():
+    """Problem 1 with backstepping on both loops and the observers: the stated W (the
+    loops' certificates with the observers' terms, written by hand in the laws)
+    equals the exact W (the Lie derivative of V along the loop) while the observers'
+    states move (the paper's start, observers 0.1-0.3 off their start; measured
+    1.1e-13 for |W| up to 326, 3.5e-16 relative)."""
+    _, W, stated, _ = _perturbed_run("manipulator", {"integral": True}, 1e-2)
+    assert np.abs(stated - W).max() < 3e-15 * max(1.0, np.abs(W).max())
+
+
+def test_the_rod_observer_works_with_the_pd_law():
+    """Problem 1 with the PD law on the rod axis under the figures' mismatch, the
+    observers alone (no estimate): the rod observer takes most of the rod axis's
+    error away, 31.8 deg without it, 7.96 deg with it (measured; route: the plant's
+    true constants, which the controller never sees). What is left is the observer's
+    lag behind a disturbance that turns with the bodies (about omega / L_r of it: 2.6
+    deg at L_r = 12, 1.0 deg at 30); with the estimate the disturbance itself goes."""
     data = load_scenario(DIAGRAMS / "paper_manipulator.yaml").resolved
     data.update(engine="fused", laws={**data["laws"], "rod_axis": "pd"})
     plain = simulate(data).summary["rod_attitude_error_tail_max_deg"]
     held = simulate({**data, "robust": {"integral": True}}).summary
-    assert plain > 20.0 and held["rod_attitude_error_tail_max_deg"] < 1.0
+    print(f"\n[rod observer, PD] {plain:.3g} deg -> {held['rod_attitude_error_tail_max_deg']:.3g}")
+    assert plain > 20.0 and held["rod_attitude_error_tail_max_deg"] < plain / 3
     assert held["position_error_tail_max_m"] < 0.01
 
 
@@ -122,25 +212,18 @@ def test_saturation_dead_zone_and_potential_against_closed_forms():
     assert worst["closed"] < 4e-15 and worst["fd"] < 4e-10
 
 
-def test_the_integral_certificate_is_exact():
-    """Problem 1 with backstepping on both loops and the integral: the stated W
-    (the loops' certificates with the integrals' leak terms) equals the exact W."""
-    res = simulate(nominal("manipulator", robust={"integral": True}))
-    W, stated = res.logs["lyapunov"][1], res.logs["lyapunov"][2]
-    assert np.allclose(stated, W, rtol=1e-8, atol=1e-9)
-    assert np.all(stated <= 1e-9)  # a certificate: V never grows
-
-
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 def test_shipped_robust_scenarios_reproduce_their_results(problem):
     """The paper's mismatch with both parts on, against the shipped summary (the
-    README's table); the estimate ends within 2 % of the plant's true rod mass, and
+    README's table); the estimates end within 2 % of the plant's true masses, and
     problem 2's offset within 3e-4 of the plant's (the bias of its pull to the prior)."""
     res = simulate(DIAGRAMS / f"paper_{problem}_robust.yaml").summary
     shipped = json.loads((RESULTS / f"paper_{problem}_robust" / "summary.json").read_text())
-    for key in ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m"):
+    keys = ("position_error_tail_max_m", "rod_attitude_error_tail_max_deg", "estimated_m")
+    for key in (*keys, "estimated_M"):
         assert res[key] == pytest.approx(shipped[key], rel=1e-6), key
     assert abs(res["estimated_m"] - 0.3) < 0.02 * 0.3
+    assert abs(res["estimated_M"] - 1.4) < 0.02 * 1.4
     if problem == "slung":  # the offset k = jxy/(l m): 0.007 / (0.9 * 0.3) for the plant
         assert res["estimated_k"] == pytest.approx(shipped["estimated_k"], rel=1e-6)
         assert abs(res["estimated_k"] / (0.007 / 0.27) - 1.0) < 3e-4  # measured 1.1e-4
@@ -174,10 +257,15 @@ def test_slung_robust_engines():
 
 def test_linearize_of_the_augmented_loop_matches_finite_differences():
     """Drake's Linearize of the robust Diagram (plant and controller states) at the
-    nominal hover equilibrium (integrals empty, estimate at the truth), through
-    every block's AutoDiffXd conversion, against central differences of the
-    Diagram's own derivatives; the augmented (+,+) hover is stable up to the
-    neutral directions."""
+    nominal hover equilibrium, through every block's AutoDiffXd conversion, against
+    central differences of the Diagram's own derivatives; the augmented (+,+) hover
+    is stable up to the neutral directions. The controller's state at the hover is
+    written out by hand (Linearize refuses a point that is not an equilibrium, to
+    1e-8): the observers at 0 (no disturbance, v = 0), the estimates at the truth,
+    the filters where the statics hold them, zeta_p = zeta_P = -(g/lambda) e3,
+    zeta_F = (m + M) g e3 (the thrust carries the weight), zeta = -(g/lambda) S(r) e3,
+    zeta_w = 0 and zeta_tau = -l m g S(r) e3 (the joint torque holds the rod's
+    weight)."""
     sc = load_scenario(
         {
             "problem": "manipulator",
@@ -191,9 +279,23 @@ def test_linearize_of_the_augmented_loop_matches_finite_differences():
     loop = build_closed_loop(sc.closed_loop_config(), with_loggers=False)
     ctx = loop.diagram.CreateDefaultContext()
     s0 = ctx.get_continuous_state_vector().CopyToVector()
+    n_xi = state_size("manipulator", sc.robust)
+    assert list(s0[20:]) == sc.xi0().tolist()  # the controller's state follows the plant's
+    c, lam = sc.plant_params, 2.0  # estimation.filter, the schema's default
+    r = np.array([0.3, 0.0, 1.0]) / np.hypot(0.3, 1.0)
+    tilt = np.cross(r, [0.0, 0.0, 1.0])  # S(r) e3
+    statics = {
+        "zeta_p": [0, 0, -c.g / lam], "zeta_P": [0, 0, -c.g / lam],
+        "zeta_F": [0, 0, (c.m + c.M) * c.g], "zeta": -c.g / lam * tilt,
+        "zeta_tau": -c.l * c.m * c.g * tilt,
+    }  # fmt: skip
+    for name, (a, b) in state_layout("manipulator", sc.robust).items():
+        if name in statics:
+            s0[20 + a : 20 + b] = statics[name]
+    ctx.SetContinuousState(s0)
     lin = Linearize(loop.diagram, ctx, equilibrium_check_tolerance=1e-8)
     A = lin.A()
-    assert A.shape == (20 + 5, 20 + 5)
+    assert A.shape == (20 + n_xi, 20 + n_xi)
     fd = np.zeros_like(A)
     h = 1e-6
     for j in range(len(s0)):

@@ -85,12 +85,15 @@ LOG_BLOCKS = {
     "distance_y": ("$d_{\\mathbb Y}(y, y^\\star_{+,+}) = \\lVert y - y^\\star_{+,+}\\rVert$", "-"),
     "alignment": ("$r^T n = (r e_3)^T (R e_3)$; the controller needs it $> 0$ (56)", "-"),
     "xi": (
-        "with robust parts on: the controller's state (the integrals `z_p`, problem 1's "
-        "`z_r`, the thrust-scale estimate `a`; problem 2's offset estimate `kappa` = "
-        "k_hat / k_c and its filter states `zeta`, `zeta_w`)",
-        "m, rad, -, m/s, rad/s",
+        "with robust parts on: the controller's state (the observers `z_p`, problem 1's "
+        "`z_r`; the mass estimates `mu_m`, `mu_M` as ratios to their "
+        "priors and their filter states `zeta_p`, `zeta_P`, `zeta_F`, problem 1's `zeta`, "
+        "`zeta_w`, `zeta_tau`; problem 2's offset estimate `kappa` = k_hat / k_c and its "
+        "filter states `zeta`, `zeta_w`)",
+        "m/s, rad/s, -, m/s2, N, N m",
     ),
     "estimated_m": ("with robust.estimation: the rod mass the controller uses", "kg"),
+    "estimated_M": ("with robust.estimation: the UAV mass the controller uses", "kg"),
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses",
         "m",
@@ -147,6 +150,7 @@ SUMMARY_KEYS = {
     "rod_spin_max": "problem 2 only: the largest $\\lvert e_3^T\\omega\\rvert$ of the run, rad/s",
     "lyapunov_final": "$V$ at the last sample",
     "estimated_m": "with robust.estimation: the rod mass the controller uses at the end, kg",
+    "estimated_M": "with robust.estimation: the UAV mass the controller uses at the end, kg",
     "estimated_k": (
         "problem 2 with robust.estimation: the offset jxy/(l m) the controller uses at the end, m"
     ),
@@ -162,6 +166,14 @@ SUMMARY_KEYS = {
     "steps": "integration steps taken",
     "derivative_evaluations": "evaluations of the closed-loop derivatives",
     "aborted": "`null`, or the reason a guard stopped the run",
+    "min_clearance_m": "with `obstacles`: the least signed clearance of the rod and the UAV "
+    "to the boxes along the logged true state (m; negative: they overlap)",
+    "min_clearance_t_s": "with `obstacles`: when (the log sample)",
+    "min_clearance_body": "with `obstacles`: which body (`rod` or `uav`)",
+    "min_clearance_obstacle": "with `obstacles`: which box (its index in `obstacles`)",
+    "min_clearance_point_m": "with `obstacles`: the body's point nearest the box then",
+    "min_clearance_rod_m": "with `obstacles`: the rod's least clearance",
+    "min_clearance_uav_m": "with `obstacles`: the UAV's least clearance",
 }
 
 
@@ -172,6 +184,8 @@ def summary_keys() -> str:
     for problem in PROBLEMS:
         for engine, robust in (("diagram", {}), ("fused", {"integral": True, "estimation": True})):
             short = {"problem": problem, "duration": 0.02, "robust": robust}
+            if engine == "diagram":  # the clearance keys: a box far from the bodies
+                short["obstacles"] = [{"min": [5.0, 5.0, 0.0], "max": [6.0, 6.0, 1.0]}]
             result = rodlift_drake.simulate(short, engine=engine)
             for k in result.summary:
                 keys.setdefault(k, set()).add(problem)
