@@ -205,7 +205,7 @@ def _hand_loop(sc, times) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]
     ("path", "control", "tol"),
     [
         # 100 Hz, 13 ms: one whole period and a 3 ms remainder (two events per period)
-        (ROBUST_P1, {"rate_hz": 100.0, "delay_s": 0.013}, 1e-11),
+        (ROBUST_P1, {"rate_hz": 100.0, "delay_s": 0.013}, 3e-10),
         # the carrier: the lead from the rotors' thrusts at the sample, held commands
         # (slow: the hand loop calls CasADi on every right-hand side, 13 s)
         pytest.param(
@@ -217,9 +217,10 @@ def test_sampled_diagram_against_hand_loop(path, control, tol):
     """The Diagram's sampled loop (robust controller, the paper's mismatch) against
     the hand-written sampled-data loop of ``_hand_loop`` over 1 s: x at 0.25 s steps
     and xi. Both integrate the same piecewise-smooth loop (RK5 at 1e-11, DOP853 at
-    1e-12); measured max |dx| 2.8e-12, |dxi| 3.5e-13 (no vehicle), 2.9e-10 and
-    6.8e-11 (carrier); tolerance 1e-11 and 1e-9. The same loop without the delay ends
-    5.2e-2 (no vehicle) and 1.3e-2 (carrier) away."""
+    1e-12); measured max |dx| 2.1e-11, |dxi| 1.1e-10 (no vehicle; the difference
+    Jacobian's error in the hand loop's xi step), 2.9e-10 and 6.8e-11 (carrier, measured with the
+    earlier robust controller and forward Euler); tolerance 3e-10 and 1e-9. The same
+    loop without the delay ends 5.2e-2 (no vehicle) and 1.3e-2 (carrier) away."""
     sc = _scenario(path, 1.0, control)
     times = np.array([0.25, 0.5, 0.75, 1.0])
     x_d, xi_d = _diagram_states(sc, times)
@@ -339,15 +340,16 @@ def test_sampled_logs_are_the_held_commands(path, control):
     give-way flag and the plant's input u_applied; x too. Measured max |du| 6.1e-13
     (100 Hz), 4.6e-14 (250 Hz), |dx| 8.3e-13, 5.6e-14 (the scenario's RK5 at 1e-10
     against DOP853 at 1e-12); carrier |du| 6.5e-10, |drotor_command| 6.9e-9,
-    |du_applied| 7.0e-10, |dx| 5.0e-9, the flag equal; tolerance 3e-12 (2e-8
-    carrier). The continuous law at the logged states (what the logs showed before)
+    |du_applied| 7.0e-10, |dx| 5.0e-9, the flag equal (measured with the earlier
+    robust controller; with the observer-based one 4.0e-12 at 100 Hz); tolerance
+    1e-11 (2e-8 carrier). The continuous law at the logged states (what the logs showed before)
     is 0.082, 0.024 and 0.017 away (asserted above 1e-4)."""
     from rodlift_drake.simulation import simulate
 
     sc = _scenario(path, 0.3, control)
     res = simulate(sc)
     x_h, _, held = _hand_loop(sc, res.times)
-    tol = 2e-8 if sc.vehicle is not None else 3e-12
+    tol = 2e-8 if sc.vehicle is not None else 1e-11
     assert np.max(np.abs(res.logs["x"] - x_h.T)) < tol
     assert np.max(np.abs(res.logs["u"] - held["u"])) < tol
     if sc.vehicle is not None:
@@ -383,10 +385,10 @@ def test_xi_update_is_the_linearly_implicit_step_where_euler_is_unstable():
     step written out here, xi + h (I - h J)^{-1} xi_dot with J by central differences
     of ``feedback_function``'s xi_dot and numpy's solve, at problem 2's initial state
     with the rod turning at 1.24 rad/s, where the offset estimate is stiff at 250 Hz:
-    h |d kappa'/d kappa| = h gamma |Phi|^2 = 4.19 (Phi = lambda w with the filters
-    empty), so forward Euler's factor 1 + h J_kk = -3.19 would grow the error while
-    the step's own, 1 / (1 - h J_kk), is 0.193. Measured max |d xi_next| 4.8e-10 (the
-    differences' error), |d rate| 1.2e-7 (the same over h); tolerances 2e-9, 5e-7."""
+    h |d kappa'/d kappa| = h gamma |Phi|^2 = 3.50 (Phi = lambda w with the filters
+    empty), so forward Euler's factor 1 + h J_kk = -2.50 would grow the error while
+    the step's own, 1 / (1 - h J_kk), is 0.222. Measured max |d xi_next| 7.6e-10 (the
+    differences' error), |d rate| 1.9e-7 (the same over h); tolerances 2e-9, 5e-7."""
     from rodlift_drake.model.robust import state_layout
     from rodlift_drake.model.sampling import xi_update_function
 
@@ -412,8 +414,8 @@ def test_xi_update_is_the_linearly_implicit_step_where_euler_is_unstable():
     e = np.zeros_like(xi)
     e[k] = 1e-6
     J_kk = (f(xi + e)[k] - f(xi - e)[k]) / 2e-6
-    assert h * -J_kk > 4.0  # forward Euler: |1 + h J_kk| > 3
-    assert 0.0 < 1.0 / (1.0 - h * J_kk) < 0.2
+    assert h * -J_kk > 3.0  # forward Euler: |1 + h J_kk| > 2
+    assert 0.0 < 1.0 / (1.0 - h * J_kk) < 0.25
 
 
 @pytest.mark.slow

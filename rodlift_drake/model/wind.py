@@ -265,13 +265,15 @@ def drag_forces(
 ) -> np.ndarray:
     """(F_u, F_r) (6, or (6, N) for columns of states x and winds): the quadratic
     drag -1/2 rho C_d A |v_rel| v_rel on the UAV (v_rel = V - wind) and on the rod
-    (v_rel = v - wind), at their centres of mass, inertial frame."""
+    (v_rel = v - wind), at their centres of mass, inertial frame: the model's one
+    formula, ``rodlift_drake.model.forced.drag_function``, evaluated per column."""
+    from rodlift_drake.model.forced import drag_function  # CasADi only when drag is on
+
     x = np.asarray(x, dtype=float)
-    wind = np.asarray(wind, dtype=float)
-    rel_uav, rel_rod = x[30:33] - wind, x[24:27] - wind
-    return np.concatenate(
-        [
-            -0.5 * rho * cda_uav * np.sqrt(np.sum(rel_uav**2, axis=0)) * rel_uav,
-            -0.5 * rho * cda_rod * np.sqrt(np.sum(rel_rod**2, axis=0)) * rel_rod,
-        ]
-    )
+    single = x.ndim == 1
+    xs = x.reshape(36, -1)
+    n = xs.shape[1]
+    winds = np.broadcast_to(np.asarray(wind, dtype=float).reshape(3, -1), (3, n))
+    fn = drag_function()
+    out = np.array((fn.map(n) if n > 1 else fn)(xs, winds, rho, cda_uav, cda_rod))
+    return out[:, 0] if single else out
