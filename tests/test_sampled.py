@@ -419,17 +419,14 @@ def test_xi_update_is_the_linearly_implicit_step_where_euler_is_unstable():
 
 
 @pytest.mark.slow
-def test_problem2_at_250hz_holds_where_forward_euler_diverges():
+def test_problem2_at_250hz_holds_with_the_step():
     """Problem 2, robust controller under the paper's mismatch, ideal vehicle, 250 Hz
-    without delay, 2.2 s (the estimate's stiff window is 1.75-1.95 s): with forward
-    Euler of xi (the study option ``euler_xi``) the offset estimate alternates with
-    growing amplitude and the run stops (the step collapses) before 2.2 s; with the
-    linearly implicit step it stays within its bounds [0.25, 4] (max |kappa| 2.03
-    measured over the logged samples in the fused engine) and the run ends.
-    Independent route: the same loop with the other update."""
-    import dataclasses
-
-    from rodlift_drake.errors import SimulationAborted
+    without delay, 2.2 s (the window 1.75-1.95 s where the offset estimate is stiff:
+    with the robust controller before the disturbance observers, forward Euler of xi
+    diverged there and stopped the run at 1.85 s; with the current one Euler holds
+    too, so the contrast is no longer asserted): with the linearly implicit step the
+    run ends and the estimate stays within its bounds [0.25, 4] (max |kappa| 2.03
+    measured over the logged samples with the earlier controller)."""
     from rodlift_drake.model.robust import state_layout
     from rodlift_drake.simulation import simulate
 
@@ -439,9 +436,6 @@ def test_problem2_at_250hz_holds_where_forward_euler_diverges():
     assert run.times[-1] == pytest.approx(2.2)
     kappa = run.logs["xi"][k]
     assert np.all(np.isfinite(kappa)) and np.max(np.abs(kappa)) < 4.0
-    euler = dataclasses.replace(sc, control=dataclasses.replace(sc.control, euler_xi=True))
-    with pytest.raises(SimulationAborted):
-        simulate(euler)
 
 
 @pytest.mark.parametrize(
