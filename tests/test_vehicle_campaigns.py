@@ -413,48 +413,58 @@ def _robust_p1_thrust() -> bool:
     return (
         {r[THRUST] for r in stopped} == {6.5, 6.51, 6.55, 6.6}
         and all(r["message"].startswith("the tracked point is 50") for r in stopped)
-        and rounds_to(min(fractions), "37")
-        and rounds_to(max(fractions), "55")
-        and rounds_to(min(r["estimated_m"] for r in stopped), "2.8")
-        and rounds_to(max(r["estimated_m"] for r in stopped), "2.9")
+        and rounds_to(min(fractions), "38")
+        and rounds_to(max(fractions), "54")
+        and rounds_to(min(r["duration_s"] for r in stopped), "12.3")
+        and rounds_to(max(r["duration_s"] for r in stopped), "18")
+        and all(rounds_to(r["estimated_m"], "0.300") for r in stopped)
         and first[THRUST] == 6.7
-        and all(rounds_to(1e3 * r[POS], "0.244") and rounds_to(r[ROD], "0.127") for r in meeting)
-        and rounds_to(100 * first["rotor_saturated_fraction"], "2.2")
+        and all(rounds_to(1e3 * r[POS], "0.046") and rounds_to(r[ROD], "0.0028") for r in meeting)
+        and first["rotor_saturated_fraction"] == 0
     )
 
 
 def _robust_p2_thrust() -> bool:
     ran = _ran(SRT)
     stopped = [r for r in ran if r["status"] == "aborted"]
+    fractions = [100 * r["rotor_saturated_fraction"] for r in stopped]
+    collapsed = [r for r in stopped if r["message"].startswith("the integrator's step collapsed")]
     first = smallest_thrust_meeting(table(SRT))
     return (
-        {r[THRUST] for r in stopped} == {4.34, 4.35, 4.37, 4.4, 4.45, 4.5}
-        and all(r["rotor_saturated_fraction"] > 0.5 for r in stopped)
-        and first[THRUST] == 4.6
-        and all(r[POS] < 1e-5 for r in ran if r[THRUST] >= 4.6)
-        and rounds_to(1e6 * first[POS], "4.5")
+        {r[THRUST] for r in stopped} == {4.34, 4.35, 4.37, 4.4, 4.45}
+        and rounds_to(min(fractions), "27")
+        and rounds_to(max(fractions), "68")
+        and {r[THRUST] for r in collapsed} == {4.34, 4.35, 4.37, 4.4}
+        and all(rounds_to(r["estimated_m"], "2.0") for r in collapsed)
+        and next(r for r in stopped if r[THRUST] == 4.45)["message"].startswith("r^T n")
+        and first[THRUST] == 4.5
+        and all(r[POS] < 1e-5 for r in ran if r[THRUST] >= 4.5)
+        and rounds_to(1e6 * first[POS], "6.3")
     )
 
 
 def _robust_lags() -> bool:
-    (at_30ms,), (at_100ms,) = (_rows(MRL, t, t) for t in (0.03, 0.1))
-    (edge,) = _rows(MRL, 0.2, 0.2)
+    (at_30ms,), (at_100ms,), (edge,) = (_rows(MRL, t, t) for t in (0.03, 0.1, 0.3))
     p1 = (
-        all(r["status"] == "ok" for r in _rows(MRL, high=0.2))
-        and all(r["status"] == "aborted" for r in _rows(MRL, low=0.21))
-        and rounds_to(1e3 * edge[POS], "4.72")
-        and rounds_to(edge[ROD], "0.74")
-        and rounds_to(1e3 * at_30ms[POS], "0.244")
-        and rounds_to(1e3 * at_100ms[POS], "0.87")
+        all(r["status"] == "ok" for r in table(MRL))
+        and max(r[LAG] for r in table(MRL)) == 0.3
+        and rounds_to(1e3 * edge[POS], "0.456")
+        and all(rounds_to(r[ROD], "0.0028") for r in table(MRL))
+        and rounds_to(1e3 * at_30ms[POS], "0.046")
+        and rounds_to(1e3 * at_100ms[POS], "0.151")
     )
+    return p1 and _robust_p2_lag()
+
+
+def _robust_p2_lag() -> bool:
     (first_out,) = _rows(SRL, 0.1, 0.1)
-    p2 = (
-        all(r["status"] == "ok" and r[POS] <= 5.2e-6 for r in _rows(SRL, high=0.07))
+    return (
+        all(r["status"] == "ok" for r in _rows(SRL, high=0.07))
+        and rounds_to(1e6 * max(r[POS] for r in _rows(SRL, high=0.07)), "6.4")
         and all(r["status"] == "aborted" for r in _rows(SRL, low=0.08))
         and first_out["message"].startswith("r^T n")
-        and first_out["duration_s"] < 2.35
+        and first_out["duration_s"] < 2.25
     )
-    return p1 and p2
 
 
 #: (id, sentence, the check of what it states against the tables)
@@ -497,26 +507,28 @@ CLAIMS = [
     ),
     (
         "robust-p1-thrust",
-        "In problem 1, from 6.5 to 6.6 N the rotors saturate during 37-55 % of the run, the "
-        "estimate m̂ runs to 2.8-2.9 kg and the guard stops the run 50 m off; from 6.7 N "
-        "(T/W 1.61) every case ends 0.244 mm and 0.127° off, as with 8.5 N, with commands "
-        "clipped during 2.2 % of the run at 6.7 N.",
+        "In problem 1, from 6.5 to 6.6 N the rotors saturate during 38-54 % of the run and "
+        "the guard stops the run 50 m off (between 12.3 and 18 s), the estimates staying "
+        "near the truth (m̂ 0.300 kg): the rotors, not the estimation, lose the run; from "
+        "6.7 N (T/W 1.61) every case ends 0.046 mm and 0.0028° off, as with 8.5 N, with no "
+        "rotor command clipped.",
         _robust_p1_thrust,
     ),
     (
         "robust-p2-thrust",
-        "In problem 2, from 4.34 to 4.5 N the start saturates the rotors for more than half "
-        "of the run and the runs stop; from 4.6 N (T/W 1.10) every case meets the limits by "
-        "three orders of magnitude (4.5 µm at 4.6 N).",
+        "In problem 2, from 4.34 to 4.45 N the start saturates the rotors during 27-68 % of "
+        "the run and the runs stop (the integrator's step collapses up to 4.4 N, with m̂ "
+        "near 2 kg; at 4.45 N the rod leaves r^T n > 0); from 4.5 N (T/W 1.08) every case "
+        "meets the limits by three orders of magnitude (6.3 µm at 4.5 N).",
         _robust_p2_thrust,
     ),
     (
         "robust-lags",
-        "In problem 1 the thrust feedback keeps the robust controller within the limits up "
-        "to 0.2 s (4.72 mm, 0.74°); the error grows smoothly with the time constant (0.244 "
-        "mm at 30 ms, 0.87 mm at 0.1 s), and at 0.3 s the run diverges. In problem 2 the "
-        "estimates hold the tracked point within 5.2 µm up to 70 ms; at 0.1 s the start "
-        "transient takes the rod out of r^T n > 0 within 2.3 s.",
+        "In problem 1 every case of the grid meets the limits, up to 0.3 s (0.456 mm, "
+        "0.0028°): the error grows about in proportion to the time constant (0.046 mm at "
+        "30 ms, 0.151 mm at 0.1 s), so the grid's end is not a limit found. In problem 2 "
+        "the estimates hold the tracked point within 6.4 µm up to 70 ms; at 0.1 s the start "
+        "transient takes the rod out of r^T n > 0 within 2.2 s.",
         _robust_lags,
     ),
 ]
