@@ -1,8 +1,9 @@
 # The robust controller on a real carrier: the paper's Sec. 7 scenario (problem 1) with
 # the figure's parameter mismatch (the controller believes m_c = 0.9 m, j_c = 0.8 j),
 # both robust parts on, flown by the 1.7 kg carrier preset (four 8.5 N rotors, a 30 ms
-# motor lag, a 2 N m joint motor). Two changes to the controller make it hold on this
-# vehicle (docs: guides/vehicle, "Motor lag and its compensation"):
+# motor lag, a 2 N m joint motor). It holds without them (0.66 mm over the last 2 s);
+# two changes to the controller bring it to 0.046 mm, 2.8 times the ideal vehicle's
+# (docs: guides/vehicle, "Motor lag and its compensation"):
 # - thrust_feedback 5: the lag compensation also feeds back the rotors' measured thrust
 #   error, so that what its model-based lead mispredicts (the estimate m_hat is wrong
 #   early on, the rod inertia always) is divided by 6;
