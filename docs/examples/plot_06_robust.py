@@ -5,8 +5,9 @@ The robust controller under the paper's mismatch
 The paper's Fig. 8 mismatch (the controller believes 0.9 times the rod's mass and
 0.8 times its inertias) leaves the paper's controller (with the authors' laws and
 gains, :doc:`/reference/bibliography`) 12.5 cm and 19.5 deg off. The
-``robust`` section adds bounded integral action and an online estimate of the
-thrust scale, hence of the rod mass, which every block then uses
+``robust`` section adds disturbance observers (``integral``) and online estimates
+of the masses m and M from filtered regressors (``estimation``), which every block
+then uses
 (:doc:`/theory/robust`). Both runs use the fused engine (:doc:`/guides/engines`).
 """
 
