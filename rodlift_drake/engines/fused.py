@@ -38,7 +38,7 @@ import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
 from rodlift_drake.engines.grid import log_times as _log_times
-from rodlift_drake.errors import ScenarioError
+from rodlift_drake.engines.grid import loop_parameters
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
 from rodlift_drake.model.functions import (
@@ -249,17 +249,7 @@ def fused_loop(
 
 
 def _parameters(sc: Scenario) -> np.ndarray:
-    reference = sc.reference.family_vector()
-    if reference is None:
-        raise ScenarioError(
-            "engine fused: the reference must be the paper's family (reference.type paper or "
-            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
-        )
-    tail = [sc.robust_gains] if sc.robust.any else []
-    tail += [sc.vehicle.vector()] if sc.vehicle is not None else []
-    return np.concatenate(
-        [[0.0], reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *tail]
-    )
+    return np.concatenate([[0.0], *loop_parameters(sc)])
 
 
 def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:

@@ -55,7 +55,7 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
-from rodlift_drake.engines.grid import log_times
+from rodlift_drake.engines.grid import log_times, loop_parameters
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
@@ -511,19 +511,11 @@ def check_supported(sc: Scenario) -> None:
 
 
 def _parameters(sc: Scenario) -> np.ndarray:
-    reference = sc.reference.family_vector()
-    if reference is None:
-        raise ScenarioError(
-            "engine fused: the reference must be the paper's family (reference.type paper or "
-            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
-        )
-    parts = [reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
-    parts += [sc.robust_gains] if sc.robust.any else []
-    parts += [sc.vehicle.vector()] if sc.vehicle is not None else []
+    parts = loop_parameters(sc)
     if sc.wind is not None:
         w = sc.wind
-        parts += [[w.air_density, w.drag_uav_m2, w.drag_rod_m2]]
-    return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
+        parts += [np.array([w.air_density, w.drag_uav_m2, w.drag_rod_m2])]
+    return np.concatenate(parts)
 
 
 @dataclass

@@ -1,8 +1,16 @@
-"""The log grid of the fused engine's runs (with and without flight conditions)."""
+"""What the fused engine's two loops (with and without flight conditions) share: the
+log grid and the scenario's numbers their compiled functions take."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+from rodlift_drake.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from rodlift_drake.scenario import Scenario
 
 
 def log_times(duration: float, period: float) -> np.ndarray:
@@ -11,4 +19,20 @@ def log_times(duration: float, period: float) -> np.ndarray:
     return times if duration - times[-1] <= 1e-9 * duration else np.append(times, duration)
 
 
-__all__ = ["log_times"]
+def loop_parameters(sc: Scenario) -> list[np.ndarray]:
+    """The reference family, gains, believed and true constants, and the robust gains
+    and vehicle where the scenario has them, in the fused loops' order; a reference
+    outside the paper's family is refused (the loops compile the family's jet)."""
+    reference = sc.reference.family_vector()
+    if reference is None:
+        raise ScenarioError(
+            "engine fused: the reference must be the paper's family (reference.type paper or "
+            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
+        )
+    parts = [reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
+    parts += [sc.robust_gains] if sc.robust.any else []
+    parts += [sc.vehicle.vector()] if sc.vehicle is not None else []
+    return [np.asarray(v, dtype=float).ravel() for v in parts]
+
+
+__all__ = ["log_times", "loop_parameters"]
