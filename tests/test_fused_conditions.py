@@ -230,9 +230,14 @@ def test_predictor_refused():
             {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS, "wind": WIND},
             1e-10,
         ),
-        # measured (0.5 s) 1.3e-8 (x), 4.8e-8 (xi): the Diagram's own error at
-        # accuracy 1e-10 (with the Diagram at 1e-12: 1.4e-10, 2.4e-9)
-        ("vehicle_slung_robust", {"sensors": SENSORS, "wind": WIND}, 2e-7),
+        # measured (0.5 s) 4.2e-11 (x), 1.4e-11 (xi), 5.4e-11 (motors); with the
+        # continuous controller on the 1 kHz noise, the Diagram's error-controlled
+        # step collapses at 0.44 s on this vehicle with the observer-based controller
+        (
+            "vehicle_slung_robust",
+            {"control": {"rate_hz": 250, "delay_s": 0.002}, "sensors": SENSORS, "wind": WIND},
+            2e-10,
+        ),
     ],
 )
 def test_engines_agree(name, keys, tolerance):
