@@ -66,16 +66,16 @@ SHIPPED = sorted(
 #:   distance_y_final           rel paper_slung 2.3e-12 (1.8e-11 rel), 6.9e-14, 2.1e-12;
 #:     floors 1.8e-12, 1.7e-13, 2.1e-12; 4.4e-12, 9.5e-13, 3.1e-12; 3.4e-11, 2.8e-11, 6.3e-12
 #: The robust scenarios (observers and the masses' estimate): paper_manipulator_robust
-#: |D - F| 2.1e-10, 1.1e-9, 6.0e-10 m (final, tail max, tail mean), 8.1e-10 and
-#: 3.4e-10 deg, 6.8e-10 and 5.0e-10 (distances): the Diagram's RK5 error (the tail max
-#: falls to 2.1e-10 at accuracy 1e-11 and 4.0e-11 at 1e-12); paper_slung_robust at
-#: most 9.6e-12.
+#: |D - F| 1.7e-10, 1.8e-9, 5.8e-10 m (final, tail max, tail mean), 1.0e-9 and
+#: 1.9e-9 deg (rod, UAV), 7.0e-10 and 5.5e-10 (distances): the Diagram's RK5 error
+#: (e_D 1.3e-10, 1.8e-9, 5.5e-10, 9.9e-10, 1.9e-9, 6.7e-10, 5.2e-10; e_F at most
+#: 4.3e-13); paper_slung_robust at most 9.6e-12.
 TOL = {  # metric: (rel, floor manipulator, floor slung, floor robust, floor vehicle)
     "position_error_final_m": (5e-11, 8e-12, 3e-11, 6e-10, 2.5e-10),
-    "position_error_tail_max_m": (3e-11, 9e-13, 5e-12, 3e-9, 6e-11),
+    "position_error_tail_max_m": (3e-11, 9e-13, 5e-12, 5e-9, 6e-11),
     "position_error_tail_mean_m": (4e-11, 3e-12, 2e-11, 2e-9, 4e-11),
     "rod_attitude_error_tail_max_deg": (4e-9, 1e-11, 4e-11, 5e-9, 3e-10),
-    "uav_attitude_error_tail_max_deg": (4e-9, 2e-10, 9e-11, 1e-9, 3e-11),
+    "uav_attitude_error_tail_max_deg": (4e-9, 2e-10, 9e-11, 6e-9, 3e-11),
     "distance_x_final": (6e-11, 1e-11, 2e-11, 2e-9, 2.5e-10),
     "distance_y_final": (6e-11, 7e-12, 2e-11, 1.5e-9, 2.5e-10),
 }

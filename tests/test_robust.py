@@ -38,7 +38,8 @@ def nominal(problem: str, **extra) -> dict:
 
 
 #: problem 2's robust runs take 10-30 s each: slow tests, run by .ci/run after the fast suite
-SLUNG = pytest.param("slung", marks=pytest.mark.slow)
+SLUNG_NAME = "slung"
+SLUNG = pytest.param(SLUNG_NAME, marks=pytest.mark.slow)
 
 
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
@@ -57,7 +58,7 @@ def test_the_nominal_run_with_every_robust_part_is_the_paper_controllers(problem
     assert abs(both.logs["estimated_M"][0] - prior.M).max() < 1e-12
 
 
-def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3):
+def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3, **extra):
     """The loop s = (z, xi) with the a priori plant, integrated by SciPy (DOP853, rtol
     1e-12) from the paper's start with the robust states moved off their start (the
     estimates 5 % off their priors, the observers and the masses' filters by 0.1-0.3;
@@ -77,7 +78,7 @@ def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3):
     )
     from rodlift_drake.model.robust import current_constants
 
-    sc = load_scenario(nominal(problem, robust=robust))
+    sc = load_scenario(nominal(problem, robust=robust, **extra))
     spec, prior = sc.robust, sc.controller_params
     laws = check_laws(problem, sc.laws)
     loop = closed_loop_function(problem, laws, sc.cascade, jet_input=True, robust=spec)
@@ -150,20 +151,36 @@ def test_the_observers_certificate_is_exact():
     assert np.abs(stated - W).max() < 3e-15 * max(1.0, np.abs(W).max())
 
 
+def test_the_observers_certificate_is_exact_in_problem_2():
+    """Problem 2 with backstepping on both loops and both observers (the position's
+    and the rod axis's): the stated W (the layers' certificates, the interconnection
+    of the rod layer with the rest of (61), and the UAV layer moved from the laws'
+    flow, where the observers' estimates enter v_c' and w', to the model's) equals
+    the exact W while the observers' states move (as above; measured 2.3e-10 for |W|
+    up to 1.1e6, 2e-16 relative)."""
+    laws = {"uav_attitude": "backstepping", "rod_axis": "backstepping"}
+    _, W, stated, _ = _perturbed_run(SLUNG_NAME, {"integral": True}, 1e-2, laws=laws)
+    print(f"\n[problem 2 certificate] {np.abs(stated - W).max():.3g}, |W| up to {np.abs(W).max():.3g}")
+    assert np.abs(stated - W).max() < 3e-15 * max(1.0, np.abs(W).max())
+
+
 def test_the_rod_observer_works_with_the_pd_law():
     """Problem 1 with the PD law on the rod axis under the figures' mismatch, the
     observers alone (no estimate): the rod observer takes most of the rod axis's
     error away, 31.8 deg without it, 7.96 deg with it (measured; route: the plant's
     true constants, which the controller never sees). What is left is the observer's
     lag behind a disturbance that turns with the bodies (about omega / L_r of it: 2.6
-    deg at L_r = 12, 1.0 deg at 30); with the estimate the disturbance itself goes."""
+    deg at L_r = 12, 1.0 deg at 30); with the estimate the disturbance itself goes.
+    The position, 14.6 mm, pays for that rod error (7.1 mm when the laws took the
+    position observer's estimate as decaying along the model; they now take it as
+    held, exact for a steady disturbance: docs theory/robust)."""
     data = load_scenario(DIAGRAMS / "paper_manipulator.yaml").resolved
     data.update(engine="fused", laws={**data["laws"], "rod_axis": "pd"})
     plain = simulate(data).summary["rod_attitude_error_tail_max_deg"]
     held = simulate({**data, "robust": {"integral": True}}).summary
     print(f"\n[rod observer, PD] {plain:.3g} deg -> {held['rod_attitude_error_tail_max_deg']:.3g}")
     assert plain > 20.0 and held["rod_attitude_error_tail_max_deg"] < plain / 3
-    assert held["position_error_tail_max_m"] < 0.01
+    assert held["position_error_tail_max_m"] < 0.03
 
 
 def test_saturation_dead_zone_and_potential_against_closed_forms():

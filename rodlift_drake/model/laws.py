@@ -265,6 +265,7 @@ def sphere_backstepping(
     k: SphereGains,
     cascade: ca.SX | None = None,
     observer: Observer | None = None,
+    modelled: ca.SX | None = None,
 ) -> LawOutput:
     """n tracks n_d = u / |u| (u a function of the flow's state and jets).
 
@@ -273,8 +274,9 @@ def sphere_backstepping(
     V = kVp (1 - n.n_d) + (kVd/2)|S(n)(w - w_c)|^2,
     W = -kVp kp |S(n) n_d|^2 - kVd kd |S(n)(w - w_c)|^2 (plus the outer loop's W
     when ``cascade`` = b = -S(n) dV_outer/dv couples the two). With ``observer``
-    (of w, modelled w' = Pi(n) tau): tau gains Pi(n) F, F = -d_hat, V gains
-    |d_hat|^2 / 2 and W the terms kVd (w - w_c)^T Pi(n) F - L |d_hat|^2 of the model."""
+    (of w, modelled w' = Pi(n) tau unless ``modelled`` gives the problem's own row):
+    tau gains Pi(n) F, F = -d_hat, V gains |d_hat|^2 / 2 and W the terms
+    kVd (w - w_c)^T Pi(n) F - L |d_hat|^2 of the model."""
     norm_u = ca.norm_2(u)
     n_d = u / norm_u
     w_c = skew(n_d) @ flow.d(u) / norm_u - k.kp * skew(n_d) @ n
@@ -293,7 +295,7 @@ def sphere_backstepping(
     if observer is not None:
         push = proj(n) @ observer.force()
         tau = tau + push
-        rates[observer.name] = observer.rate(proj(n) @ tau)
+        rates[observer.name] = observer.rate(proj(n) @ tau if modelled is None else modelled)
         V = V + observer.potential()
         W = W + k.kVd * e.T @ push + observer.model_power()
     return LawOutput(torque=tau, V=V, W=W, goal=n_d, rates=rates)
@@ -306,6 +308,7 @@ def sphere_pd(
     u: ca.SX,
     k: SphereGains,
     observer: Observer | None = None,
+    modelled: ca.SX | None = None,
 ) -> LawOutput:
     """PD with feedforward: w_d = S(n_d) u'/|u|, tau_d = w_d' (exact),
     tau = Pi(n) tau_d + S(n) w (n.w_d) - kp S(n_d) n - kd Pi(n)(w - w_d),
@@ -320,7 +323,7 @@ def sphere_pd(
     rates = {}
     if observer is not None:  # as for backstepping
         tau = tau + proj(n) @ observer.force()
-        rates[observer.name] = observer.rate(proj(n) @ tau)
+        rates[observer.name] = observer.rate(proj(n) @ tau if modelled is None else modelled)
         V = V + observer.potential()
     return LawOutput(torque=tau, V=V, W=None, goal=n_d, rates=rates)
 
@@ -367,6 +370,7 @@ def thrust_propelled(
     cascade: bool,
     rates: Callable[[ca.SX], dict[str, ca.SX]],
     observer: Observer | None = None,
+    axis_observer: Observer | None = None,
 ) -> ThrustPropelledOutput:
     """VTOL tracking of (p_d, p_d', p_d'') on the flow's blocks ``names`` =
     (position, velocity, thrust direction, its angular velocity):
@@ -374,7 +378,9 @@ def thrust_propelled(
     ``rates(U)`` gives the problem's transformed-field rows known once the thrust is
     (those of position, velocity and thrust direction). ``observer`` (block ``z_p``, of
     the velocity): the robust loop's disturbance observer
-    (``rodlift_drake.model.robust``)."""
+    (``rodlift_drake.model.robust``); ``axis_observer`` (block ``z_r``, of the thrust
+    direction's angular velocity, modelled by the problem's row of ``rates``, problem
+    2): the same on the axis loop, whose torque gains -Pi(n) d_hat."""
     p, v, n, w = (flow.blocks[k] for k in names)
     pd0, pd1, pd2 = desired
     u_di, V_di, W_di, dV_dve = double_integrator(p - pd0, v - pd1, di)
@@ -385,19 +391,39 @@ def thrust_propelled(
     U = u.T @ n
     known = rates(U)
     if observer is not None:
+        # The laws differentiate u along v' = (modelled rate) + d_hat, their best
+        # estimate of the true rate; chi' is the same, so d_hat' = 0 along them. Along
+        # the model alone a held d_hat reads as decaying (d_hat' = -L d_hat) and v' as
+        # off by -d_hat: under a steady disturbance both feed a rate into n_d that
+        # n cannot follow, and the attitude rests away from n_d (docs: theory/robust).
         own[observer.name] = observer.rate(known[names[1]])
-        V_di = V_di + observer.potential()
-        W_di = W_di + dV_dve.T @ observer.force() + observer.model_power()
+        known = {**known, names[1]: own[observer.name]}
     flow = flow.with_rates(**own, **known)
+    modelled = None
+    if axis_observer is not None:
+        if names[3] not in known:
+            raise ValueError(f"the axis observer needs the modelled rate of {names[3]}")
+        modelled = known[names[3]]
     if law == "backstepping":
         b = -skew(n) @ dV_dve if cascade else None
-        att = sphere_backstepping(flow, n, w, u, attitude, cascade=b)
+        att = sphere_backstepping(flow, n, w, u, attitude, b, axis_observer, modelled)
+        # The certificate along the laws' flow (where the observer's force cancels
+        # its estimate in v', the paper's cascade form), moved to the model's flow
+        # (v' without d_hat) by the rate the laws' v' adds, plus the observer's own.
         W = att.W + W_di if cascade else None
+        if W is not None and observer is not None:
+            W = W + ca.jtimes(V_di + att.V, v, observer.force()) + observer.model_power()
     elif law == "pd":
-        att = sphere_pd(flow, n, w, u, attitude)
+        att = sphere_pd(flow, n, w, u, attitude, axis_observer, modelled)
         W = None
     else:
         raise InvalidInput(f"attitude law must be 'backstepping' or 'pd', got {law!r}")
+    if axis_observer is not None:  # as for the position's observer above
+        rate = att.rates[axis_observer.name]
+        own[axis_observer.name] = rate
+        flow = flow.with_rates(**{axis_observer.name: rate, names[3]: rate})
+    if observer is not None:
+        V_di = V_di + observer.potential()
     return ThrustPropelledOutput(
         thrust=U,
         torque=att.torque,

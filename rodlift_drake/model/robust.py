@@ -96,9 +96,7 @@ def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[in
     prob = problem_of(problem)
     names: list[tuple[str, int]] = []
     if spec.integral:
-        names.append(("z_p", 3))
-        if prob.has_joint_torque:  # the rod's axis has its own loop
-            names.append(("z_r", 3))
+        names += [("z_p", 3), ("z_r", 3)]
     if spec.estimation:
         names += [("mu", 2), ("zeta_p", 3), ("zeta_P", 3), ("zeta_F", 3)]
         if prob.has_joint_torque:
@@ -219,8 +217,7 @@ def robust_parts(
     position = rod = None
     if spec.integral:
         position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth)
-        if problem_of(problem).has_joint_torque:
-            rod = Observer("z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth)
+        rod = Observer("z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth)
     params = current_constants(problem, spec, xi, pc)
     return RobustParts(params, blocks, k, position, rod)
 

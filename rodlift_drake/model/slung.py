@@ -218,7 +218,7 @@ def controller(
     k = GainSymbols(gv)
     rescue = recovery.enabled(laws)  # the recovery law (docs: theory/recovery)
     b = split(y)
-    parts = robust_parts(SLUNG, robust, xi, rv, pv, b["v_c"])
+    parts = robust_parts(SLUNG, robust, xi, rv, pv, b["v_c"], b["w"])
     ph = parts.params
     c = PhysicalConstants.of(ph)
     # the laws take the estimates as constants (robust module doc): k_hat's motion
@@ -237,6 +237,7 @@ def controller(
         cascade,
         lambda U_tp: transformed_rates(y, ph, U_tp=U_tp),
         observer=parts.position,
+        axis_observer=parts.rod,
     )
     U_tp, tau_tp = tp.thrust, tp.torque
     U3d = thrust_vector_cl(y, U_tp, tau_tp, ph)
@@ -276,7 +277,12 @@ def controller(
     if tp.W is not None and uav.W is not None and not robust.estimation:
         # the rod layer assumed w' = Pi(r) tau_tp; the rest of (61) couples the loops
         coupling = closed.rates["w"] - proj(b["r"]) @ tau_tp
-        stated = tp.W + uav.W + ca.jtimes(tp.V, b["w"], coupling)
+        # (the axis observer's potential has its whole rate in tp.W already)
+        tracking = tp.V - (parts.rod.potential() if parts.rod is not None else 0)
+        stated = tp.W + uav.W + ca.jtimes(tracking, b["w"], coupling)
+        # the UAV layer's flow is the laws' (v_c' and w' with the observers' estimates)
+        for block in ("v_c", "w"):
+            stated += ca.jtimes(uav.V, b[block], closed.rates[block] - tp.flow.rates[block])
     else:
         stated = ca.SX(float("nan"))
     U3d_dot = tp.flow.d(U3d)
