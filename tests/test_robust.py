@@ -160,7 +160,8 @@ def test_the_observers_certificate_is_exact_in_problem_2():
     up to 1.1e6, 2e-16 relative)."""
     laws = {"uav_attitude": "backstepping", "rod_axis": "backstepping"}
     _, W, stated, _ = _perturbed_run(SLUNG_NAME, {"integral": True}, 1e-2, laws=laws)
-    print(f"\n[problem 2 certificate] {np.abs(stated - W).max():.3g}, |W| up to {np.abs(W).max():.3g}")
+    err, top = np.abs(stated - W).max(), np.abs(W).max()
+    print(f"\n[problem 2 certificate] {err:.3g}, |W| up to {top:.3g}")
     assert np.abs(stated - W).max() < 3e-15 * max(1.0, np.abs(W).max())
 
 
