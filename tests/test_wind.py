@@ -244,3 +244,37 @@ def test_bad_wind_input(wind, key):
     """Bad input: ScenarioError (exit 2) naming the key."""
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
         load_scenario({"problem": "slung", "duration": 1.0, "wind": wind})
+
+
+STEADY_WIND = {"mean_m_s": [3.0, 0.0, 0.0], "drag": {"uav_m2": 0.04, "rod_m2": 0.01}}
+
+
+@pytest.mark.parametrize(
+    ("problem", "duration", "measured"),
+    [
+        ("manipulator", 20.0, 4.5e-6),
+        # the fused conditions engine's fixed steps make this run about a minute
+        pytest.param("slung", 30.0, 7.9e-8, marks=pytest.mark.slow),
+    ],
+)
+def test_the_observers_absorb_a_steady_wind(problem, duration, measured):
+    """The robust controller's disturbance observers alone (no estimate) at the hover
+    of ``hover_<problem>_nominal.yaml`` in a 3 m/s mean wind with drag on both bodies:
+    the tracked point comes to rest on its reference (measured 4.5e-6 m in problem 1
+    after 20 s, 7.9e-8 m in problem 2 after 30 s, the last 2 s), and the UAV holds the
+    tilt that turns the thrust against the drag, arctan(F / ((m + M) g)) with
+    F = rho (C_d A_uav + C_d A_rod) |w|^2 / 2 written out here (0.9469 deg; the
+    summary's UAV attitude error is the angle from the hover's vertical axis)."""
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "diagrams" / f"hover_{problem}_nominal.yaml"
+    data = {**load_scenario(path).resolved, "engine": "fused", "duration": duration}
+    data.update(wind=STEADY_WIND, robust={"integral": True})
+    summary = simulate(data).summary
+    c = paper(problem)
+    force = 0.5 * 1.225 * (0.04 + 0.01) * 3.0**2
+    tilt = math.degrees(math.atan(force / ((c.m + c.M) * c.g)))
+    print(f"\n[steady wind, {problem}] {summary['position_error_tail_max_m']:.3g} m, "
+          f"UAV {summary['uav_attitude_error_tail_max_deg']:.6f} deg, balance {tilt:.6f}")  # fmt: skip
+    assert summary["position_error_tail_max_m"] < 3 * measured
+    assert summary["uav_attitude_error_tail_max_deg"] == pytest.approx(tilt, abs=1e-4)
