@@ -217,7 +217,7 @@ def test_sampled_diagram_against_hand_loop(path, control, tol):
     """The Diagram's sampled loop (robust controller, the paper's mismatch) against
     the hand-written sampled-data loop of ``_hand_loop`` over 1 s: x at 0.25 s steps
     and xi. Both integrate the same piecewise-smooth loop (RK5 at 1e-11, DOP853 at
-    1e-12); measured max |dx| 2.1e-11, |dxi| 1.1e-10 (no vehicle; the difference
+    1e-12); measured max |dx| 1.6e-11, |dxi| 9.4e-11 (no vehicle; the difference
     Jacobian's error in the hand loop's xi step), 2.9e-10 and 6.8e-11 (carrier, measured with the
     earlier robust controller and forward Euler); tolerance 3e-10 and 1e-9. The same
     loop without the delay ends 5.2e-2 (no vehicle) and 1.3e-2 (carrier) away."""
@@ -245,7 +245,7 @@ def test_fast_rate_converges_to_continuous_loop_first_order(path, slack):
     0.5 s (robust controller, the paper's mismatch; xi by the linearly implicit step):
     the state's distance at 0.5 s halves with the period, first order as the
     zero-order hold's O(h) error in u and the step's O(h) error in xi say. Problem 1:
-    max |dx| 4.05e-3, 2.02e-3, 1.01e-3, 5.05e-4 (orders 1.003, 1.002, 1.001); problem 2
+    max |dx| 3.28e-3, 1.62e-3, 8.06e-4, 4.02e-4 (orders 1.016, 1.008, 1.004); problem 2
     (the offset estimate's stiff filters): 9.87e-3, 4.88e-3, 2.42e-3, 1.21e-3 (orders
     1.017, 1.008, 1.004); tolerances 0.02 and 0.05 on the order."""
     times = np.array([0.5])
@@ -337,13 +337,12 @@ def test_sampled_logs_are_the_held_commands(path, control):
     log time, the commands in force read from the flight computer's block after the
     updates due then) against the hand-written sampled loop's held commands at the
     log times (``_hand_loop``), 0.3 s: u, and on the carrier the rotor commands, the
-    give-way flag and the plant's input u_applied; x too. Measured max |du| 6.1e-13
-    (100 Hz), 4.6e-14 (250 Hz), |dx| 8.3e-13, 5.6e-14 (the scenario's RK5 at 1e-10
-    against DOP853 at 1e-12); carrier |du| 6.5e-10, |drotor_command| 6.9e-9,
-    |du_applied| 7.0e-10, |dx| 5.0e-9, the flag equal (measured with the earlier
-    robust controller; with the observer-based one 1.2e-11 at 100 Hz); tolerance
-    3e-11 (2e-8 carrier). The continuous law at the logged states (what the logs showed before)
-    is 0.082, 0.024 and 0.017 away (asserted above 1e-4)."""
+    give-way flag and the plant's input u_applied; x too. Measured max |du| 1.2e-11
+    (100 Hz), 2.0e-12 (250 Hz), |dx| 3.2e-12, 2.5e-13 (the scenario's RK5 at 1e-10
+    against DOP853 at 1e-12); carrier |du| 1.5e-9, |drotor_command| 7.9e-9,
+    |du_applied| 1.5e-9, |dx| 5.0e-9, the flag equal; tolerance 3e-11 (2e-8
+    carrier). The continuous law at the logged states (what the logs showed before)
+    is 0.014, 0.0042 and 0.0035 away (asserted above 1e-4)."""
     from rodlift_drake.simulation import simulate
 
     sc = _scenario(path, 0.3, control)
