@@ -3,7 +3,7 @@
 # disturbance observers on the position loop and the rod's angular velocity (integral
 # action that keeps the paper's poles), and the masses m, M estimated from the bodies'
 # own equations (filtered regressors), used by every block. The paper's controller
-# misses by 12.5 cm and 19.5 deg here (paper_manipulator.yaml); this one by 0.020 mm
+# misses by 12.5 cm and 19.5 deg here (paper_manipulator.yaml); this one by 0.011 mm
 # and 0.0028 deg (docs: theory/robust).
 name: paper_manipulator_robust
 problem: manipulator

@@ -1,10 +1,10 @@
 # Paper Sec. 7, Fig. 9 scenario (problem 2) with the figure's parameter mismatch
 # (the controller believes m_c = 0.9 m, j_c = 0.8 j) and both robust parts on: a
-# disturbance observer on the position loop (integral action that keeps the paper's
-# poles) and the online estimates used by every block: the masses m, M from the
+# disturbance observer on the position loop and one on the rod axis (integral action
+# that keeps the paper's poles) and the online estimates used by every block: the masses m, M from the
 # bodies' translational equations, and the tracked point's offset k = jxy/(l m) from
 # the rod's Euler equation. The paper's controller misses by 12.8 cm here
-# (paper_slung.yaml); this one by 6.1e-6 m at 30 s (docs: theory/robust).
+# (paper_slung.yaml); this one by 3.8e-6 m over the last 2 s of 30 s (docs: theory/robust).
 name: paper_slung_robust
 problem: slung
 engine: fused                     # the whole loop as one compiled function (same results as the Diagram)

@@ -348,7 +348,7 @@ def _controller_vehicle_outputs(lay: Layout, vehicle) -> None:
 ROBUST_CHECKS = {"sigma": "nonneg", "leak": "nonneg", "offset_sigma": "nonneg"}
 ROBUST_DESCRIPTIONS = {
     "integral.bandwidth": "bandwidth of the position loop's disturbance observer",
-    "integral.rod_bandwidth": "problem 1: bandwidth of the rod's angular-velocity observer",
+    "integral.rod_bandwidth": "bandwidth of the rod's angular-velocity observer",
     "estimation.filter": "bandwidth of the mass estimate's regressor filter",
     "estimation.gamma_total": "adaptation gain of the total mass m + M",
     "estimation.gamma_split": "adaptation gain of the rod mass m (the split)",

@@ -547,7 +547,8 @@ SCHEMA = Section(
                         "rod_bandwidth": Field(
                             "number",
                             4.0,
-                            "problem 1: bandwidth of the rod's angular-velocity observer",
+                            "bandwidth of the rod's angular-velocity observer (problem 1's "
+                            "joint-torque loop; problem 2's rod axis, the thrust direction)",
                             "1/s",
                             above=0.0,
                         ),

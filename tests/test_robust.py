@@ -47,8 +47,8 @@ def test_the_nominal_run_with_every_robust_part_is_the_paper_controllers(problem
     """From the paper's start at rest with the controller's constants right, the
     observers see no disturbance and the regressor identities hold with the priors:
     every robust state stays where it starts and the run is the paper controller's
-    (route: the same scenario without robust parts). Measured 3 s: 3.3e-12 (problem
-    1) and 2.3e-11 (problem 2) in x, the estimates at their priors to 1e-15."""
+    (route: the same scenario without robust parts). Measured 3 s: 2.6e-12 (problem
+    1) and 4.4e-11 (problem 2) in x, the estimates at their priors to 1e-15."""
     base = nominal(problem, duration=3.0)
     plain = simulate(base)
     both = simulate({**base, "robust": BOTH})

@@ -468,7 +468,7 @@ def _p1_robust(c: Check) -> None:
     rows = table(name)
     c.number("90", len(ok(rows)), "successes")
     c.number("90", len(rows), "cases")
-    c.number("0.051", max(1000 * r[POS] for r in rows), "largest position error, mm")
+    c.number("0.029", max(1000 * r[POS] for r in rows), "largest position error, mm")
     c.number("0.0075", max(r[ROD_ERR] for r in rows), "largest rod axis error, deg")
     c.number("0.10", max(_estimate_errors(name, "estimated_m", t.m)), "rod mass estimate, %")
     c.number("0.021", max(_estimate_errors(name, "estimated_M", t.M)), "UAV mass estimate, %")
@@ -483,7 +483,7 @@ def _p2_robust(c: Check) -> None:
     rows = table(name)
     c.number("90", len(ok(rows)), "successes")
     c.number("90", len(rows), "cases")
-    c.number("0.069", max(1000 * r[POS] for r in rows), "largest position error, mm")
+    c.number("0.056", max(1000 * r[POS] for r in rows), "largest position error, mm")
     c.number("0.062", max(_estimate_errors(name, "estimated_m", t.m)), "rod mass estimate, %")
     c.number("0.013", max(_estimate_errors(name, "estimated_M", t.M)), "UAV mass estimate, %")
     c.number("0.20", max(_estimate_errors(name, "estimated_k", k)), "offset estimate, %")
@@ -752,7 +752,7 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
         "p1-robust",
         "campaigns README",
         "Problem 1: all 90 of 90 succeed, whatever the UAV's believed mass: the position ends "
-        "within 0.051 mm, the rod axis within 0.0075 deg, and the estimates within 0.10 % (rod) "
+        "within 0.029 mm, the rod axis within 0.0075 deg, and the estimates within 0.10 % (rod) "
         "and 0.021 % (UAV) of the truth. The largest errors have the rod inertia 50 % off (the "
         "position's overestimated, the rod axis's underestimated)",
         _p1_robust,
@@ -760,7 +760,7 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
     (
         "p2-robust",
         "campaigns README",
-        "Problem 2: all 90 of 90 succeed: the position ends within 0.069 mm, the estimates "
+        "Problem 2: all 90 of 90 succeed: the position ends within 0.056 mm, the estimates "
         "within 0.062 % (rod), 0.013 % (UAV) and 0.20 % (offset) of the truth.",
         _p2_robust,
     ),
@@ -773,14 +773,14 @@ CLAIMS: list[tuple[str, str, str, Callable[[Check], None]]] = [
     (
         "p1-robust-theory",
         "robust theory",
-        "problem 1: all 90 cases succeed (the position within 0.051 mm, the rod axis within "
+        "problem 1: all 90 cases succeed (the position within 0.029 mm, the rod axis within "
         "0.0075 deg, the estimates within 0.10 % and 0.021 %)",
         _p1_robust,
     ),
     (
         "p2-robust-theory",
         "robust theory",
-        "problem 2: all 90 succeed (the position within 0.069 mm, the estimates within 0.062 %, "
+        "problem 2: all 90 succeed (the position within 0.056 mm, the estimates within 0.062 %, "
         "0.013 % and, for the offset, 0.20 %)",
         _p2_robust,
     ),

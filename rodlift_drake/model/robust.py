@@ -10,10 +10,14 @@ The controller gains a continuous state xi (``state_layout``):
   d_hat' = -L d_hat whatever the tracking error, so the loop keeps the paper's poles
   and gains -L: an integral appended to the paper's PD cannot (the sum of a cubic's
   roots is -kv, the paper's).
-- ``z_r`` (3, problem 1): the same on the rod's angular velocity w (modelled
-  w' = Pi(r) tau_m): the rod torque gains -Pi(r) d_w. It holds the joint
-  torque a wrong mass or inertia leaves uncancelled in (28b), which turns with the
-  bodies.
+- ``z_r`` (3): the same on the rod's angular velocity w, the rod torque gaining
+  -Pi(r) d_w. Problem 1: modelled w' = Pi(r) tau_m; it holds the joint torque a
+  wrong mass or inertia leaves uncancelled in (28b), which turns with the bodies.
+  Problem 2: modelled w' is the rod's row of (60) at the UAV's actual axis (zero
+  along the nominal loop, whatever the UAV's lag); it holds what no term of (60)
+  has, such as the drag torque on the rod.
+- The laws take the observers' estimates as held (``laws.thrust_propelled``): exact
+  under a steady disturbance (a steady wind), and the poles are unchanged.
 - ``mu`` (2), ``zeta_p``, ``zeta_P``, ``zeta_F`` (3 each) and in problem 1 ``zeta``,
   ``zeta_w``, ``zeta_tau`` (3 each): the masses m, M as ratios mu to the priors,
   estimated from the two bodies' equations through a first-order filter
