@@ -5,7 +5,7 @@
 # m, M and the offset k): the first version's position integral force reached the UAV
 # torque through four derivatives of problem 2's flatness chain, and in the start
 # transient asked for 3.2 N m, beyond what these rotors make (3.0 N m at hover; the
-# observer of the second round was not tried here);
+# current observers with the estimates hold here too, 3.9e-6 m, docs: guides/vehicle);
 # the estimates alone remove the mismatch's floor (docs: guides/vehicle).
 name: vehicle_slung_robust
 problem: slung
