@@ -9,7 +9,7 @@
 name: window
 problem: manipulator
 base: ../vehicle_manipulator_robust.yaml
-start: {p: [0.0, 0.0, 1.0], r: [0.0, 0.0, 1.0]}   # the centre of mass of rod and UAV, at rest
+start: {p: [0.0, 0.0, 1.0], r: [0.0, 0.0, 1.0]}   # the rod's centre of mass p* and axis r*, at rest
 goal:  {p: [4.0, 0.0, 1.0], r: [0.0, 0.0, 1.0]}
 via: []
 duration: free                          # the least time within the limits
