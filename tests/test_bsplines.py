@@ -60,6 +60,27 @@ def test_span_gives_drakes_clamped_uniform_knots_and_its_curve():
     assert worst < 1e-14
 
 
+def test_bspline_jets_are_derivatives_by_finite_differences():
+    """Independent route: central differences of each jet entry (h = 1e-4 s) against
+    the next entry, at times off the knots, orders 0 to 5; and a clamped curve starts
+    and ends at its end control points. Measured 6.9e-10 relative (the stencil's
+    O(h^2) error)."""
+    position = load_scenario(_bspline("slung")).reference.position
+    h, worst = 1e-4, 0.0
+    for t in np.linspace(0.5, 9.5, 19):
+        if min(abs(t - 10 / 3), abs(t - 20 / 3)) < 10 * h:
+            continue
+        below, above, jet = position.jet(t - h, 6), position.jet(t + h, 6), position.jet(t, 6)
+        for k in range(6):
+            central = (above[k] - below[k]) / (2 * h)
+            scale = max(1.0, np.abs(jet[k + 1]).max())
+            worst = max(worst, np.abs(central - jet[k + 1]).max() / scale)
+    print(f"\n[bspline] max rel |central difference - next jet| = {worst:.3g}")
+    assert worst < 3e-9
+    np.testing.assert_allclose(position.jet(0.0, 0)[0], SLUNG_POINTS[0], atol=1e-15)
+    np.testing.assert_allclose(position.jet(10.0, 0)[0], SLUNG_POINTS[-1], atol=1e-15)
+
+
 def test_explicit_knots_and_the_smoothness_the_problem_needs():
     """Independent route: C^(order-1-mu) at a knot of multiplicity mu, counted by
     hand: order 8 is C^6 (problem 2 needs C^6); order 7 is C^5, refused for problem 2
