@@ -345,7 +345,12 @@ def _controller_vehicle_outputs(lay: Layout, vehicle) -> None:
 
 
 #: Checks of the robust gains (``rodlift_drake.model.robust.ROBUST_FIELDS``).
-ROBUST_CHECKS = {"sigma": "nonneg", "leak": "nonneg", "offset_sigma": "nonneg"}
+ROBUST_CHECKS = {
+    "sigma": "nonneg",
+    "leak": "nonneg",
+    "offset_sigma": "nonneg",
+    "smoothing": "nonneg",
+}
 ROBUST_DESCRIPTIONS = {
     "integral.bandwidth": "bandwidth of the position loop's disturbance observer",
     "integral.rod_bandwidth": "bandwidth of the rod's angular-velocity observer",
@@ -364,6 +369,8 @@ ROBUST_DESCRIPTIONS = {
     "estimation.offset_filter": "problem 2: bandwidth of the offset's regressor filter",
     "estimation.offset_min": "problem 2: lower bound of the estimated offset",
     "estimation.offset_max": "problem 2: upper bound of the estimated offset",
+    "estimation.smoothing": "bandwidth of the regressors' second filter stage (the stage "
+    "exists only in an FMU exported with it above 0)",
 }
 
 

@@ -379,9 +379,11 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
         },
         "estimation.offset_min": k_min,
         "estimation.offset_max": k_max,
+        "estimation.smoothing": estimation["smoothing"],
     }
     gains = np.array([float(values[name]) for name in ROBUST_FIELDS])
-    return RobustSpec(integral["enabled"], estimation["enabled"]), gains
+    smoothing = estimation["enabled"] and estimation["smoothing"] > 0
+    return RobustSpec(integral["enabled"], estimation["enabled"], smoothing), gains
 
 
 def anchor_reference_file(data: dict[str, Any], folder: Path) -> None:

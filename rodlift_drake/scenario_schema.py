@@ -640,6 +640,15 @@ SCHEMA = Section(
                             "1/s",
                             above=0.0,
                         ),
+                        "smoothing": Field(
+                            "number",
+                            0.0,
+                            "bandwidth of a second filter stage on the estimates' "
+                            "regressors, against measurement noise (0: none, the "
+                            "first stage only)",
+                            "1/s",
+                            minimum=0.0,
+                        ),
                         "offset_bounds": Field(
                             "vector",
                             _offset_bounds,

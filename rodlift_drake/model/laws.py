@@ -86,6 +86,33 @@ class Observer:
 
 
 @dataclass(frozen=True)
+class Smoothing:
+    """A second first-order filter beta/(s + beta) on the estimators' regressors and
+    filtered inputs, the same on both sides of each identity (so m Y_p + M Y_P = F
+    still holds of the smoothed signals). The first stage, lambda (s/(s + lambda)),
+    passes white measurement noise at gain lambda: noise of the rod's angular velocity
+    enters both the split's regressor and its residual, and their correlated products
+    bias the gradient (errors in the variables); the second stage cuts that noise's
+    variance by about beta h / 2 for noise samples h apart. ``states`` maps each
+    signal's name to its block eta."""
+
+    states: dict
+    bandwidth: ca.SX
+
+    @property
+    def signals(self) -> dict:
+        return dict(self.states)
+
+    def rates(self, raw: dict) -> dict:
+        """eta' = beta (raw - eta), under the blocks' names ``eta_<signal>``."""
+        return {
+            f"eta_{name}": self.bandwidth * (raw[name] - eta)
+            for name, eta in self.states.items()
+            if name in raw
+        }
+
+
+@dataclass(frozen=True)
 class MassEstimator:
     """The masses (m, M) from the two bodies' equations through a first-order filter
     lambda/(s + lambda) (no accelerations measured).
@@ -119,22 +146,33 @@ class MassEstimator:
     low: ca.SX
     high: ca.SX
     rotation: ca.SX | None = None  # jxy_c, with a joint torque
+    smooth: Smoothing | None = None  # the second filter stage, keys Y_p, Y_P, F[, ...]
 
     def estimates(self) -> ca.SX:
         return self.prior * self.mu
 
-    def residuals(self, l: ca.SX) -> dict:  # noqa: E741
+    def regressors(self) -> dict:
+        """The first stage's regressors and filtered inputs (Y_p, Y_P, F and with the
+        rotation Y_S, Phi_w, tau)."""
         lam, f = self.lam, self.filters
-        m, M = self.prior[0] * self.mu[0], self.prior[1] * self.mu[1]
-        out = {
-            "Y_p": lam * (f["v"] - f["zeta_p"]),
-            "Y_P": lam * (f["V"] - f["zeta_P"]),
-        }
-        out["e_t"] = f["zeta_F"] - m * out["Y_p"] - M * out["Y_P"]
+        out = {"Y_p": lam * (f["v"] - f["zeta_p"]), "Y_P": lam * (f["V"] - f["zeta_P"])}
+        out["F"] = f["zeta_F"]
         if self.rotation is not None:
             out["Y_S"] = lam * (f["Srv"] - f["zeta"])
             out["Phi_w"] = lam * (f["w"] - f["zeta_w"])
-            out["e_r"] = f["zeta_tau"] - self.rotation * out["Phi_w"] + l * m * out["Y_S"]
+            out["tau"] = f["zeta_tau"]
+        return out
+
+    def residuals(self, l: ca.SX) -> dict:  # noqa: E741
+        """The regressors the gradients use (the smoothing stage's where it is on) and
+        the residuals e_t (and e_r)."""
+        m, M = self.prior[0] * self.mu[0], self.prior[1] * self.mu[1]
+        raw = self.regressors()
+        out = self.smooth.signals if self.smooth is not None else raw
+        out = {**out, "raw": raw}
+        out["e_t"] = out["F"] - m * out["Y_p"] - M * out["Y_P"]
+        if self.rotation is not None:
+            out["e_r"] = out["tau"] - self.rotation * out["Phi_w"] + l * m * out["Y_S"]
         return out
 
     def rates(self, l: ca.SX, force: ca.SX, g: ca.SX, drift=None, torque=None) -> dict:  # noqa: E741
@@ -142,25 +180,28 @@ class MassEstimator:
         rotation) the drift S(r') v - g S(r) e3 and the joint torque Pi(r) tau."""
         g_T, g_m, cap, sigma, leak = self.gains
         lam, f, res = self.lam, self.filters, self.residuals(l)
+        raw = res["raw"]
         D = res["Y_P"] - res["Y_p"]
         grad_m, norm_m = ca.dot(D, res["e_t"]), ca.sumsqr(D)
         rates = {
-            "zeta_p": res["Y_p"] - g * E3,
-            "zeta_P": res["Y_P"] - g * E3,
+            "zeta_p": raw["Y_p"] - g * E3,
+            "zeta_P": raw["Y_P"] - g * E3,
             "zeta_F": lam * (force - f["zeta_F"]),
         }
         T_rate = g_T * ca.dot(res["Y_P"], res["e_t"]) / (1 + g_T * ca.sumsqr(res["Y_P"]) / cap)
         if self.rotation is not None:
             grad_m += l * ca.dot(res["Y_S"], res["e_r"])
             norm_m += l**2 * ca.sumsqr(res["Y_S"])
-            rates["zeta"] = res["Y_S"] + drift
-            rates["zeta_w"] = res["Phi_w"]
+            rates["zeta"] = raw["Y_S"] + drift
+            rates["zeta_w"] = raw["Phi_w"]
             rates["zeta_tau"] = lam * (torque - f["zeta_tau"])
         # the pull acts on the split, not on the total
         m_hat = self.prior[0] * self.mu[0]
         m_rate = -g_m * grad_m / (1 + g_m * norm_m / cap) - sigma * (m_hat - self.prior[0])
         est = ca.vertcat(m_rate, T_rate - m_rate)
         mu_rate = est / self.prior - leak * dead_zone(self.mu, self.low, self.high)
+        if self.smooth is not None:
+            rates.update(self.smooth.rates(raw))
         return {"mu": mu_rate, **rates}
 
 
@@ -189,6 +230,7 @@ class OffsetEstimator:
     leak: ca.SX
     d_min: ca.SX
     d_max: ca.SX
+    smooth: Smoothing | None = None  # keys Y, Phi
 
     def estimate(self) -> ca.SX:
         return self.prior * self.kappa
@@ -196,13 +238,18 @@ class OffsetEstimator:
     def rates(self, Srv: ca.SX, drift: ca.SX, w: ca.SX) -> dict[str, ca.SX]:
         """kappa', zeta', zeta_w' from S(r) v, S(r') v - g S(r) e3 and w."""
         lam, d = self.filter, self.estimate()
-        Y, Phi = lam * (Srv - self.zeta), lam * (w - self.zeta_w)
+        raw = {"Y": lam * (Srv - self.zeta), "Phi": lam * (w - self.zeta_w)}
+        used = self.smooth.signals if self.smooth is not None else raw
+        Y, Phi = used["Y"], used["Phi"]
         kappa_rate = (
             self.gamma * ca.dot(Phi, Y - d * Phi) / self.prior
             - self.sigma * (self.kappa - 1)
             - self.leak * dead_zone(self.kappa, self.d_min / self.prior, self.d_max / self.prior)
         )
-        return {"kappa": kappa_rate, "zeta": Y + drift, "zeta_w": Phi}
+        out = {"kappa": kappa_rate, "zeta": raw["Y"] + drift, "zeta_w": raw["Phi"]}
+        if self.smooth is not None:
+            out.update(self.smooth.rates(raw))
+        return out
 
 
 @dataclass(frozen=True)

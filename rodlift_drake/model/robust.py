@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from rodlift_drake.model.laws import MassEstimator, Observer, OffsetEstimator
+from rodlift_drake.model.laws import MassEstimator, Observer, OffsetEstimator, Smoothing
 from rodlift_drake.model.plant import PhysicalConstants
 from rodlift_drake.model.problems import Problem, problem_of
 
@@ -70,6 +70,7 @@ ROBUST_FIELDS = (
     "estimation.offset_filter",
     "estimation.offset_min",
     "estimation.offset_max",
+    "estimation.smoothing",
 )
 ROBUST_SIZE = len(ROBUST_FIELDS)
 
@@ -80,6 +81,7 @@ class RobustSpec:
 
     integral: bool = False
     estimation: bool = False
+    smoothing: bool = False  # a second filter stage on the estimates' regressors
 
     @property
     def any(self) -> bool:
@@ -92,7 +94,21 @@ OFF = RobustSpec()
 def robust_tag(spec: RobustSpec) -> str:
     """A suffix for the names of generated functions: ``""``, ``_i``, ``_e``, ``_ie``."""
     tag = ("i" if spec.integral else "") + ("e" if spec.estimation else "")
+    tag += "s" if spec.estimation and spec.smoothing else ""
     return f"_{tag}" if tag else ""
+
+
+def smoothed_signals(problem: str | Problem) -> tuple[str, ...]:
+    """The regressors and measurements the smoothing stage filters (``laws``): the
+    translation's Y_p, Y_P and the filtered thrust F; problem 1's rotation Y_S, Phi_w
+    and the filtered torque tau; problem 2's offset Y and Phi."""
+    prob = problem_of(problem)
+    names = ("Y_p", "Y_P", "F")
+    if prob.has_joint_torque:
+        names += ("Y_S", "Phi_w", "tau")
+    if prob.offset_estimate:
+        names += ("Y", "Phi")
+    return names
 
 
 def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[int, int]]:
@@ -107,6 +123,8 @@ def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[in
             names += [("zeta", 3), ("zeta_w", 3), ("zeta_tau", 3)]
         if prob.offset_estimate:
             names += [("kappa", 1), ("zeta", 3), ("zeta_w", 3)]
+        if spec.smoothing:
+            names += [(f"eta_{name}", 3) for name in smoothed_signals(prob)]
     out, k = {}, 0
     for name, size in names:
         out[name] = (k, k + size)
@@ -163,7 +181,14 @@ def mass_estimator_of(
         low=low,
         high=high,
         rotation=PhysicalConstants.of(pc).jxy if rotation else None,
+        smooth=smoothing_of(blocks, k),
     )
+
+
+def smoothing_of(blocks: dict, k: RobustSymbols) -> Smoothing | None:
+    """The second filter stage over the blocks ``eta_<signal>``, None when off."""
+    states = {name[4:]: sym for name, sym in blocks.items() if name.startswith("eta_")}
+    return Smoothing(states, k.estimation_smoothing) if states else None
 
 
 def offset_estimator_of(blocks: dict, k: RobustSymbols, pc: ca.SX) -> OffsetEstimator:
@@ -178,6 +203,7 @@ def offset_estimator_of(blocks: dict, k: RobustSymbols, pc: ca.SX) -> OffsetEsti
         leak=k.estimation_leak,
         d_min=k.estimation_offset_min,
         d_max=k.estimation_offset_max,
+        smooth=smoothing_of(blocks, k),
     )
 
 
@@ -341,4 +367,8 @@ def hover_guess(
         m, M, g = float(pc[0]), float(pc[1]), float(pc[8])
         for name, value in (("zeta_p", -g / lam), ("zeta_P", -g / lam), ("zeta_F", (m + M) * g)):
             xi[layout[name][0] + 2] = value
+        # the smoothing stage holds the hover's regressors g e3 and thrust (m + M) g e3
+        for name, value in (("eta_Y_p", g), ("eta_Y_P", g), ("eta_F", (m + M) * g)):
+            if name in layout:
+                xi[layout[name][0] + 2] = value
     return xi
