@@ -35,6 +35,10 @@ from rodlift_drake.model.references import REFERENCE_SIZE, family_jet_function, 
 
 #: The largest grid ``check_reference`` evaluates (memory: ~100 numbers a sample).
 MAX_CHECK_SAMPLES = 10_000_000
+#: Where in a piece (fractions of its length) ``span_coefficients`` checks the
+#: piece's polynomial against the curve, and the relative gap it allows.
+CHECK_FRACTIONS = (0.05, 0.3, 0.7, 0.95)
+MAX_RECONSTRUCTION_ERROR = 1e-7
 #: The printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is this tilt from vertical.
 PAPER_TILT_DEG = math.degrees(math.acos(math.sqrt(3.0 / 7.0)))
 
@@ -292,6 +296,64 @@ class TrajectoryReference(Reference):
                 times.update(float(s) for s in traj.basis().knots())
         return sorted(s for s in times if self.start_time < s < self.end_time)
 
+    def polynomial_degree(self) -> int | None:
+        """The largest polynomial degree of the curves' pieces (``curve_degree``), or
+        None if a curve is not known to be piecewise polynomial."""
+        degrees = [curve_degree(c) for c in (self.position, self.axis) if c is not None]
+        return None if None in degrees else max(degrees)
+
+    def span_coefficients(
+        self, bounds: Sequence[float], degree: int, axis: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each piece [bounds[i], bounds[i+1]] (between two breaks, ``break_times``) as
+        one polynomial: (origins, coefficients), the origin the piece's middle and row i
+        the Taylor coefficients there, c_j = x^(j)(origin) / j! for j = 0..``degree``,
+        of p* per component, then (``axis``) of the axis curve d before normalisation:
+        the layout of ``rodlift_drake.model.references.polynomial_jet_function``.
+
+        The derivatives are the curves' own (Drake's ``EvalDerivative`` for a Drake
+        trajectory, ``MakeDerivative`` curves for a B-spline, the spline's table for a
+        waypoint curve); about the middle, no point of the piece is farther than half
+        its length from the origin. Each piece's polynomial is checked against the
+        curves at ``CHECK_FRACTIONS`` of the piece (values and derivatives to the
+        degree, relative ``MAX_RECONSTRUCTION_ERROR``): a curve that is not one
+        polynomial of at most that degree there is refused, naming the piece."""
+        bounds = np.asarray(bounds, dtype=float).reshape(-1)
+        curves = [self.position] + ([self.axis] if axis else [])
+        if axis and self.axis is None:
+            raise TrajectoryError("this problem needs an axis reference r*(t); this one has none")
+        factorials = np.array([math.factorial(j) for j in range(degree + 1)], dtype=float)
+        powers = np.arange(degree + 1)
+        origins = 0.5 * (bounds[:-1] + bounds[1:])
+        rows = []
+        for a, b, origin in zip(bounds[:-1], bounds[1:], origins, strict=True):
+            row = []
+            for curve in curves:
+                c = self._jet_of(curve, float(origin), degree) / factorials[:, None]
+                for frac in CHECK_FRACTIONS:
+                    t = a + frac * (b - a)
+                    want = self._jet_of(curve, float(t), degree)
+                    tau = t - origin
+                    # derivative k of sum_j c_j tau^j: sum_j c_j j!/(j-k)! tau^(j-k)
+                    got = np.array(
+                        [
+                            (c[k:] * (factorials[k:] / factorials[: degree + 1 - k])[:, None]
+                             * (tau ** powers[: degree + 1 - k])[:, None]).sum(axis=0)
+                            for k in range(degree + 1)
+                        ]
+                    )  # fmt: skip
+                    gap = np.abs(got - want).max(axis=1) / np.maximum(1.0, np.abs(want).max(axis=1))
+                    if not gap.max() <= MAX_RECONSTRUCTION_ERROR:
+                        raise TrajectoryError(
+                            f"the reference's {type(curve).__name__} is not one polynomial of "
+                            f"degree {degree} on [{a:.6g}, {b:.6g}] s: at t = {t:.6g} s its "
+                            f"derivative {int(np.argmax(gap))} differs by {gap.max():.3g} "
+                            "(relative) from the piece's Taylor polynomial"
+                        )
+                row.append(c.T.reshape(-1))  # per component: c_0 .. c_degree
+            rows.append(np.concatenate(row))
+        return origins, np.array(rows)
+
     def time_scale(self) -> float:
         knots = [self.start_time, *self.break_times(), self.end_time]
         gaps = [b - a for a, b in zip(knots, knots[1:], strict=False) if math.isfinite(b - a)]
@@ -303,6 +365,27 @@ class TrajectoryReference(Reference):
             "position": type(self.position).__name__,
             "axis": None if self.axis is None else type(self.axis).__name__,
         }
+
+
+def curve_degree(curve: Any) -> int | None:
+    """The polynomial degree of a piecewise polynomial curve: a waypoint curve's
+    ``degree``, a B-spline's order - 1 (``BsplineCurve`` or Drake's
+    ``BsplineTrajectory``), a Drake ``PiecewisePolynomial``'s largest segment degree;
+    None for any other curve."""
+    degree = getattr(curve, "degree", None)
+    if isinstance(degree, int):
+        return degree
+    traj = getattr(curve, "trajectory", curve)
+    if hasattr(traj, "basis"):
+        return int(traj.basis().order()) - 1
+    if hasattr(traj, "getSegmentPolynomialDegree"):
+        return max(
+            int(traj.getSegmentPolynomialDegree(i, r, c))
+            for i in range(traj.get_number_of_segments())
+            for r in range(traj.rows())
+            for c in range(traj.cols())
+        )
+    return None
 
 
 def _one_sided_jets(

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -39,17 +40,20 @@ import numpy as np
 from rodlift_drake.engines.base import Progress, RawRun
 from rodlift_drake.engines.grid import log_times as _log_times
 from rodlift_drake.engines.grid import loop_parameters
+from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
 from rodlift_drake.model.functions import (
     check_laws,
     closed_loop_function,
+    jet_rate_split,
     mapped_numeric,
     plant_functions,
 )
 from rodlift_drake.model.gains import GAIN_SIZE
 from rodlift_drake.model.native import compiled
-from rodlift_drake.model.references import REFERENCE_SIZE
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.model.references import REFERENCE_SIZE, polynomial_jet_function
 from rodlift_drake.model.robust import OFF, ROBUST_SIZE, RobustSpec, robust_tag
 from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.model.vehicle import (
@@ -59,6 +63,7 @@ from rodlift_drake.model.vehicle import (
     vehicle_kind,
 )
 from rodlift_drake.params import PARAM_SIZE
+from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import Scenario
 
 #: Simulated time per CVODES call; the guards check its samples after it. A call
@@ -149,6 +154,10 @@ FAST_MODE_RATE = 100.0
 #: Problem 2's loops (34,767 instructions without the lead, 100,210 with it) stay at
 #: the model's choice, -O0.
 VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS = 30_000
+#: A curve's break this close to a log time (a fraction of the log period) is taken
+#: as that log time: a waypoint's time given to the millisecond, say, and the log
+#: grid's k * period, one rounding apart, need no step of 1e-16 s between them.
+BREAK_SNAP = 1e-9
 
 Laws = tuple[tuple[str, str], ...]
 
@@ -166,12 +175,22 @@ class FusedLoop:
         cascade: bool,
         robust: RobustSpec = OFF,
         vehicle: str = "ideal",
+        degree: int | None = None,
     ):
         self.problem = problem
         self.controller_states = robust_state_size(problem, robust)
         self.size = INTERNAL_SIZE + self.controller_states + motor_state_size(vehicle)
-        loop = closed_loop_function(problem, laws, cascade, robust=robust, vehicle=vehicle)
-        sizes = [1, REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
+        prob = problem_of(problem)
+        curve = degree is not None
+        loop = closed_loop_function(
+            problem, laws, cascade, jet_input=curve, robust=robust, vehicle=vehicle
+        )
+        #: a curve's piece: its Taylor coefficients (``polynomial_jet_function``)
+        self.coefficient_size = (
+            3 * (degree + 1) * (2 if prob.has_axis_reference else 1) if curve else 0
+        )
+        reference_size = self.coefficient_size if curve else REFERENCE_SIZE
+        sizes = [1, reference_size, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
         sizes += [ROBUST_SIZE] if robust.any else []
         sizes += [VEHICLE_SIZE] if vehicle != "ideal" else []
         self.parameter_size = int(sum(sizes))
@@ -180,9 +199,21 @@ class FusedLoop:
         _, *rest = (p[a:b] for a, b in zip(cuts[:-1], cuts[1:], strict=True))
         tag = "_".join(law for _, law in laws) + ("_cascade" if cascade else "")
         tag += "" if vehicle == "ideal" else f"_{vehicle}"
-        rhs = ca.Function(
-            f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
-        )
+        if curve:
+            # p[0] = the call's start minus the piece's origin: tau = t + p[0]
+            rate_too = vehicle == "compensated"  # the lead takes the jet's rate
+            order = prob.jet_order + (1 if rate_too else 0)
+            jet = polynomial_jet_function(order, degree, prob.has_axis_reference)(t + p[0], rest[0])
+            jets = list(jet_rate_split(problem, jet)) if rate_too else [jet]
+            rhs = ca.Function(
+                f"fused_{problem}_{tag}{robust_tag(robust)}_curve{degree}",
+                [t, z, p],
+                [loop(z, *jets, *rest[1:])],
+            )
+        else:
+            rhs = ca.Function(
+                f"fused_{problem}_{tag}{robust_tag(robust)}", [t, z, p], [loop(t + p[0], z, *rest)]
+            )
         # without its derivative: see NO_DERIVATIVE
         limit = None if vehicle == "ideal" else VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS
         native = compiled(rhs, force=True, optimize_max_instructions=limit)
@@ -242,14 +273,72 @@ def stable_step(scenario: Scenario) -> float | None:
 
 @functools.cache
 def fused_loop(
-    problem: str, laws: Laws, cascade: bool, robust: RobustSpec = OFF, vehicle: str = "ideal"
+    problem: str,
+    laws: Laws,
+    cascade: bool,
+    robust: RobustSpec = OFF,
+    vehicle: str = "ideal",
+    degree: int | None = None,
 ) -> FusedLoop:
-    """The process's ``FusedLoop`` of a kind (built and compiled once)."""
-    return FusedLoop(problem, laws, cascade, robust, vehicle)
+    """The process's ``FusedLoop`` of a kind (built and compiled once); ``degree``: the
+    loop of a curve reference's polynomial pieces of that degree (None: the paper's
+    family)."""
+    return FusedLoop(problem, laws, cascade, robust, vehicle, degree)
 
 
 def _parameters(sc: Scenario) -> np.ndarray:
     return np.concatenate([[0.0], *loop_parameters(sc)])
+
+
+@dataclass(frozen=True)
+class Pieces:
+    """A curve reference cut at its breaks: the grid the run steps along (the log
+    times and the breaks inside the run), which of its times are log times, the grid
+    index where each piece ends, and each piece's origin and Taylor coefficients."""
+
+    grid: np.ndarray
+    logged: np.ndarray
+    ends: np.ndarray
+    origins: np.ndarray
+    coefficients: np.ndarray
+
+
+def curve_pieces(sc: Scenario, times: np.ndarray) -> tuple[int, Pieces]:
+    """(degree, ``Pieces``) of ``sc``'s curve reference over the log ``times``: its
+    breaks inside the run (a break within ``BREAK_SNAP`` of a log period of a log
+    time is that log time) and each piece's polynomial from the curves themselves
+    (``TrajectoryReference.span_coefficients``). A reference that is not piecewise
+    polynomial is refused."""
+    ref = sc.reference
+    degree = ref.polynomial_degree() if isinstance(ref, TrajectoryReference) else None
+    if degree is None:
+        raise ScenarioError(
+            "engine fused: the reference must be the paper's family (reference.type paper or "
+            "hover) or piecewise polynomial curves (waypoints, bspline, samples, a Drake "
+            f"PiecewisePolynomial or BsplineTrajectory), not a {type(ref).__name__} of "
+            f"{', '.join(type(c).__name__ for c in (ref.position, ref.axis) if c is not None)}"
+            if isinstance(ref, TrajectoryReference)
+            else f"engine fused: the reference must be the paper's family or piecewise "
+            f"polynomial curves, not a {type(ref).__name__}; use engine: diagram for it"
+        )
+    snap = BREAK_SNAP * sc.log_period
+    breaks: set[float] = set()
+    for tb in ref.break_times():
+        if not 0.0 < tb < times[-1]:
+            continue
+        j = int(np.argmin(np.abs(times - tb)))
+        if abs(times[j] - tb) > snap:
+            breaks.add(float(tb))
+        elif 0 < j < len(times) - 1:  # on a log time: its piece ends there
+            breaks.add(float(times[j]))
+    cuts = sorted(breaks)
+    grid = np.union1d(times, cuts)
+    logged = np.isin(grid, times)
+    ends = np.searchsorted(grid, [*cuts, grid[-1]])
+    bounds = grid[np.r_[0, ends]]
+    prob = problem_of(sc.problem)
+    origins, coefficients = ref.span_coefficients(bounds, degree, prob.has_axis_reference)
+    return degree, Pieces(grid, logged, ends, origins, coefficients)
 
 
 def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
@@ -261,13 +350,22 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
         from rodlift_drake.engines.fused_conditions import run_conditioned
 
         return run_conditioned(sc, progress)
-    p = _parameters(sc)
     kind = vehicle_kind(sc.vehicle)
-    loop = fused_loop(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade, sc.robust, kind)
+    times = _log_times(sc.duration, sc.log_period)
+    pieces, degree = None, None
+    if sc.reference.family_vector() is None:  # a curve: piece by piece
+        degree, pieces = curve_pieces(sc, times)
+        times = pieces.grid
+        p = np.concatenate([[0.0], pieces.coefficients[0], *loop_parameters(sc, reference=False)])
+    else:
+        p = _parameters(sc)
+    laws = check_laws(sc.problem, sc.laws)
+    loop = fused_loop(sc.problem, laws, sc.cascade, sc.robust, kind, degree)
     tol = max((sc.integrator["accuracy"] or DEFAULT_ACCURACY) * TOLERANCE_RATIO, 1e-15)
     settings = (tol, sc.guards["min_step_s"])
     max_step = stable_step(sc)
-    times = _log_times(sc.duration, sc.log_period)
+    # the grid index where the run's piece ends (the family: one piece)
+    piece_ends = [len(times) - 1] if pieces is None else pieces.ends
     # (samples per CVODES call, steps per sample): a chunk, a retry piece, one sample
     period = sc.log_period
     levels = (
@@ -294,7 +392,12 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     def advance(t0: float, z0: np.ndarray, steps: np.ndarray, max_steps: int) -> np.ndarray:
         """States at t0 + steps (equal steps) from z0 at t0."""
         integ = loop.integrator(len(steps), float(steps[0]), *settings, max_steps, max_step)
-        p[0] = t0
+        if pieces is None:
+            p[0] = t0
+        else:  # the piece's local time and polynomial
+            piece = int(np.searchsorted(piece_ends, done))
+            p[0] = t0 - pieces.origins[piece]
+            p[1 : 1 + loop.coefficient_size] = pieces.coefficients[piece]
         try:
             out = np.asarray(integ(x0=z0, p=p)["xf"]).reshape(loop.size, -1)
         finally:
@@ -308,9 +411,11 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
     while reason is None and done < len(times):
         samples, max_steps = levels[len(redo)]
         end = min(done + samples, redo[-1] if redo else len(times))
+        end = min(end, piece_ends[int(np.searchsorted(piece_ends, done))] + 1)
         steps = np.diff(times[done - 1 : end])
-        if not np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
-            steps = steps[:-1]  # the short last step to the duration goes alone
+        same = np.isclose(steps, steps[0], rtol=1e-9, atol=0.0)
+        if not same.all():  # a short step (to the duration, a break) goes alone
+            steps = steps[: max(1, int(np.argmin(same)))]
         try:
             zs = advance(times[done - 1], z, steps, max_steps)
         except RuntimeError:
@@ -346,10 +451,15 @@ def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:
         **stats,
     }
     rest = np.hstack(xis)  # the controller's states, then a lagged vehicle's thrusts
+    states = np.hstack(xs)
+    if pieces is not None:  # the log times only, not the breaks between them
+        logged = pieces.logged[:done]
+        times, states, rest = times[:done][logged], states[:, logged], rest[:, logged]
+        done = len(times)
     xi, motors = rest[: loop.controller_states], rest[loop.controller_states :]
     return RawRun(
         times[:done].copy(),
-        np.hstack(xs),
+        states,
         wall,
         stats,
         reason,

@@ -19,17 +19,22 @@ def log_times(duration: float, period: float) -> np.ndarray:
     return times if duration - times[-1] <= 1e-9 * duration else np.append(times, duration)
 
 
-def loop_parameters(sc: Scenario) -> list[np.ndarray]:
+def loop_parameters(sc: Scenario, reference: bool = True) -> list[np.ndarray]:
     """The reference family, gains, believed and true constants, and the robust gains
     and vehicle where the scenario has them, in the fused loops' order; a reference
-    outside the paper's family is refused (the loops compile the family's jet)."""
-    reference = sc.reference.family_vector()
-    if reference is None:
+    outside the paper's family is refused (the loops compile the family's jet).
+    Without ``reference``: the same after the reference (a curve's loop takes its
+    pieces' polynomials instead, ``rodlift_drake.engines.fused.curve_pieces``)."""
+    family = sc.reference.family_vector()
+    if reference and family is None:
         raise ScenarioError(
-            "engine fused: the reference must be the paper's family (reference.type paper or "
-            f"hover), not a {type(sc.reference).__name__}; use engine: diagram for it"
+            "engine fused: under flight conditions (control, sensors, wind) the reference "
+            "must be the paper's family (reference.type paper or hover), not a "
+            f"{type(sc.reference).__name__}; use engine: diagram for it, or fly the curve "
+            "on engine fused without control, sensors and wind"
         )
-    parts = [reference, sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
+    parts = [family] if reference else []
+    parts += [sc.gains, sc.controller_params.vector(), sc.plant_params.vector()]
     parts += [sc.robust_gains] if sc.robust.any else []
     parts += [sc.vehicle.vector()] if sc.vehicle is not None else []
     return [np.asarray(v, dtype=float).ravel() for v in parts]

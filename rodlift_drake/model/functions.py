@@ -616,8 +616,9 @@ def closed_loop_function(
 
     Inputs: (t, z or s, reference, gains, controller_params, plant_params[,
     robust_gains][, vehicle]) with the paper's reference family; or, with
-    ``jet_input``, (z or s, jet, gains, ...) for any reference. Output: ``zdot``
-    (or ``sdot``)."""
+    ``jet_input``, (z or s, jet, gains, ...) for any reference, and with the lag
+    compensation (z or s, jet, jet_rate, gains, ...), ``jet_rate`` the jet's time
+    derivative (``jet_rate_split``). Output: ``zdot`` (or ``sdot``)."""
     prob = problem_of(problem)
     nxi = robust_state_size(problem, robust)
     nm = motor_state_size(vehicle)
@@ -634,6 +635,9 @@ def closed_loop_function(
     if jet_input:
         jet = ca.SX.sym("jet", prob.jet_size)
         head, names = [s, jet], [state_name, "jet"]
+        if vehicle == "compensated":  # the lead takes the reference's rate too
+            jet_rate = ca.SX.sym("jet_rate", prob.jet_size)
+            head, names = [*head, jet_rate], [*names, "jet_rate"]
     else:
         t = ca.SX.sym("t")
         rp = ca.SX.sym("reference", references.REFERENCE_SIZE)
@@ -651,13 +655,9 @@ def closed_loop_function(
         vp = ca.SX.sym("vehicle", VEHICLE_SIZE)
         allocated = None
         if vehicle == "compensated":  # the lead needs the reference's rate: from t
-            if jet_input:
-                raise InvalidInput(
-                    "closed_loop_function: the lag compensation needs the reference as a "
-                    "function of time (jet_input=False)"
-                )
-            jet_next = reference_jet_function(problem, prob.jet_order + 1)(t, rp)
-            jet_rate = jet_rate_split(problem, jet_next)[1]
+            if not jet_input:
+                jet_next = reference_jet_function(problem, prob.jet_order + 1)(t, rp)
+                jet_rate = jet_rate_split(problem, jet_next)[1]
             comp = compensation_function(problem, laws, cascade, robust)
             robust_args = [xi, rv] if robust.any else []
             allocated = comp(x, jet, jet_rate, gv, pc, *robust_args, motors, vp)

@@ -75,3 +75,43 @@ def unit_jet(d_jet: ca.SX, order: int) -> ca.SX:
     )
     jet = time_jet(poly / ca.norm_2(poly), s, order)
     return ca.substitute(jet, s, ca.SX(0))
+
+
+def polynomial_curve(tau: ca.SX, coefficients: ca.SX, degree: int) -> ca.SX:
+    """The 3-vector sum_m c_m tau^m of ``coefficients`` laid out per component
+    (c_0 .. c_degree of x, then of y, then of z), by Horner's scheme."""
+    n = degree + 1
+    rows = []
+    for i in range(3):
+        value = coefficients[i * n + degree]
+        for m in range(degree - 1, -1, -1):
+            value = value * tau + coefficients[i * n + m]
+        rows.append(value)
+    return ca.vertcat(*rows)
+
+
+@functools.cache
+def polynomial_jet_function(order: int, degree: int, axis: bool) -> ca.Function:
+    """(tau, coefficients) -> the jet of one polynomial piece of a curve reference at
+    the local time tau, in the layout of ``reference_jet_function`` (p*, p*', ...,
+    p*^(order), then, with ``axis``, the same of r*).
+
+    ``coefficients`` holds the monomial (Taylor) coefficients of the piece about its
+    origin (tau = 0): 3 (degree + 1) of p*(t) per component, then, with ``axis``, 3
+    (degree + 1) of the axis curve d(t) before normalisation. The jets are exact: the
+    polynomial's derivatives in tau, and r* = d/|d| through ``unit_jet`` (as
+    ``rodlift_drake.reference.TrajectoryReference`` normalises d)."""
+    n = 3 * (degree + 1)
+    tau = ca.SX.sym("tau")
+    c = ca.SX.sym("coefficients", n * (2 if axis else 1))
+    parts = [time_jet(polynomial_curve(tau, c[:n], degree), tau, order)]
+    if axis:
+        d_jet = time_jet(polynomial_curve(tau, c[n:], degree), tau, order)
+        parts.append(unit_jet(d_jet, order))
+    return ca.Function(
+        f"polynomial_jet_{order}_{degree}{'_axis' if axis else ''}",
+        [tau, c],
+        [ca.vertcat(*parts)],
+        ["tau", "coefficients"],
+        ["jet"],
+    )
