@@ -3,8 +3,8 @@
 # C^4, every derivative up to 4 zero at the first and last point: the reference holds
 # still before and after them). The rod tilts 30 deg towards +x on the way out and
 # comes back upright; at t = 6 s only the position is given. See the guide
-# docs/guides/trajectories.md. The fused engine takes the paper's family only: run
-# this one on the diagram engine.
+# docs/guides/trajectories.md. Both engines run it (--engine fused: piece by piece
+# between the points' times).
 name: waypoints_manipulator
 problem: manipulator
 engine: diagram

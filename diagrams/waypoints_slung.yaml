@@ -2,8 +2,8 @@
 # passes through the points at their times, on minimum-snap curves (degree 13 per
 # interval, C^6, every derivative up to 6 zero at the first and last point: the
 # reference holds still before and after them). The rod's swing is not given: it
-# follows from p* by flatness. See the guide docs/guides/trajectories.md. The fused
-# engine takes the paper's family only: run this one on the diagram engine.
+# follows from p* by flatness. See the guide docs/guides/trajectories.md. Both
+# engines run it (--engine fused: piece by piece between the points' times).
 name: waypoints_slung
 problem: slung
 engine: diagram

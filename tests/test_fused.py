@@ -31,8 +31,7 @@ from rodlift_drake.verify.sampling import constrained_state
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 #: paper_slung_robust's Diagram takes a minute; test_robust compares its engines on
 #: problem 1 and test_robust.test_slung_robust_engines on a short problem-2 run.
-#: waypoints_*: the fused engine takes the paper's family only (test_waypoints checks
-#: its refusal).
+#: waypoints_*: compared with the Diagram in test_fused_curves.
 SHIPPED = sorted(
     p.stem
     for p in DIAGRAMS.glob("*.yaml")

@@ -303,13 +303,6 @@ def test_simulate_tracks_the_curve_as_the_same_drake_trajectory(problem):
     assert err < 1.5e-9  # measured 4.2e-10 (manipulator), 3.0e-10 (slung): accuracy 1e-10
 
 
-def test_the_fused_engine_refuses_a_waypoint_reference():
-    """Independent route: the fused engine's own message (it takes the paper's family)."""
-    sc = _scenario("manipulator", MANIPULATOR_POINTS, duration=1.0, engine="fused")
-    with pytest.raises(ScenarioError, match=r"engine fused: the reference must be the paper's"):
-        simulate(sc)
-
-
 def test_the_feasibility_checks_run_on_waypoint_curves():
     """Independent route: hand-made curves on either side of the conditions. A 1 m drop
     in 0.9 s between rests is the degree-9 rest-to-rest profile, whose acceleration

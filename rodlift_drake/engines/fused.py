@@ -22,10 +22,22 @@ whose error mode is fast (T / (1 + K) under 1 / ``FAST_MODE_RATE``) CVODES's ste
 are capped at ``STABLE_STEP_FRACTION`` of it, where the Adams formulas stay stable. Runs without a
 vehicle take the code path they always took, to the bit.
 
-Only the paper's reference family (``reference.type`` paper or hover) is fused;
-other references run on the ``diagram`` engine. A scenario with flight conditions
-(``control``, ``sensors``, ``wind``) runs the loop of
-``rodlift_drake.engines.fused_conditions`` instead (RK4 between the event times).
+The reference: the paper's family (``reference.type`` paper or hover, (62)-(64) and
+Sec. 7) enters as its parameter vector, its jets differentiated in the compiled
+code. A curve reference (waypoints, bspline, samples: piecewise polynomials in t,
+``rodlift_drake.reference.TrajectoryReference``) is cut at its breaks
+(``curve_pieces``): the run's grid is the log times and the breaks between them,
+and each CVODES call stays within one piece, on which every curve is one
+polynomial; its Taylor coefficients about the piece's middle, c_j = x^(j) / j! from
+the curves' own derivatives, and the call's start relative to that middle are
+parameters of a loop compiled once per problem, laws, robust parts, vehicle kind
+and polynomial degree (``rodlift_drake.model.references.polynomial_jet_function``:
+the exact jets, the axis r* = d/|d| through ``unit_jet``; with the lag compensation
+one order more for the jet's rate). So no step crosses a break, where the curve is
+only C^K (32a), (62a) and the jet's next derivative jumps. Only the log times are
+logged. A scenario with flight conditions (``control``, ``sensors``, ``wind``) runs
+the loop of ``rodlift_drake.engines.fused_conditions`` instead (RK4 between the
+event times), which takes the paper's family only.
 """
 
 from __future__ import annotations

@@ -8,6 +8,11 @@ printed r* = (2/sqrt 7)(-sin, cos, cos(pi/6)) is a = arccos(sqrt(3/7)) =
 49.1066 deg (docs: theory/deviations, dev-tilt). A hover reference is the same
 family with R = A = w = 0.
 Jets (p*, p*', ..., p*^(K)) come from exact symbolic differentiation in t.
+
+Curve references (waypoints, B-splines: piecewise polynomials in t, smooth to the
+order (32a), (62a) ask) are, on one piece between breaks, one polynomial each:
+``polynomial_jet_function`` gives the jet from the piece's Taylor coefficients at a
+local time, the axis normalised by ``unit_jet`` (the fused engine's curve loop).
 """
 
 from __future__ import annotations
