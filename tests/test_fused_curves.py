@@ -91,8 +91,8 @@ def test_piece_jets_are_drakes_derivatives(case, tolerance):
     ``BsplineTrajectory``; the waypoint curves as Drake's ``PiecewisePolynomial``) at
     200 random times of the run (within the curves' times), against the jet of the
     piece's Taylor polynomial (``polynomial_jet_function``, fed the position's and the
-    axis curve's coefficients in turn), up to the problem's order K and one more (the lag compensation's rate).
-    The normalised axis r* = d/|d| is then compared with the Diagram's jet
+    axis curve's coefficients in turn), up to the problem's order K and one more (the
+    lag compensation's rate). The normalised axis r* = d/|d| is then compared with the Diagram's jet
     (``Reference.jet_vector``, the same ``unit_jet`` on Drake's derivatives)."""
     if case.startswith("waypoints"):
         sc = load_scenario(DIAGRAMS / f"{case}.yaml")
