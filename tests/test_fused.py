@@ -19,7 +19,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import Linearize
 
 from helpers import worst_of
-from rodlift_drake.errors import ScenarioError, SimulationAborted
+from rodlift_drake.errors import SimulationAborted
 from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import load_scenario
@@ -193,7 +193,8 @@ def test_the_fused_block_simulates_in_drake_like_the_engine():
 
 def test_fused_guards_and_failures():
     """A diverging loop stops on its guard; CVODES refused steps stops with the
-    collapsing-step reason; a user trajectory is refused with a clear message."""
+    collapsing-step reason; a user's Drake trajectory runs (independent route: the
+    Diagram engine)."""
     diverging = {
         "problem": "manipulator",
         "duration": 10.0,
@@ -214,8 +215,13 @@ def test_fused_guards_and_failures():
     sc = sc.replace(
         reference=TrajectoryReference(line, PiecewisePolynomial(np.array([[0.0], [0], [1]])))
     )
-    with pytest.raises(ScenarioError, match=r"engine fused: the reference must be the paper"):
-        simulate(sc)
+    # a user's Drake PiecewisePolynomial (degree 8 and 0) runs piece by piece, as the
+    # Diagram runs it (test_fused_curves has the refusal of a curve that is not one)
+    fused = simulate(sc)
+    diagram = simulate(sc.replace(engine="diagram"))
+    gap = np.abs(fused.logs["x"] - diagram.logs["x"]).max()
+    print(f"\n[user PiecewisePolynomial] |x_fused - x_diagram| = {gap:.3g}")
+    assert gap < 3e-12  # measured 7.7e-13
 
 
 @pytest.mark.slow  # 7 s

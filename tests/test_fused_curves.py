@@ -24,7 +24,7 @@ from rodlift_drake import engines
 from rodlift_drake.campaign import Execution, sweep
 from rodlift_drake.engines.fused import curve_pieces
 from rodlift_drake.engines.grid import log_times
-from rodlift_drake.errors import ScenarioError
+from rodlift_drake.errors import ScenarioError, TrajectoryError
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.references import polynomial_jet_function
 from rodlift_drake.scenario import load_scenario
@@ -250,3 +250,34 @@ def test_a_campaign_on_waypoints_with_the_fused_engine(tmp_path):
             worst = max(worst, abs(row[key] - alone[key]))
     print(f"\n[campaign] worst |row - diagram| {worst:.3g} m")
     assert worst < 1e-8  # measured 2.6e-9 m (the Diagram's error, as above)
+
+
+class _Circle:
+    """A curve given by its jet only (not a polynomial): p = (cos t, sin t, 1)."""
+
+    def jet(self, t: float, order: int) -> np.ndarray:
+        c, s = np.cos(t), np.sin(t)
+        cycle = [(c, s), (-s, c), (-c, -s), (s, -c)]
+        return np.array([[*cycle[k % 4], 1.0 if k == 0 else 0.0] for k in range(order + 1)])
+
+
+def test_a_curve_that_is_not_piecewise_polynomial_is_refused():
+    """Independent route: the message itself, naming the curve's type."""
+    from rodlift_drake.reference import TrajectoryReference
+
+    data = {"problem": "slung", "duration": 1.0, "initial_state": {"type": "equilibrium"}}
+    sc = load_scenario({**data, "reference": TrajectoryReference(_Circle())}).replace(
+        engine="fused"
+    )
+    with pytest.raises(ScenarioError, match=r"piecewise polynomial curves .* not a .* of _Circle"):
+        engines.run(sc, False)
+
+
+def test_a_piece_that_is_not_its_polynomial_is_refused():
+    """Independent route: the waypoint curve's true degree, 13; told 12, the Taylor
+    polynomial misses its last term, and the check against the curve says where."""
+    sc = load_scenario(DIAGRAMS / "waypoints_slung.yaml")
+    with pytest.raises(TrajectoryError, match=r"is not one polynomial of degree 12 on \[1, 4\] s"):
+        sc.reference.span_coefficients([1.0, 4.0], 12, False)
+    _, c = sc.reference.span_coefficients([1.0, 4.0], 13, False)  # the true degree passes
+    assert c.shape == (1, 3 * 14)
