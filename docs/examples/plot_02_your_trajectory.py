@@ -114,9 +114,10 @@ plt.show()
 #   any object with ``jet(t, order)``) is given from Python, as the ``reference`` of a
 #   scenario mapping, as above.
 # - **Engines**: the ``diagram`` engine (the default) takes every reference. The
-#   ``fused`` engine takes only the family (``paper``, ``hover``): it compiles the
-#   reference's jet into the closed loop, and refuses any other reference with a
-#   message that names ``engine: diagram``.
+#   ``fused`` engine takes the family (``paper``, ``hover``), whose jet it compiles
+#   into the closed loop, and piecewise polynomial curves (waypoints, B-splines, a
+#   Drake ``PiecewisePolynomial`` or ``BsplineTrajectory``), run piece by piece; it
+#   refuses any other reference with a message that names ``engine: diagram``.
 # - **Campaigns** (``rodlift sweep``): the base is a scenario file or a mapping of
 #   YAML data, so ``paper`` and ``hover`` only; every case is stored under a digest
 #   of its YAML data, which a Python object has not.
