@@ -1,6 +1,6 @@
 """The fused engine on curve references (waypoints, bspline, samples): piece by piece,
 each piece's Taylor polynomial a parameter of the compiled loop
-(``rodlift_drake.engines.fused.curve_pieces``, ``model.references.polynomial_jet_function``).
+(``rodlift_drake.engines.grid.curve_pieces``, ``model.references.polynomial_jet_function``).
 
 Independent routes: the pieces' jets against Drake's own derivatives of the same
 curves (``EvalDerivative`` of the ``BsplineTrajectory``, and of the waypoint curves
@@ -22,8 +22,7 @@ import yaml
 
 from rodlift_drake import engines
 from rodlift_drake.campaign import Execution, sweep
-from rodlift_drake.engines.fused import curve_pieces
-from rodlift_drake.engines.grid import log_times
+from rodlift_drake.engines.grid import curve_pieces, log_times
 from rodlift_drake.errors import ScenarioError, TrajectoryError
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.references import polynomial_jet_function
@@ -214,14 +213,64 @@ def test_the_lag_compensating_vehicle_on_waypoints_against_the_diagram():
     assert gap < 1e-7  # measured 2.6e-8
 
 
-def test_flight_conditions_with_a_curve_are_refused_naming_the_way_out():
-    """Independent route: the message itself (the conditioned loop compiles the
-    paper's family's jet)."""
+SENSORS = {
+    "seed": 7,
+    "position_m": 0.001,
+    "velocity_m_s": 0.01,
+    "attitude_rad": 0.002,
+    "body_rate_rad_s": 0.01,
+}
+WIND = {
+    "mean_m_s": [3.0, 0.0, 0.0],
+    "turbulence": "light",
+    "seed": 3,
+    "drag": {"uav_m2": 0.04, "rod_m2": 0.01},
+}
+
+
+def _conditioned(duration: float, **keys):
     data = yaml.safe_load((DIAGRAMS / "waypoints_manipulator.yaml").read_text())
-    data.update(duration=1.0, engine="fused", control={"rate_hz": 100.0})
-    sc = load_scenario(data)
-    with pytest.raises(ScenarioError, match=r"under flight conditions .* without control"):
-        engines.run(sc, False)
+    data.update(duration=duration, **keys)
+    fused, diagram = _engines(load_scenario(data))
+    gaps = {"x": float(np.abs(fused.x - diagram.x).max())}
+    for key in fused.held or {}:
+        gaps[key] = float(np.abs(fused.held[key] - diagram.held[key]).max())
+    if fused.motors is not None:
+        gaps["motors"] = float(np.abs(fused.motors - diagram.motors).max())
+    print(f"\n[conditions {sorted(keys)}] {gaps}, {fused.stats['segments']} segments")
+    return gaps
+
+
+def test_sampled_control_noise_and_wind_on_waypoints_against_the_diagram():
+    """Independent route: the Diagram engine with its ``SampledController``,
+    ``Sensors`` and wind blocks, evaluating the curves itself at each sample; 250 Hz
+    with 2 ms of delay, noise and light turbulence, 2 s across the break at 1 s
+    (``rodlift_drake.engines.fused_conditions``: segments end at the breaks, each
+    chunk of segments within one piece)."""
+    control = {"rate_hz": 250, "delay_s": 0.002}
+    gaps = _conditioned(2.0, control=control, sensors=SENSORS, wind=WIND)
+    assert gaps["x"] < 3e-11  # measured 6.1e-12
+    assert gaps["u"] < 3e-11  # measured 6.4e-12
+
+
+def test_continuous_control_on_noise_and_wind_on_waypoints_against_the_diagram():
+    """Independent route: the Diagram engine (as above), the continuous controller on
+    held noise in light turbulence, 1.2 s across the break at 1 s (the controller
+    reads the curve along every segment)."""
+    gaps = _conditioned(1.2, sensors=SENSORS, wind=WIND)
+    assert gaps["x"] < 5e-15  # measured 1.0e-15
+
+
+@pytest.mark.slow
+def test_sampled_control_with_the_vehicle_on_waypoints_against_the_diagram():
+    """Independent route: the Diagram engine (as above) with the lag-compensating
+    vehicle (the samples read the jet's rate too), 2 s."""
+    control = {"rate_hz": 250, "delay_s": 0.002}
+    vehicle = {"preset": "carrier_1_7kg", "thrust_feedback": 5.0}
+    gaps = _conditioned(2.0, control=control, vehicle=vehicle)
+    assert gaps["x"] < 5e-11  # measured 1.1e-11
+    assert gaps["rotor_command"] < 2e-9  # measured 5.6e-10 N
+    assert gaps["motors"] < 4e-10  # measured 8.9e-11 N
 
 
 def test_a_campaign_on_waypoints_with_the_fused_engine(tmp_path):

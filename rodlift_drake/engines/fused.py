@@ -26,10 +26,11 @@ The reference: the paper's family (``reference.type`` paper or hover, (62)-(64) 
 Sec. 7) enters as its parameter vector, its jets differentiated in the compiled
 code. A curve reference (waypoints, bspline, samples: piecewise polynomials in t,
 ``rodlift_drake.reference.TrajectoryReference``) is cut at its breaks
-(``curve_pieces``): the run's grid is the log times and the breaks between them,
-and each CVODES call stays within one piece, on which every curve is one
-polynomial; its Taylor coefficients about the piece's middle, c_j = x^(j) / j! from
-the curves' own derivatives, and the call's start relative to that middle are
+(``rodlift_drake.engines.grid.curve_pieces``): the run's grid is the log times and
+the breaks between them, and each CVODES call stays within one piece, on which every
+curve is one polynomial; its Taylor coefficients about the piece's middle, c_j =
+x^(j) / j! from the curves' own derivatives, and the call's start relative to that
+middle are
 parameters of a loop compiled once per problem, laws, robust parts, vehicle kind
 and polynomial degree (``rodlift_drake.model.references.polynomial_jet_function``:
 the exact jets, the axis r* = d/|d| through ``unit_jet``; with the lag compensation
@@ -37,22 +38,20 @@ one order more for the jet's rate). So no step crosses a break, where the curve 
 only C^K (32a), (62a) and the jet's next derivative jumps. Only the log times are
 logged. A scenario with flight conditions (``control``, ``sensors``, ``wind``) runs
 the loop of ``rodlift_drake.engines.fused_conditions`` instead (RK4 between the
-event times), which takes the paper's family only.
+event times; a curve's breaks are among them).
 """
 
 from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
+from rodlift_drake.engines.grid import curve_pieces, loop_parameters
 from rodlift_drake.engines.grid import log_times as _log_times
-from rodlift_drake.engines.grid import loop_parameters
-from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
 from rodlift_drake.model.functions import (
@@ -75,7 +74,6 @@ from rodlift_drake.model.vehicle import (
     vehicle_kind,
 )
 from rodlift_drake.params import PARAM_SIZE
-from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import Scenario
 
 #: Simulated time per CVODES call; the guards check its samples after it. A call
@@ -166,10 +164,6 @@ FAST_MODE_RATE = 100.0
 #: Problem 2's loops (34,767 instructions without the lead, 100,210 with it) stay at
 #: the model's choice, -O0.
 VEHICLE_OPTIMIZE_MAX_INSTRUCTIONS = 30_000
-#: A curve's break this close to a log time (a fraction of the log period) is taken
-#: as that log time: a waypoint's time given to the millisecond, say, and the log
-#: grid's k * period, one rounding apart, need no step of 1e-16 s between them.
-BREAK_SNAP = 1e-9
 
 Laws = tuple[tuple[str, str], ...]
 
@@ -300,57 +294,6 @@ def fused_loop(
 
 def _parameters(sc: Scenario) -> np.ndarray:
     return np.concatenate([[0.0], *loop_parameters(sc)])
-
-
-@dataclass(frozen=True)
-class Pieces:
-    """A curve reference cut at its breaks: the grid the run steps along (the log
-    times and the breaks inside the run), which of its times are log times, the grid
-    index where each piece ends, and each piece's origin and Taylor coefficients."""
-
-    grid: np.ndarray
-    logged: np.ndarray
-    ends: np.ndarray
-    origins: np.ndarray
-    coefficients: np.ndarray
-
-
-def curve_pieces(sc: Scenario, times: np.ndarray) -> tuple[int, Pieces]:
-    """(degree, ``Pieces``) of ``sc``'s curve reference over the log ``times``: its
-    breaks inside the run (a break within ``BREAK_SNAP`` of a log period of a log
-    time is that log time) and each piece's polynomial from the curves themselves
-    (``TrajectoryReference.span_coefficients``). A reference that is not piecewise
-    polynomial is refused."""
-    ref = sc.reference
-    degree = ref.polynomial_degree() if isinstance(ref, TrajectoryReference) else None
-    if degree is None:
-        raise ScenarioError(
-            "engine fused: the reference must be the paper's family (reference.type paper or "
-            "hover) or piecewise polynomial curves (waypoints, bspline, samples, a Drake "
-            f"PiecewisePolynomial or BsplineTrajectory), not a {type(ref).__name__} of "
-            f"{', '.join(type(c).__name__ for c in (ref.position, ref.axis) if c is not None)}"
-            if isinstance(ref, TrajectoryReference)
-            else f"engine fused: the reference must be the paper's family or piecewise "
-            f"polynomial curves, not a {type(ref).__name__}; use engine: diagram for it"
-        )
-    snap = BREAK_SNAP * sc.log_period
-    breaks: set[float] = set()
-    for tb in ref.break_times():
-        if not 0.0 < tb < times[-1]:
-            continue
-        j = int(np.argmin(np.abs(times - tb)))
-        if abs(times[j] - tb) > snap:
-            breaks.add(float(tb))
-        elif 0 < j < len(times) - 1:  # on a log time: its piece ends there
-            breaks.add(float(times[j]))
-    cuts = sorted(breaks)
-    grid = np.union1d(times, cuts)
-    logged = np.isin(grid, times)
-    ends = np.searchsorted(grid, [*cuts, grid[-1]])
-    bounds = grid[np.r_[0, ends]]
-    prob = problem_of(sc.problem)
-    origins, coefficients = ref.span_coefficients(bounds, degree, prob.has_axis_reference)
-    return degree, Pieces(grid, logged, ends, origins, coefficients)
 
 
 def run_fused(scenario: Scenario, progress: bool = False) -> RawRun:

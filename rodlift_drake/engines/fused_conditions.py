@@ -36,6 +36,15 @@ native function and run with no Python call per step:
 - **Without ``control``**: the continuous controller on the held noisy measurement
   (and the wind's drag), the same right-hand side as the Diagram's blocks.
 
+- **A curve reference** (waypoints, bspline, samples): its breaks
+  (``rodlift_drake.engines.grid.curve_pieces``) end segments too, and a compiled
+  call runs the segments of one piece, whose polynomial (origin and Taylor
+  coefficients) is the first part of its parameters
+  (``model.references.polynomial_jet_function``). A segment's piece is the one its
+  interior lies in; with a sampled controller, which reads the reference only at
+  the segment's end, the one its end lies in (a sample at a break takes the piece
+  after it, as the curves evaluate there).
+
 The plant is (9b)-(11) with the external forces of ``model.forced``; the controller
 (20), (37), (66). The segments go through one compiled ``mapaccum`` of
 ``CHUNK_SEGMENTS`` segments per call (a non-finite state stops the calls); the guards
@@ -55,7 +64,7 @@ import casadi as ca
 import numpy as np
 
 from rodlift_drake.engines.base import Progress, RawRun
-from rodlift_drake.engines.grid import log_times, loop_parameters
+from rodlift_drake.engines.grid import curve_pieces, log_times, loop_parameters
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
@@ -74,7 +83,7 @@ from rodlift_drake.model.functions import (
 from rodlift_drake.model.gains import GAIN_SIZE
 from rodlift_drake.model.native import NumericFunction, compiled
 from rodlift_drake.model.problems import problem_of
-from rodlift_drake.model.references import REFERENCE_SIZE
+from rodlift_drake.model.references import REFERENCE_SIZE, polynomial_jet_function
 from rodlift_drake.model.robust import ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import state_size as robust_state_size
 from rodlift_drake.model.sampling import xi_update_function
@@ -175,6 +184,8 @@ class Kind:
     hold: str | None
     euler_xi: bool
     substeps: int
+    # a curve reference: its pieces' polynomial degree (None: the paper's family)
+    degree: int | None = None
 
 
 def substep_length(sc: Scenario) -> float:
@@ -189,7 +200,7 @@ def substep_length(sc: Scenario) -> float:
     return step
 
 
-def _kind(sc: Scenario, segment: float) -> Kind:
+def _kind(sc: Scenario, segment: float, degree: int | None = None) -> Kind:
     ctl = sc.control
     substep = substep_length(sc)
     n, r = ctl.split_delay() if ctl is not None else (None, None)
@@ -208,6 +219,7 @@ def _kind(sc: Scenario, segment: float) -> Kind:
         None if ctl is None else ctl.hold,
         bool(ctl is not None and ctl.euler_xi),
         min(unrolled, max(1, int(math.ceil(segment / substep - 1e-9)))),
+        degree,
     )
 
 
@@ -224,7 +236,11 @@ class ConditionedLoop:
         self.joint = prob.has_joint_torque
         has_vehicle = k.vehicle != "ideal"
         self.nc = self.nu + (ROTORS + (3 if self.joint else 0) + 1 if has_vehicle else 0)
-        sizes = [REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
+        # a curve's piece: its origin and Taylor coefficients (``polynomial_jet_function``)
+        self.piece_size = 0
+        if k.degree is not None:
+            self.piece_size = 1 + 3 * (k.degree + 1) * (2 if prob.has_axis_reference else 1)
+        sizes = [self.piece_size or REFERENCE_SIZE, GAIN_SIZE, PARAM_SIZE, PARAM_SIZE]
         sizes += [ROBUST_SIZE] if k.robust.any else []
         sizes += [VEHICLE_SIZE] if has_vehicle else []
         sizes += [3] if k.windy else []  # rho, C_d A of the UAV and the rod
@@ -269,12 +285,28 @@ class ConditionedLoop:
         cuts = self._cuts
         return {n: p[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
 
+    def _jet(self, t, q, order: int | None = None):
+        """The reference's jet at t (to the problem's order, or ``order``): the
+        family's of its parameters, or a curve piece's polynomial at t - its origin."""
+        k = self.kind
+        if k.degree is None:  # (the calls as they always were: the same code)
+            if order is None:
+                return reference_jet_function(k.problem)(t, q["reference"])
+            return reference_jet_function(k.problem, order)(t, q["reference"])
+        piece = q["reference"]
+        fn = polynomial_jet_function(
+            self.prob.jet_order if order is None else order,
+            k.degree,
+            self.prob.has_axis_reference,
+        )
+        return fn(t - piece[0], piece[1:])
+
     def _law(self, x_meas, t, xi, motors, q, rate_too: bool):
         """The controller at (x_meas, t, xi) with the rotors' thrusts ``motors``:
         (the command (nc: u[, rotor_command, tau_m, saturated]), xi's rate or None,
         xi_dot of the continuous law or None)."""
         k = self.kind
-        jet = reference_jet_function(k.problem)(t, q["reference"])
+        jet = self._jet(t, q)
         robust = [xi, q["robust_gains"]] if k.robust.any else []
         fb = feedback_function(k.problem, k.laws, k.cascade, True, k.robust)
         out = fb(x_meas, jet, q["gains"], q["controller_params"], *robust)
@@ -289,7 +321,7 @@ class ConditionedLoop:
         allocated = None
         if k.vehicle == "compensated":
             order = self.prob.jet_order + 1
-            jet_next = reference_jet_function(k.problem, order)(t, q["reference"])
+            jet_next = self._jet(t, q, order)
             jet_rate = jet_rate_split(k.problem, jet_next)[1]
             comp = compensation_function(k.problem, k.laws, k.cascade, k.robust)
             allocated = comp(
@@ -510,8 +542,11 @@ def check_supported(sc: Scenario) -> None:
             )
 
 
-def _parameters(sc: Scenario) -> np.ndarray:
-    parts = loop_parameters(sc)
+def _parameters(sc: Scenario, piece_size: int = 0) -> np.ndarray:
+    """The loop's parameters; with a curve (``piece_size``) its piece's place first,
+    filled per chunk (``run_conditioned``)."""
+    parts = [np.zeros(piece_size)] if piece_size else []
+    parts += loop_parameters(sc, reference=not piece_size)
     if sc.wind is not None:
         w = sc.wind
         parts += [np.array([w.air_density, w.drag_uav_m2, w.drag_rod_m2])]
@@ -531,8 +566,9 @@ class Schedule:
     noise0: np.ndarray  # (36,): the noise at t = 0
 
 
-def schedule(sc: Scenario, log_times: np.ndarray) -> Schedule:
-    """The breakpoints of ``sc`` up to its duration (module doc). Event times within
+def schedule(sc: Scenario, log_times: np.ndarray, breaks: np.ndarray | None = None) -> Schedule:
+    """The breakpoints of ``sc`` up to its duration (module doc), and a curve
+    reference's ``breaks`` (no event: a segment ends there). Event times within
     ``SAME_TIME`` of each other are one breakpoint, at the latest of them (a log
     time is then recorded after a switch that follows it by a rounding, as in the
     Diagram); the noise a sample reads is decided by the sample's own time."""
@@ -558,6 +594,8 @@ def schedule(sc: Scenario, log_times: np.ndarray) -> Schedule:
         else:
             add(sample_times, SAMPLE)
             add(drake_periodic_times(h, r, T), SWITCH)
+    if breaks is not None and len(breaks):
+        add(np.asarray(breaks, dtype=float), 0)
     noise_updates = wind_updates = np.empty(0)
     if noise is not None:
         period = 1.0 / noise.rate_hz
@@ -628,14 +666,37 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     """Integrate ``sc`` under its conditions with the fused engine (module doc)."""
     check_supported(sc)
     times = log_times(sc.duration, sc.log_period)
-    plan = schedule(sc, times)
+    degree = pieces = None
+    if sc.reference.family_vector() is None:  # a curve: segments end at its breaks
+        degree, pieces = curve_pieces(sc, times)
+        bounds = pieces.grid[np.r_[0, pieces.ends]]
+        plan = schedule(sc, times, bounds[1:-1])
+    else:
+        plan = schedule(sc, times)
     starts = np.concatenate([[0.0], plan.ends[:-1]])
     longest = float(np.max(plan.ends - starts))
-    kind = _kind(sc, longest)
+    kind = _kind(sc, longest, degree)
     plan = subdivide(plan, kind.substeps * substep_length(sc))
     starts = np.concatenate([[0.0], plan.ends[:-1]])
-    p = _parameters(sc)
     loop = conditioned_loop(kind)
+    p = _parameters(sc, loop.piece_size)
+    piece_of = piece_end = None
+    if pieces is not None:
+        # a segment's piece: where its interior lies (the continuous controller reads
+        # the reference along the segment); with a sampled controller, which reads it
+        # only at the segment's end, where its end lies (a sample at a break takes the
+        # piece after it, as the curves evaluate there)
+        at = 0.5 * (starts + plan.ends) if not loop.sampled else plan.ends
+        side = "left" if not loop.sampled else "right"
+        piece_of = np.clip(np.searchsorted(bounds, at, side) - 1, 0, len(pieces.origins) - 1)
+        # the first segment of the next piece, for each segment
+        piece_end = np.searchsorted(piece_of, piece_of, side="right")
+
+        def set_piece(i: int) -> None:
+            p[0] = pieces.origins[i]
+            p[1 : loop.piece_size] = pieces.coefficients[i]
+
+        set_piece(0)
     pp = sc.plant_params.vector()
     z0 = state_to_internal(sc.x0, sc.plant_params.l)
     xi0 = sc.xi0()
@@ -670,7 +731,11 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     start = time.perf_counter()
     done = 0
     while reason is None and done < N:
-        block = segments[:, done : done + CHUNK_SEGMENTS]
+        stop = done + CHUNK_SEGMENTS
+        if piece_of is not None:  # one piece per call: its polynomial in p
+            stop = min(stop, int(piece_end[done]))
+            set_piece(int(piece_of[done]))
+        block = segments[:, done:stop]
         width = block.shape[1]
         if width < CHUNK_SEGMENTS:  # padding: empty segments at the end time, no events
             pad = np.zeros((block.shape[0], CHUNK_SEGMENTS - width))
