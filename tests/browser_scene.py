@@ -55,11 +55,31 @@ SCENE_PROBE = """() => {
       }
     }
   });
+  // the corners of each obstacle's box (its meshes' bounding boxes in the world)
+  const obstacles = [];
+  const group = drake.getObjectByName('obstacles');
+  if (group) group.children.forEach(o => {
+    const corners = [];
+    o.traverse(k => {
+      if (k.type === 'Mesh') {
+        k.geometry.computeBoundingBox();
+        k.updateMatrixWorld(true);
+        const b = k.geometry.boundingBox;
+        for (const x of [b.min.x, b.max.x]) for (const y of [b.min.y, b.max.y])
+          for (const z of [b.min.z, b.max.z]) {
+            const v = viewer.camera.position.clone();
+            v.set(x, y, z).applyMatrix4(k.matrixWorld);
+            corners.push(v.project(viewer.camera).toArray());
+          }
+      }
+    });
+    obstacles.push(corners);
+  });
   const uav = drake.getObjectByName('uav');
   const world = uav.getWorldPosition(viewer.camera.position.clone()).toArray();
   return {names, duration: a.duration, time: a.time, playing: a.playing,
           slider: a.time_scrubber ? [a.time_scrubber.__min, a.time_scrubber.__max] : null,
-          uav_ndc: ndc(uav), uav_world: world, path_ndc: path,
+          uav_ndc: ndc(uav), uav_world: world, path_ndc: path, obstacles_ndc: obstacles,
           canvas: [viewer.renderer.domElement.width, viewer.renderer.domElement.height]};
 }"""
 

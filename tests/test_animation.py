@@ -27,9 +27,10 @@ def test_the_run_s_animation_in_a_browser(tmp_path):
     spread, measured std 0.135 of 1); the scene holds the rod, the UAV with its rotors
     and clearance sphere, the obstacle, the path and the reference; the animation clip
     lasts the run (to one frame) and plays in real time (simulated over wall-clock
-    time, measured 0.99 to 1.00); Meshcat's time slider spans the clip; at t = 0 the UAV and
-    every vertex of the path are inside the camera's view, and the UAV is where the
-    log puts it (its world position read from three.js, to 1e-6 m)."""
+    time, measured 0.99 to 1.00); Meshcat's time slider spans the clip; at t = 0 the
+    UAV, every vertex of the path and every corner of the obstacle are inside the
+    camera's view, and the UAV is where the log puts it (its world position read from
+    three.js, to 1e-6 m)."""
     res = simulate(RUN, out_dir=tmp_path / "run")
     html = tmp_path / "run" / "animation.html"
     assert "animation.html" in res.files
@@ -46,6 +47,9 @@ def test_the_run_s_animation_in_a_browser(tmp_path):
     assert in_view(scene["uav_ndc"])
     assert len(scene["path_ndc"]) == len(res.times)
     assert all(in_view(v) for v in scene["path_ndc"])
+    # the obstacle's box whole: its eight corners in view
+    assert len(scene["obstacles_ndc"]) == 1 and len(scene["obstacles_ndc"][0]) == 8
+    assert all(in_view(c) for c in scene["obstacles_ndc"][0])
     # three.js is y-up: the Drake world (z-up) is rotated into it by Meshcat's root
     x0 = res.logs["x"][12:15, 0]
     assert np.allclose(scene["uav_world"], [x0[0], x0[2], -x0[1]], atol=1e-6)

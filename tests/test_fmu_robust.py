@@ -240,7 +240,7 @@ def test_directional_derivatives_in_the_controller_state():
 def test_closed_loop_jacobian_matches_the_augmented_stability_analysis():
     """At the (+,+) hover equilibrium of the robust loop under mismatch (z and xi from
     ``rodlift stability``), the Jacobian the importer builds from the two FMUs has the
-    spectrum of the Drake Diagram's reduced linearization (measured 1.0e-8, the
+    spectrum of the Drake Diagram's reduced linearization (measured 1.2e-7, the
     defective filter poles), the equilibrium residual vanishes and the verdict is
     stable."""
     data = scenario("hover_manipulator", robust={"integral": True, "estimation": True})
@@ -254,9 +254,10 @@ def test_closed_loop_jacobian_matches_the_augmented_stability_analysis():
     assert lin.A.shape == (n, n) and lin.jacobian.equilibrium_residual < 1e-12
     # two Jacobians equal to ~8 eps |J|: the filters' many-fold pole -lambda is
     # defective (Jordan chains through the estimate), and its eigenvalues move by about
-    # the square root of that (measured 1.0e-8; the other poles as before, 1e-13); the
+    # the square root of that (measured 1.2e-7 with the laws taking the observers'
+    # estimates as held, 1.0e-8 before; the other poles as before, 1e-13); the
     # invariance ~1e2 eps of |A| = 2e-14
-    assert diff < 1e-7 and lin.spectrum.invariance_error < 2e-14 and lin.stable
+    assert diff < 4e-7 and lin.spectrum.invariance_error < 2e-14 and lin.stable
 
 
 def test_fmu_state_round_trip_carries_the_controller_state():

@@ -277,10 +277,16 @@ def test_the_window_task_planned_and_flown(tmp_path):
     assert min(c["rod"].min(), c["uav"].min()) > 0.0  # measured 0.0567 m
     run = json.loads((flown / "summary.json").read_text())
     assert run["min_clearance_m"] == pytest.approx(min(c["rod"].min(), c["uav"].min()), abs=1e-6)
-    from browser_scene import open_scene
+    from browser_scene import in_view, open_scene
 
     scene = open_scene(out / "animation.html", tmp_path / "plan.png")
     assert scene["errors"] == [] and scene["names"]["obstacles"] == ["0", "1", "2", "3"]
+    # the camera frames the path and the obstacles' parts near it: the three boxes
+    # around the opening whole, the 2.6 m side wall in part (measured 8, 8, 8 and 4 of
+    # 8 corners in view), the path whole
+    in_sight = [sum(in_view(c) for c in box) for box in scene["obstacles_ndc"]]
+    assert min(in_sight) >= 1 and sorted(in_sight)[1:] == [8, 8, 8]
+    assert all(in_view(v) for v in scene["path_ndc"])
     assert abs(scene["duration"] - summary["duration_s"]) < 2.0 / 30
     rotors = np.stack([log[f"rotor_thrust_{i}"] for i in range(1, 5)])
     vehicle = load_scenario(BASE).vehicle

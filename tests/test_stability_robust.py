@@ -84,7 +84,8 @@ def test_augmented_equilibria_under_mismatch(problem, robust):
     spec = RobustSpec(robust.get("integral", False), robust.get("estimation", False))
     n_xi = state_size(problem, spec)
     joint = problem == "manipulator"
-    assert n_xi == (6 if joint else 3) * spec.integral + (20 if joint else 18) * spec.estimation
+    # z_p and z_r (both problems), the estimates and their filters
+    assert n_xi == 6 * spec.integral + (20 if joint else 18) * spec.estimation
     assert summary["reduction"]["quotient_dimension"] == 14 + n_xi
     assert summary["paper_claim"]["hover_confirmed"]
     axis = hover_scenario(problem, None)["reference"].get("axis", [0.0, 0.0, 1.0])
