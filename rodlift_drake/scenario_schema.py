@@ -547,7 +547,8 @@ SCHEMA = Section(
                         "rod_bandwidth": Field(
                             "number",
                             4.0,
-                            "problem 1: bandwidth of the rod's angular-velocity observer",
+                            "bandwidth of the rod's angular-velocity observer (problem 1's "
+                            "joint-torque loop; problem 2's rod axis, the thrust direction)",
                             "1/s",
                             above=0.0,
                         ),
@@ -638,6 +639,15 @@ SCHEMA = Section(
                             "estimate the accelerations",
                             "1/s",
                             above=0.0,
+                        ),
+                        "smoothing": Field(
+                            "number",
+                            0.0,
+                            "bandwidth of a second filter stage on the estimates' "
+                            "regressors, against measurement noise (0: none, the "
+                            "first stage only)",
+                            "1/s",
+                            minimum=0.0,
                         ),
                         "offset_bounds": Field(
                             "vector",
