@@ -354,6 +354,8 @@ ROBUST_CHECKS = {
 ROBUST_DESCRIPTIONS = {
     "integral.bandwidth": "bandwidth of the position loop's disturbance observer",
     "integral.rod_bandwidth": "bandwidth of the rod's angular-velocity observer",
+    "integral.held_bandwidth": "bandwidth of the filter through which the laws hold the "
+    "position observer's estimate (the filter exists only in an FMU exported with it above 0)",
     "estimation.filter": "bandwidth of the mass estimate's regressor filter",
     "estimation.gamma_total": "adaptation gain of the total mass m + M",
     "estimation.gamma_split": "adaptation gain of the rod mass m (the split)",

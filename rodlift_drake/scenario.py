@@ -383,7 +383,8 @@ def _robust(data: dict[str, Any], controller: Params) -> tuple[RobustSpec, np.nd
     }
     gains = np.array([float(values[name]) for name in ROBUST_FIELDS])
     smoothing = estimation["enabled"] and estimation["smoothing"] > 0
-    return RobustSpec(integral["enabled"], estimation["enabled"], smoothing), gains
+    held = integral["enabled"] and integral["held_bandwidth"] > 0
+    return RobustSpec(integral["enabled"], estimation["enabled"], smoothing, held), gains
 
 
 def anchor_reference_file(data: dict[str, Any], folder: Path) -> None:

@@ -552,9 +552,18 @@ SCHEMA = Section(
                             "1/s",
                             above=0.0,
                         ),
+                        "held_bandwidth": Field(
+                            "number",
+                            0.0,
+                            "the laws take the position observer's estimate as a held "
+                            "disturbance through a filter of this bandwidth (0: at once); "
+                            "a sampled controller with the delay predictor needs it",
+                            "1/s",
+                            minimum=0.0,
+                        ),
                     },  # fmt: skip
                     "integral action as disturbance observers on the position loop and "
-                    "(problem 1) the rod axis",
+                    "the rod axis",
                 ),
                 "estimation": Switch(
                     {

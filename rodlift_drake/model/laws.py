@@ -66,9 +66,16 @@ class Observer:
     chi: ca.SX
     signal: ca.SX
     bandwidth: ca.SX
+    held: tuple | None = None  # (z_h, L_h): the held part the laws use (``held_rate``)
 
     def estimate(self) -> ca.SX:
         return self.bandwidth * (self.signal - self.chi)
+
+    def held_rate(self) -> ca.SX:
+        """z_h' = L_h (d_hat - z_h): the slow part of the estimate, which the laws take
+        as the held disturbance (``thrust_propelled``)."""
+        z_h, rate = self.held
+        return rate * (self.estimate() - z_h)
 
     def force(self) -> ca.SX:
         return -self.estimate()
@@ -444,7 +451,16 @@ def thrust_propelled(
         # off by -d_hat: under a steady disturbance both feed a rate into n_d that
         # n cannot follow, and the attitude rests away from n_d (docs: theory/robust).
         own[observer.name] = observer.rate(known[names[1]])
-        known = {**known, names[1]: own[observer.name]}
+        if observer.held is None:
+            held = observer.estimate()
+        else:
+            # Held through a filter: the laws' v' carries z_h, the slow part of d_hat,
+            # and chi' its true rate, so that along them d_hat' = L (z_h - d_hat): a
+            # steady disturbance is held exactly, one that comes and goes with the
+            # samples (the hold's, the delay's) is read as decaying.
+            held = observer.held[0]
+            own["z_h"] = observer.held_rate()
+        known = {**known, names[1]: known[names[1]] + held}
     flow = flow.with_rates(**own, **known)
     modelled = None
     if axis_observer is not None:
@@ -458,8 +474,11 @@ def thrust_propelled(
         # its estimate in v', the paper's cascade form), moved to the model's flow
         # (v' without d_hat) by the rate the laws' v' adds, plus the observer's own.
         W = att.W + W_di if cascade else None
-        if W is not None and observer is not None:
-            W = W + ca.jtimes(V_di + att.V, v, observer.force()) + observer.model_power()
+        if W is not None and observer is not None and observer.held is None:
+            W = W + ca.jtimes(V_di + att.V, v, -held) + observer.model_power()
+        elif W is not None and observer is not None:  # V_DI sees -d_hat, the laws z_h
+            W = W + ca.jtimes(att.V, v, -held) + dV_dve.T @ observer.force()
+            W = W + observer.model_power()
     elif law == "pd":
         att = sphere_pd(flow, n, w, u, attitude, axis_observer, modelled)
         W = None

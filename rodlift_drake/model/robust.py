@@ -55,6 +55,7 @@ from rodlift_drake.model.problems import Problem, problem_of
 ROBUST_FIELDS = (
     "integral.bandwidth",
     "integral.rod_bandwidth",
+    "integral.held_bandwidth",
     "estimation.filter",
     "estimation.gamma_total",
     "estimation.gamma_split",
@@ -82,6 +83,7 @@ class RobustSpec:
     integral: bool = False
     estimation: bool = False
     smoothing: bool = False  # a second filter stage on the estimates' regressors
+    held: bool = False  # the laws hold the position observer's estimate through a filter
 
     @property
     def any(self) -> bool:
@@ -95,6 +97,7 @@ def robust_tag(spec: RobustSpec) -> str:
     """A suffix for the names of generated functions: ``""``, ``_i``, ``_e``, ``_ie``."""
     tag = ("i" if spec.integral else "") + ("e" if spec.estimation else "")
     tag += "s" if spec.estimation and spec.smoothing else ""
+    tag += "h" if spec.integral and spec.held else ""
     return f"_{tag}" if tag else ""
 
 
@@ -117,6 +120,8 @@ def state_layout(problem: str | Problem, spec: RobustSpec) -> dict[str, tuple[in
     names: list[tuple[str, int]] = []
     if spec.integral:
         names += [("z_p", 3), ("z_r", 3)]
+        if spec.held:
+            names.append(("z_h", 3))
     if spec.estimation:
         names += [("mu", 2), ("zeta_p", 3), ("zeta_P", 3), ("zeta_F", 3)]
         if prob.has_joint_torque:
@@ -225,7 +230,7 @@ class RobustParts:
         return {
             name: ca.SX.zeros(sym.shape[0])
             for name, sym in self.blocks.items()
-            if name not in ("z_p", "z_r")
+            if name not in ("z_p", "z_r", "z_h")
         }
 
 
@@ -246,7 +251,8 @@ def robust_parts(
     blocks = {name: xi[a:b] for name, (a, b) in state_layout(problem, spec).items()}
     position = rod = None
     if spec.integral:
-        position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth)
+        held = (blocks["z_h"], k.integral_held_bandwidth) if "z_h" in blocks else None
+        position = Observer("z_p", blocks["z_p"], velocity, k.integral_bandwidth, held)
         rod = Observer("z_r", blocks["z_r"], rod_rate, k.integral_rod_bandwidth)
     params = current_constants(problem, spec, xi, pc)
     return RobustParts(params, blocks, k, position, rod)
