@@ -41,6 +41,7 @@ from rodlift_drake.model.embedding import state_to_internal
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.robust import robust_tag, state_labels
 from rodlift_drake.outputs import check_output_file, output_file
+from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import Scenario, load_scenario
 from rodlift_fmu import codegen
 from rodlift_fmu.model_description import (
@@ -49,7 +50,13 @@ from rodlift_fmu.model_description import (
     model_description,
     model_description3,
 )
-from rodlift_fmu.variables import Layout, RobustLayout, controller_layout, plant_layout
+from rodlift_fmu.variables import (
+    CurveReference,
+    Layout,
+    RobustLayout,
+    controller_layout,
+    plant_layout,
+)
 from rodlift_fmu.vehicle import VehicleLayout, jet_order, vehicle_layout
 
 VERSION = "0.2.0"
@@ -142,9 +149,53 @@ def _index_sets(
     return out
 
 
+def curve_reference(sc: Scenario) -> CurveReference | None:
+    """The controller FMU's built-in curve reference of ``sc`` (None for the paper's
+    family): the curves' pieces between their breaks, from their first to their last
+    finite time (the curves' span, or their first and last break where they hold still
+    outside), each as its Taylor polynomial about its middle
+    (``TrajectoryReference.span_coefficients``, which checks it against the curves).
+    A reference that is not piecewise polynomial is refused."""
+    ref = sc.reference
+    if ref.family_vector() is not None:
+        return None
+    degree = ref.polynomial_degree() if isinstance(ref, TrajectoryReference) else None
+    if degree is None:
+        raise ScenarioError(
+            "reference: the controller FMU's built-in reference is the paper's family "
+            "(reference.type paper or hover) or a piecewise polynomial curve (waypoints, "
+            "bspline, samples), not this one; feed it through the jet.* inputs with "
+            "use_external_reference = true"
+        )
+    ends = [b for b in (ref.start_time, ref.end_time) if np.isfinite(b)]
+    bounds = np.unique([*ref.break_times(), *ends])
+    if bounds.size < 2:
+        raise ScenarioError(
+            "reference: the curve has fewer than two finite breaks; the controller FMU's "
+            "built-in reference needs at least one polynomial piece"
+        )
+    axis = problem_of(sc.problem).has_axis_reference
+    middles, coefficients = ref.span_coefficients(bounds, degree, axis)
+    return CurveReference(
+        degree=degree,
+        axis=axis,
+        starts=tuple(map(float, bounds[:-1])),
+        middles=tuple(map(float, middles)),
+        coefficients=tuple(tuple(map(float, row)) for row in coefficients),
+        end=float(bounds[-1]),
+    )
+
+
+def _curve_shape(sc: Scenario) -> tuple[int, int] | None:
+    """(degree, pieces) of the built-in curve reference, None for the family."""
+    curve = curve_reference(sc)
+    return None if curve is None else (curve.degree, curve.pieces)
+
+
 def controller_layout_for(sc: Scenario) -> Layout:
     """The controller FMU's variables for a scenario: its x0, reference jet at t = 0,
-    believed constants, gains, reference family, min_alignment and robust parts."""
+    believed constants, gains, built-in reference (the family or a curve,
+    ``curve_reference``), min_alignment and robust parts."""
     robust = (
         RobustLayout(
             labels=tuple(state_labels(sc.problem, sc.robust)),
@@ -166,6 +217,7 @@ def controller_layout_for(sc: Scenario) -> Layout:
         sc.min_alignment,
         robust,
         vehicle,
+        curve_reference(sc),
     )
 
 
@@ -244,23 +296,18 @@ def controller_step(sc: Scenario) -> float:
 def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
     check_conditions(sc, "controller")
-    ref = sc.reference.family_vector()
-    if ref is None:
-        raise InvalidInput(
-            "the controller FMU's built-in reference is the paper's family "
-            "(reference type paper or hover); feed other references through the "
-            "jet.* inputs with use_external_reference = true"
-        )
+    curve = _curve_shape(sc)
     layout = controller_layout_for(sc)
     robust = sc.robust.any
     vehicle = vehicle_layout(sc)
-    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust, vehicle)
+    rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust, vehicle, curve)
     outputs, derivatives = layout.names("output"), layout.names("derivative")
     inputs = layout.names("input")
     x_names = inputs[:36]
     jet_names = [n for n in inputs if n.startswith("jet.")]
     params = [v.name for v in layout.variables if v.role == "parameter"]
-    consts, gains, refs = params[:9], params[9:26], params[26:35]
+    consts, gains = params[:9], params[9:26]
+    refs = [p for p in params if p.startswith("reference.")]
     knowns = {"x": x_names, "jet": jet_names}
     every = {**knowns, "gains": gains, "params": consts, "reference": refs}
     if robust:
@@ -309,7 +356,9 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         sc,
         layout,
         f"rodlift_controller_{problem}",
-        codegen.model_functions("controller", problem, sc.laws, sc.cascade, sc.robust, vehicle),
+        codegen.model_functions(
+            "controller", problem, sc.laws, sc.cascade, sc.robust, vehicle, curve=curve
+        ),
         {
             "outputs": {k: known_deps[k] for k in outputs},
             "derivatives": {k: known_deps[k] for k in derivatives},
@@ -333,6 +382,10 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
         u0 = codegen.evaluate_controller_u0(
             problem, sc.laws, sc.cascade, sc.x0, ref, sc.gains, sc.controller_params.vector()
         )
+    elif curve_reference(sc) is not None:  # the command for the curve's jet at t = 0
+        fb = codegen.controller_feedback(problem, sc.laws, sc.cascade)
+        jet0 = _jet0(sc, problem_of(problem).jet_order)
+        u0 = np.asarray(fb(sc.x0, jet0, sc.gains, sc.controller_params.vector())[0]).reshape(-1)
     else:
         u0 = np.zeros(problem_of(problem).input_size)
     wind = sc.wind
@@ -411,6 +464,11 @@ def _tag(spec: FmuSpec) -> str:
         **({"robust": robust_tag(spec.scenario.robust)} if spec.scenario.robust.any else {}),
         **({"vehicle": v.tag()} if (v := vehicle_layout(spec.scenario)) is not None else {}),
         **({"wind": True} if spec.component == "plant" and spec.scenario.wind else {}),
+        **(
+            {"curve": list(shape)}
+            if spec.component == "controller" and (shape := _curve_shape(spec.scenario))
+            else {}
+        ),
         "version": VERSION,
         "casadi": ca.__version__,
     }

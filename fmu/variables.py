@@ -8,8 +8,10 @@ Names follow the public layouts of ``rodlift_drake`` (and the columns of ``log.c
 - input u: ``u.U``, ``u.tau_x .. u.tau_z`` and, problem 1 only, ``u.tau_m_x .. u.tau_m_z``;
 - constants (``rodlift_drake.params.FIELDS``): ``m, M, jxy, jzz, Jxx, Jyy, Jzz, l, g``;
 - gains (``rodlift_drake.model.gains.GAIN_FIELDS``): ``gains.position.kp`` etc.;
-- reference family (``rodlift_drake.model.references.REFERENCE_FIELDS``):
-  ``reference.center_x`` etc.;
+- built-in reference: the paper's family (``rodlift_drake.model.references.REFERENCE_FIELDS``):
+  ``reference.center_x`` etc.; or a curve reference (waypoints, B-splines; ``CurveReference``):
+  ``reference.piece_<i>.start``, ``reference.piece_<i>.middle``,
+  ``reference.piece_<i>.c_<p or d>_<x, y, z>_<j>`` (Taylor coefficients), ``reference.end``;
 - reference jet (controller inputs, used when ``use_external_reference`` is true):
   ``jet.p_star_d{k}_{x,y,z}`` = d^k p*/dt^k, k = 0..4 (problem 1) or 0..6 (problem 2),
   and, problem 1, ``jet.r_star_d{k}_{x,y,z}`` = d^k r*/dt^k, k = 0..4;
@@ -76,6 +78,10 @@ UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
     "kg/m3": {"kg": 1, "m": -3},
     "m2": {"m": 2},
 }
+# the Taylor coefficients of a curve reference's pieces, up to degree 13 (problem 2's
+# minimum-snap curves)
+UNIT_DEFINITIONS.update({f"m/s{k}": {"m": 1, "s": -k} for k in range(8, 14)})
+UNIT_DEFINITIONS.update({f"1/s{k}": {"s": -k} for k in range(6, 14)})
 
 XYZ = ("x", "y", "z")
 IJ = tuple(f"{i}{j}" for i in range(1, 4) for j in range(1, 4))
@@ -388,6 +394,86 @@ class RobustLayout:
     max_step: float = 1e-3
 
 
+@dataclass(frozen=True)
+class CurveReference:
+    """The controller FMU's built-in curve reference: polynomial pieces of ``degree``
+    (``rodlift_drake.model.references.piecewise_jet_function``), each its start, its
+    middle and its Taylor coefficients there (per component c_0 .. c_degree of p*, then,
+    with ``axis``, of the axis curve d before normalisation), and the last piece's end."""
+
+    degree: int
+    axis: bool
+    starts: tuple[float, ...]
+    middles: tuple[float, ...]
+    coefficients: tuple[tuple[float, ...], ...]
+    end: float
+
+    @property
+    def pieces(self) -> int:
+        return len(self.starts)
+
+    def vector(self) -> np.ndarray:
+        """The parameters in ``piecewise_jet_function``'s layout."""
+        rows = [
+            [s, m, *c] for s, m, c in zip(self.starts, self.middles, self.coefficients, strict=True)
+        ]
+        return np.array([v for row in rows for v in row] + [self.end], dtype=float)
+
+
+def _curve_reference_variables(lay: Layout, curve: CurveReference) -> None:
+    """``reference.piece_<i>.*`` and ``reference.end`` in ``CurveReference.vector``'s order."""
+    curves = [("p", "p*", "m", "m/s")] + (
+        [("d", "the axis curve d", None, "1/s")] if curve.axis else []
+    )
+    first = True
+    for i in range(curve.pieces):
+        head = f"reference.piece_{i}"
+        rule = f"until piece {i + 1}'s start" if i + 1 < curve.pieces else "until reference.end"
+        if i == 0:
+            rule += "; before it the reference holds still at the piece's value there"
+        rows = [
+            (f"{head}.start", f"start of piece {i} of the built-in curve reference (it "
+             f"applies from there {rule})", curve.starts[i], "s"),
+            (f"{head}.middle", f"origin of piece {i}'s Taylor coefficients (its middle)",
+             curve.middles[i], "s"),
+        ]  # fmt: skip
+        k = 0
+        for short, sym, unit0, rate in curves:
+            for c in XYZ:
+                for j in range(curve.degree + 1):
+                    unit = unit0 if j == 0 else (rate if j == 1 else f"{rate}{j}")
+                    rows.append(
+                        (
+                            f"{head}.c_{short}_{c}_{j}",
+                            f"piece {i}: Taylor coefficient of (t - middle)^{j} of {sym} {c} "
+                            f"(d^{j}/dt^{j} {sym} {c} at the middle / {j}!)"
+                            + ("; r* = d/|d|" if short == "d" else ""),
+                            curve.coefficients[i][k],
+                            unit,
+                        )
+                    )
+                    k += 1
+        for name, desc, value, unit in rows:
+            lay.add(
+                Variable(name, "parameter", f"built-in reference: {desc}", float(value), unit,
+                         "tunable", "finite"),
+                "RL_VR_REFERENCE" if first else None,
+            )  # fmt: skip
+            first = False
+    lay.add(
+        Variable(
+            "reference.end",
+            "parameter",
+            "built-in reference: end of the last piece; after it the reference holds still "
+            "at the last piece's value there",
+            float(curve.end),
+            "s",
+            "tunable",
+            "finite",
+        )
+    )
+
+
 def _state_meaning(label: str) -> str:
     if label.startswith("mu_"):
         return f"estimate of {label[3:]} as a ratio to its prior"
@@ -469,6 +555,7 @@ def controller_layout(
     min_alignment: float,
     robust: RobustLayout | None = None,
     vehicle=None,
+    curve: CurveReference | None = None,
 ) -> Layout:
     """Inputs x (36) and the jet, outputs u then V, W, position_error (3) and, problem 2,
     rTn (and with the estimate, estimated_m, estimated_M, problem 2 also estimated_k); with
@@ -479,7 +566,10 @@ def controller_layout(
     With a ``vehicle`` (``rodlift_fmu.vehicle.VehicleLayout``): the jet one order
     higher with the lag compensation, which also takes the inputs rotor_thrust_1..4;
     the outputs rotor_command_1..4, (problem 1) joint_torque_x..z and rotor_saturated
-    after the others; the parameters vehicle.* after the others."""
+    after the others; the parameters vehicle.* after the others.
+
+    With a ``curve`` the built-in reference is that curve (``reference`` unused): its
+    parameters ``reference.piece_<i>.*`` and ``reference.end`` replace the family's."""
     from rodlift_fmu.vehicle import jet_order
 
     prob = problem_of(problem)
@@ -614,7 +704,7 @@ def controller_layout(
         "tilt": "tilt of r* from vertical",
         "phase": "phase of the circle",
     }
-    for i, name in enumerate(REFERENCE_FIELDS):
+    for i, name in enumerate(REFERENCE_FIELDS if curve is None else ()):
         check = "nonneg" if name in ("radius", "z_amplitude") else "finite"
         lay.add(
             Variable(
@@ -628,6 +718,8 @@ def controller_layout(
             ),
             "RL_VR_REFERENCE" if i == 0 else None,
         )
+    if curve is not None:
+        _curve_reference_variables(lay, curve)
     if problem_of(problem).alignment_domain:
         lay.add(
             Variable(
@@ -662,7 +754,8 @@ def controller_layout(
             "use_external_reference",
             "parameter",
             "true: the reference jet comes from the jet.* inputs; false: the built-in "
-            "reference family (reference.* parameters)",
+            "reference (reference.* parameters: "
+            + ("the paper's family)" if curve is None else "the curve's pieces)"),
             False,
             None,
             "tunable",

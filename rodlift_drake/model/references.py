@@ -13,6 +13,8 @@ Curve references (waypoints, B-splines: piecewise polynomials in t, smooth to th
 order (32a), (62a) ask) are, on one piece between breaks, one polynomial each:
 ``polynomial_jet_function`` gives the jet from the piece's Taylor coefficients at a
 local time, the axis normalised by ``unit_jet`` (the fused engine's curve loop).
+``piecewise_jet_function`` chooses the piece by the time (the controller FMU's built-in
+curve reference), holding still before the first piece and after the last.
 """
 
 from __future__ import annotations
@@ -118,5 +120,48 @@ def polynomial_jet_function(order: int, degree: int, axis: bool) -> ca.Function:
         [tau, c],
         [ca.vertcat(*parts)],
         ["tau", "coefficients"],
+        ["jet"],
+    )
+
+
+#: Per piece of ``piecewise_jet_function``'s parameters: its start and its middle
+#: (the origin of its Taylor coefficients), then the coefficients.
+PIECE_HEAD = ("start", "middle")
+
+
+@functools.cache
+def piecewise_jet_function(order: int, degree: int, axis: bool, pieces: int) -> ca.Function:
+    """(t, rp) -> the jet of a curve reference made of ``pieces`` polynomial pieces, in
+    the layout of ``polynomial_jet_function``.
+
+    ``rp`` holds, for each piece i in time order, (start_i, middle_i, coefficients_i)
+    (the coefficients those of ``polynomial_jet_function`` about middle_i), then the
+    end of the last piece. Piece i is the curve on [start_i, start_(i+1)), the last on
+    [start_(N-1), end]; before start_0 and after the end the curve holds still: its
+    value at that end (the first piece's at start_0, the last piece's at the end), every
+    derivative 0 (a waypoint curve at rest is exactly that). The piece is chosen by
+    ``if_else`` on t, so the function and its derivatives in ``rp`` are exact on each
+    piece."""
+    poly = polynomial_jet_function(order, degree, axis)
+    stride = len(PIECE_HEAD) + poly.size1_in(1)
+    t = ca.SX.sym("t")
+    rp = ca.SX.sym("reference", pieces * stride + 1)
+    first, end = rp[0], rp[pieces * stride]
+    clamped = ca.fmin(ca.fmax(t, first), end)
+    jet = None
+    for i in range(pieces):
+        start, middle = rp[i * stride], rp[i * stride + 1]
+        piece = poly(clamped - middle, rp[i * stride + 2 : (i + 1) * stride])
+        jet = piece if jet is None else ca.if_else(clamped >= start, piece, jet)
+    # the holds: the values at the clamped time, the derivatives (k >= 1) zero
+    block = 3 * (order + 1)
+    moving = ca.DM([1.0 if k % block >= 3 else 0.0 for k in range(jet.numel())])
+    outside = ca.logic_or(t < first, t > end)
+    jet = ca.if_else(outside, jet * (1.0 - moving), jet)
+    return ca.Function(
+        f"piecewise_jet_{order}_{degree}{'_axis' if axis else ''}_{pieces}",
+        [t, rp],
+        [jet],
+        ["t", "reference"],
         ["jet"],
     )
