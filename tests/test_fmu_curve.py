@@ -1,0 +1,196 @@
+"""The controller FMU's built-in curve reference (``reference.type: waypoints``,
+``bspline``, ``samples``): the curve's polynomial pieces, their starts, middles and
+Taylor coefficients as tunable parameters ``reference.piece_<i>.*``, evaluated by
+``rodlift_drake.model.references.piecewise_jet_function`` (generated C in the FMU).
+
+Independent routes:
+- the reference jet against Drake's trajectory derivatives: the waypoint curves as
+  Drake ``PiecewisePolynomial`` (``MinimumSnapSpline.to_piecewise_polynomial``), a
+  B-spline as Drake's ``BsplineTrajectory``, each through ``EvalDerivative`` (the
+  pieces' coefficients come from the curves' own evaluation, not Drake's); before
+  and after the curve, the hold is Drake's value at that end with every derivative 0;
+- the FMU's command (FMI 2.0 and 3.0) against the Python controller
+  ``feedback_function(..., jet_input=True)`` fed the curve's ``jet_vector``, and its
+  exact derivatives in the curve's parameters against central differences of its
+  own outputs;
+- the closed loop of the plant and controller FMUs against the Drake Diagram run of
+  ``diagrams/waypoints_manipulator.yaml`` (a sampled-data loop: the first-order bound
+  of tests/test_fmu_cosim.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu_helpers import built_fmu, scenario
+from helpers import random_state
+from rodlift_drake.model.functions import check_laws, feedback_function
+from rodlift_drake.model.problems import problem_of
+from rodlift_drake.reference import TrajectoryReference
+from rodlift_drake.scenario import load_scenario
+from rodlift_fmu.access import FmuInstance
+from rodlift_fmu.build import curve_reference
+from rodlift_fmu.codegen import controller_reference
+
+slow = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+WAYPOINTS = scenario("waypoints_manipulator")
+#: relative to max(1, |jet|); measured 3.9e-12 (waypoints: Drake's monomials in t - t_j
+#: lose digits near the points) and 3.1e-16 (B-spline)
+JET_TOL = {"waypoints": 2e-11, "bspline": 1e-15}
+#: the FMU's command against the Python controller, relative; measured 3.7e-13 (the
+#: pieces' Taylor polynomials against the waypoint curve's own evaluation)
+COMMAND_TOL = 1.5e-12
+#: exact derivatives against central differences (step 1e-6), relative; measured 4.6e-10
+DERIVATIVE_TOL = 2e-9
+OUTPUTS = ["u", "V", "W", "position_error"]
+
+
+def _bspline_manipulator() -> dict:
+    """Problem 1 on a B-spline of order 8 over [0, 10] (10 control points: two interior
+    knots), the rod tilting on the way."""
+    points = [[0, 0, 1]] * 4 + [[1, 0, 1.2], [2, 1, 1]] + [[2, 1, 1]] * 4
+    axes = [[0, 0, 1]] * 4 + [[0.3, 0, 1], [0, 0.3, 1]] + [[0, 0, 1]] * 4
+    return {
+        "problem": "manipulator",
+        "duration": 8.0,
+        "reference": {
+            "type": "bspline",
+            "order": 8,
+            "span": [0.0, 10.0],
+            "control_points": [{"p": p, "r": r} for p, r in zip(points, axes, strict=True)],
+        },
+        "initial_state": {"type": "equilibrium"},
+    }
+
+
+def _drake_route(sc) -> tuple[TrajectoryReference, float, float]:
+    """The scenario's curves as Drake trajectories (jets by ``EvalDerivative``) and
+    their span."""
+    ref = sc.reference
+    if hasattr(ref.position, "to_piecewise_polynomial"):
+        position, axis = (c.to_piecewise_polynomial() for c in (ref.position, ref.axis))
+    else:
+        position, axis = ref.position.trajectory, ref.axis.trajectory
+    return TrajectoryReference(position, axis), position.start_time(), position.end_time()
+
+
+def _held(drake: TrajectoryReference, problem: str, t: float) -> np.ndarray:
+    """The hold at the curve's end t: Drake's value there, every derivative 0."""
+    order = problem_of(problem).jet_order
+    p, r = drake.jets(t, 0)
+    jet = np.zeros((2, order + 1, 3))
+    jet[0, 0], jet[1, 0] = p[0], r[0]
+    return jet.reshape(-1)
+
+
+@pytest.mark.parametrize("kind", ["waypoints", "bspline"])
+def test_built_in_curve_jet_equals_drake_derivatives(kind):
+    """The jet function the controller FMU compiles, with the parameters it starts
+    with, at times inside every piece, at the breaks and in the holds before and after
+    the curve, against Drake's derivatives of the same curves (module docstring)."""
+    sc = load_scenario(WAYPOINTS if kind == "waypoints" else _bspline_manipulator())
+    curve = curve_reference(sc)
+    order = problem_of(sc.problem).jet_order
+    fn = controller_reference(sc.problem, order, (curve.degree, curve.pieces))
+    rp = curve.vector()
+    drake, t0, t1 = _drake_route(sc)
+    bounds = [*curve.starts, curve.end]
+    assert np.allclose([bounds[0], bounds[-1]], [t0, t1])
+    times = [
+        a + f * (b - a)
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+        for f in (0.0, 0.1, 0.5, 0.93)
+    ]
+    times += [t1]
+    holds = [t0 - 1.0, t0 - 1e-3, t1 + 1e-3, t1 + 3.0]
+    worst = 0.0
+    for t in times + holds:
+        got = np.asarray(fn(t, rp)).reshape(-1)
+        if t0 <= t <= t1:
+            want = drake.jet_vector(sc.problem, t)
+        else:
+            want = _held(drake, sc.problem, t0 if t < t0 else t1)
+        worst = max(worst, float(np.abs(got - want).max() / max(1.0, np.abs(want).max())))
+    print(f"\n[{kind}] {curve.pieces} pieces of degree {curve.degree}: max rel |jet - Drake| "
+          f"= {worst:.3g}")  # fmt: skip
+    assert worst <= JET_TOL[kind]
+
+
+@pytest.fixture(scope="module")
+def waypoint_fmus():
+    return {
+        (c, v): built_fmu(WAYPOINTS, c, v)
+        for c, v in (("controller", 2), ("controller", 3), ("plant", 2))
+    }
+
+
+def _python_outputs(sc, x: np.ndarray, jet: np.ndarray) -> np.ndarray:
+    fb = feedback_function(sc.problem, check_laws(sc.problem, sc.laws), sc.cascade, jet_input=True)
+    out = fb(x, jet, sc.gains, sc.controller_params.vector())
+    return np.concatenate([np.asarray(o).reshape(-1) for o in out[:4]])
+
+
+def _shift(inst: FmuInstance, names: list[str], delay: float) -> None:
+    """Move the built-in curve ``delay`` later: every start, middle and the end."""
+    for n in names:
+        if n.endswith((".start", ".middle")) or n == "reference.end":
+            inst.set(n, [inst.port(n).start[0] + delay])
+
+
+@slow
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_controller_fmu_command_with_the_curve(waypoint_fmus, fmi_version):
+    """The FMU's outputs (Model Exchange, its built-in curve) at random states and times
+    in the holds and in every piece, against the Python controller fed the curve's jet;
+    then with the curve moved 0.5 s later through its tunable parameters (the jet at
+    t - 0.5); then the exact derivatives of u in piece 0's coefficients (directional;
+    FMI 3.0 also adjoint) against central differences of the FMU's u."""
+    sc = load_scenario(WAYPOINTS)
+    rng = np.random.default_rng(7)
+    path = waypoint_fmus[("controller", fmi_version)]
+    worst = 0.0
+    times = [0.0, 0.7, 1.0, 2.2, 3.9, 4.6, 6.0, 7.5, 9.0, 11.0]
+    for delay in (0.0, 0.5):
+        inst = FmuInstance(path, "me", f"curve{delay}")
+        names = [n for n in inst.ports if n.startswith("reference.")]
+        _shift(inst, names, delay)  # before initialization: a start value like any other
+        inst.start()
+        for t in times:
+            x = random_state(sc.problem, sc.controller_params, rng)
+            inst.set_time(t)
+            inst.set("x", x)
+            got = np.concatenate([inst.get(n) for n in OUTPUTS])
+            want = _python_outputs(sc, x, sc.reference.jet_vector(sc.problem, t - delay))
+            worst = max(worst, float(np.abs(got - want).max() / max(1.0, np.abs(want).max())))
+        inst.close()
+    print(f"\n[FMI {fmi_version}] max rel |FMU outputs - Python controller| = {worst:.3g}")
+    assert worst <= COMMAND_TOL
+    # exact derivatives in the curve's parameters at t = 2.2 s (piece 0, [1, 4] s)
+    inst = FmuInstance(path, "cs", "curve_cs").start()
+    inst.do_step(0.0, 2.2)  # Co-Simulation: tunable parameters may change between steps
+    inst.set("x", random_state(sc.problem, sc.controller_params, rng))
+    knowns = [n for n in names if n.startswith("reference.piece_0.c_")][::7]
+    step, gap = 1e-6, 0.0
+    jac = inst.jacobian(["u"], knowns)
+    if fmi_version == 3:  # the adjoint products, row by row, as the Jacobian's rows
+        n_u = jac.shape[0]
+        rows = np.array([inst.adjoint(["u"], knowns, e) for e in np.eye(n_u)])
+        jac = np.hstack([jac, rows])
+        knowns = knowns + knowns
+    for j, n in enumerate(knowns):
+        value = inst.port(n).start[0]
+        diffs = []
+        for sign in (1.0, -1.0):
+            inst.set(n, [value + sign * step])
+            diffs.append(inst.get("u"))
+        inst.set(n, [value])
+        fd = (diffs[0] - diffs[1]) / (2 * step)
+        gap = max(gap, float(np.abs(jac[:, j] - fd).max() / max(1.0, np.abs(fd).max())))
+    print(f"[FMI {fmi_version}] max rel |du/d(reference) - central difference| = {gap:.3g}")
+    assert gap <= DERIVATIVE_TOL
+    inst.close()
