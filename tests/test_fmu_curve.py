@@ -31,6 +31,7 @@ from rodlift_drake.model.functions import check_laws, feedback_function
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.reference import TrajectoryReference
 from rodlift_drake.scenario import load_scenario
+from rodlift_drake.simulation import simulate
 from rodlift_fmu.access import FmuInstance
 from rodlift_fmu.build import curve_reference
 from rodlift_fmu.codegen import controller_reference
@@ -194,3 +195,65 @@ def test_controller_fmu_command_with_the_curve(waypoint_fmus, fmi_version):
     print(f"[FMI {fmi_version}] max rel |du/d(reference) - central difference| = {gap:.3g}")
     assert gap <= DERIVATIVE_TOL
     inst.close()
+
+
+#: the closed loop: a 5 s run (the hold, the first break at 1 s, piece [1, 4] s and the
+#: break at 4 s), 1 ms steps, samples every 10 ms as Drake's log
+LOOP_DURATION, LOOP_STEP, LOOP_LOG = 5.0, 1e-3, 10
+#: the first-order bound of the sampled-data loop, max |e_h - e_Drake| <= C h
+#: (tests/test_fmu_cosim.py measures C = 27 m/s on the paper's scenario, its 2 m initial
+#: error); measured here 0.125 m/s (0.5 m initial error, a slow curve)
+C_TOL = 0.4
+#: max |x - x_Drake| over the 36 numbers at 1 ms (the same O(h)); measured 1.0e-3
+X_TOL = 3e-3
+
+
+def _gauss_seidel(plant_path, ctrl_path, step: float, n: int, every: int) -> np.ndarray:
+    """The plant and controller FMUs (Co-Simulation) in a Gauss-Seidel loop: the plant's
+    x at t_k to the controller, its u to the plant, both step. Returns the controller's
+    position_error (3) and the plant's x (36) at every ``every``-th point."""
+    plant = FmuInstance(plant_path, "cs", "plant").start()
+    ctrl = FmuInstance(ctrl_path, "cs", "ctrl").start()
+    out = []
+    for k in range(n + 1):
+        x = plant.get("x")
+        ctrl.set("x", x)
+        if k % every == 0:
+            out.append(np.concatenate([ctrl.get("position_error"), x]))
+        if k == n:
+            break
+        plant.set("u", ctrl.get("u"))
+        t = k * step
+        plant.do_step(t, step)
+        ctrl.do_step(t, step)
+    plant.close()
+    ctrl.close()
+    return np.array(out).T
+
+
+@slow
+def test_closed_loop_of_the_fmus_follows_the_drake_diagram(waypoint_fmus):
+    """Plant FMU + controller FMU (its built-in waypoint curve) at a 1 ms step against
+    the Drake Diagram run of the same scenario: the tracking error within the
+    sampled-data loop's first-order bound C h, and halving h halves the deviation (the
+    co-simulation converges to the Drake loop: what is left at 1 ms is the sampling)."""
+    data = {**WAYPOINTS, "duration": LOOP_DURATION}
+    drake = simulate(data)
+    e0 = drake.logs["position_error_norm"].reshape(-1)
+    n = int(round(LOOP_DURATION / LOOP_STEP))
+    paths = waypoint_fmus[("plant", 2)], waypoint_fmus[("controller", 2)]
+    devs = []
+    for h, every in ((LOOP_STEP, LOOP_LOG), (LOOP_STEP / 2, 2 * LOOP_LOG)):
+        run = _gauss_seidel(*paths, h, int(round(LOOP_DURATION / h)), every)
+        assert run.shape[1] == e0.size == n // LOOP_LOG + 1
+        e = np.linalg.norm(run[:3], axis=0)
+        devs.append(float(np.max(np.abs(e - e0))))
+        if h == LOOP_STEP:
+            x_gap = float(np.max(np.abs(run[3:] - drake.logs["x"])))
+    ratio = devs[0] / devs[1]
+    print(f"\nmax |e - e_Drake| = {devs[0]:.4g} m at h = 1 ms ({devs[0] / LOOP_STEP:.3g} m/s "
+          f"x h), {devs[1]:.4g} m at 0.5 ms (ratio {ratio:.3f}); max |x - x_Drake| = "
+          f"{x_gap:.3g}; initial error {e0[0]:.3g} m")  # fmt: skip
+    assert devs[0] <= C_TOL * LOOP_STEP
+    assert x_gap <= X_TOL
+    assert 1.8 <= ratio <= 2.2
