@@ -40,9 +40,11 @@ slow = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
 WAYPOINTS = scenario("waypoints_manipulator")
-#: relative to max(1, |jet|); measured 3.9e-12 (waypoints: Drake's monomials in t - t_j
-#: lose digits near the points) and 3.1e-16 (B-spline)
-JET_TOL = {"waypoints": 2e-11, "bspline": 1e-15}
+#: relative to max(1, |jet|); measured 3.9e-12 (problem 1's waypoints), 5.1e-10 (problem
+#: 2's, degree 13: the same against the curve's own evaluation, the Taylor polynomial
+#: about a piece's middle losing digits in the high derivatives at the piece's ends) and
+#: 3.1e-16 (B-spline)
+JET_TOL = {"waypoints": 2e-11, "waypoints_slung": 2e-9, "bspline": 1e-15}
 #: the FMU's command against the Python controller, relative; measured 3.7e-13 (the
 #: pieces' Taylor polynomials against the waypoint curve's own evaluation)
 COMMAND_TOL = 1.5e-12
@@ -73,28 +75,38 @@ def _drake_route(sc) -> tuple[TrajectoryReference, float, float]:
     """The scenario's curves as Drake trajectories (jets by ``EvalDerivative``) and
     their span."""
     ref = sc.reference
+    curves = [c for c in (ref.position, ref.axis) if c is not None]
     if hasattr(ref.position, "to_piecewise_polynomial"):
-        position, axis = (c.to_piecewise_polynomial() for c in (ref.position, ref.axis))
+        drake = [c.to_piecewise_polynomial() for c in curves]
     else:
-        position, axis = ref.position.trajectory, ref.axis.trajectory
+        drake = [c.trajectory for c in curves]
+    position, axis = drake[0], (drake[1] if len(drake) > 1 else None)
     return TrajectoryReference(position, axis), position.start_time(), position.end_time()
 
 
 def _held(drake: TrajectoryReference, problem: str, t: float) -> np.ndarray:
     """The hold at the curve's end t: Drake's value there, every derivative 0."""
     order = problem_of(problem).jet_order
-    p, r = drake.jets(t, 0)
-    jet = np.zeros((2, order + 1, 3))
-    jet[0, 0], jet[1, 0] = p[0], r[0]
+    values = [v for v in drake.jets(t, 0) if v is not None]
+    jet = np.zeros((len(values), order + 1, 3))
+    for i, v in enumerate(values):
+        jet[i, 0] = v[0]
     return jet.reshape(-1)
 
 
-@pytest.mark.parametrize("kind", ["waypoints", "bspline"])
+@pytest.mark.parametrize("kind", ["waypoints", "waypoints_slung", "bspline"])
 def test_built_in_curve_jet_equals_drake_derivatives(kind):
     """The jet function the controller FMU compiles, with the parameters it starts
     with, at times inside every piece, at the breaks and in the holds before and after
-    the curve, against Drake's derivatives of the same curves (module docstring)."""
-    sc = load_scenario(WAYPOINTS if kind == "waypoints" else _bspline_manipulator())
+    the curve, against Drake's derivatives of the same curves (module docstring);
+    problem 1 (p* and r*) on waypoints and a B-spline, problem 2 (p* to order 6,
+    degree 13) on waypoints."""
+    data = {
+        "waypoints": WAYPOINTS,
+        "waypoints_slung": scenario("waypoints_slung"),
+        "bspline": _bspline_manipulator(),
+    }[kind]
+    sc = load_scenario(data)
     curve = curve_reference(sc)
     order = problem_of(sc.problem).jet_order
     fn = controller_reference(sc.problem, order, (curve.degree, curve.pieces))
