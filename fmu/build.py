@@ -723,7 +723,8 @@ def export_fmu(
     scalars (for importers without array support, such as ecos 0.7).
 
     Start values come from the scenario: the controller's constants
-    (``controller_model``), gains, reference family and x0 (inputs); the
+    (``controller_model``), gains, built-in reference (the family or the curve) and x0
+    (inputs); the
     plant's constants and z0 = state_to_internal(x0). Before any work ``out`` is
     checked (an ``.fmu`` path that may be written; an existing file is replaced
     only when the new one is complete), ``build_dir`` must be new or empty, and
