@@ -297,9 +297,15 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     problem = sc.problem
     check_conditions(sc, "controller")
     curve = _curve_shape(sc)
+    vehicle = vehicle_layout(sc)
+    if curve is not None and vehicle is not None:
+        raise ScenarioError(
+            "vehicle: the FMUs with a vehicle take the paper's family as the built-in "
+            "reference (reference.type paper or hover), not a curve; remove the vehicle "
+            "section, or feed the curve through the jet.* inputs"
+        )
     layout = controller_layout_for(sc)
     robust = sc.robust.any
-    vehicle = vehicle_layout(sc)
     rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust, vehicle, curve)
     outputs, derivatives = layout.names("output"), layout.names("derivative")
     inputs = layout.names("input")
