@@ -274,7 +274,7 @@ def test_the_observers_absorb_a_steady_wind(problem, duration, measured):
     c = paper(problem)
     force = 0.5 * 1.225 * (0.04 + 0.01) * 3.0**2
     tilt = math.degrees(math.atan(force / ((c.m + c.M) * c.g)))
-    print(f"\n[steady wind, {problem}] {summary['position_error_tail_max_m']:.3g} m, "
-          f"UAV {summary['uav_attitude_error_tail_max_deg']:.6f} deg, balance {tilt:.6f}")  # fmt: skip
+    error, uav = summary["position_error_tail_max_m"], summary["uav_attitude_error_tail_max_deg"]
+    print(f"\n[steady wind, {problem}] {error:.3g} m, UAV {uav:.6f} deg, balance {tilt:.6f}")
     assert summary["position_error_tail_max_m"] < 3 * measured
     assert summary["uav_attitude_error_tail_max_deg"] == pytest.approx(tilt, abs=1e-4)
