@@ -1,7 +1,7 @@
 /* rodlift controller FMU: the whole controller, measured state in, plant input out,
  *   u = ubar_x(v_cl(t, f([x]))), paper (20), (37), (66),
  * evaluated by two CasADi-generated functions of rodlift_drake.model.functions:
- *   RL_FN_REF(t, reference[9]) -> jet        (reference_jet_function: the paper's family)
+ *   RL_FN_REF(t, reference) -> jet           (the paper's family, or a curve's pieces)
  *   RL_FN_FB(x[36], jet, gains[17], params[9]) -> (u, V, W, position_error[3], rTn)
  *                                            (feedback_function with jet_input=True)
  * and their generated forward (Jacobian-vector) and reverse (transposed) products
