@@ -165,3 +165,20 @@ def has_poles(poles: np.ndarray, expected: list[tuple[complex, int]], tol: float
         worst = worst_of(worst, float(np.sort(np.abs(poles - target))[mult - 1]))
     assert worst < tol, (expected, np.sort_complex(poles))
     return worst
+
+
+#: The conditions guide's sensor noise (standard deviations per axis) and light
+#: turbulence in a 3 m/s mean wind with both bodies' drag, shared by the tests.
+GUIDE_NOISE = {
+    "seed": 7,
+    "position_m": 0.001,
+    "velocity_m_s": 0.01,
+    "attitude_rad": 0.002,
+    "body_rate_rad_s": 0.01,
+}
+GUIDE_WIND = {
+    "mean_m_s": [3.0, 0.0, 0.0],
+    "turbulence": "light",
+    "seed": 3,
+    "drag": {"uav_m2": 0.04, "rod_m2": 0.01},
+}

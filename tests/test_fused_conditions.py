@@ -22,7 +22,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from helpers import constrained_state
+from helpers import GUIDE_NOISE, GUIDE_WIND, constrained_state
 from rodlift_drake import engines
 from rodlift_drake.engines.fused_conditions import (
     drake_periodic_times,
@@ -41,19 +41,7 @@ from rodlift_drake.simulation import simulate
 from rodlift_drake.systems.sensors import Sensors
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
-SENSORS = {
-    "seed": 7,
-    "position_m": 0.001,
-    "velocity_m_s": 0.01,
-    "attitude_rad": 0.002,
-    "body_rate_rad_s": 0.01,
-}
-WIND = {
-    "mean_m_s": [3.0, 0.0, 0.0],
-    "turbulence": "light",
-    "seed": 3,
-    "drag": {"uav_m2": 0.04, "rod_m2": 0.01},
-}
+SENSORS, WIND = GUIDE_NOISE, GUIDE_WIND
 
 
 def _scenario(name: str, **keys):

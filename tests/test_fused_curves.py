@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from helpers import GUIDE_NOISE, GUIDE_WIND
 from rodlift_drake import engines
 from rodlift_drake.campaign import Execution, sweep
 from rodlift_drake.engines.grid import curve_pieces, log_times
@@ -213,19 +214,7 @@ def test_the_lag_compensating_vehicle_on_waypoints_against_the_diagram():
     assert gap < 1e-7  # measured 2.6e-8
 
 
-SENSORS = {
-    "seed": 7,
-    "position_m": 0.001,
-    "velocity_m_s": 0.01,
-    "attitude_rad": 0.002,
-    "body_rate_rad_s": 0.01,
-}
-WIND = {
-    "mean_m_s": [3.0, 0.0, 0.0],
-    "turbulence": "light",
-    "seed": 3,
-    "drag": {"uav_m2": 0.04, "rod_m2": 0.01},
-}
+SENSORS, WIND = GUIDE_NOISE, GUIDE_WIND
 
 
 def _conditioned(duration: float, **keys):

@@ -10,20 +10,14 @@ import pytest
 import scipy.linalg
 from scipy.spatial.transform import Rotation
 
-from helpers import constrained_state
+from helpers import GUIDE_NOISE, constrained_state
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.model.sensors import SensorNoise, measure
 from rodlift_drake.params import paper
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 
-NOISE = {
-    "seed": 7,
-    "position_m": 0.001,
-    "velocity_m_s": 0.01,
-    "attitude_rad": 0.002,
-    "body_rate_rad_s": 0.01,
-}
+NOISE = GUIDE_NOISE
 
 
 def skew(w):

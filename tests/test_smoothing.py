@@ -12,19 +12,14 @@ import numpy as np
 import pytest
 from test_robust import _perturbed_run, nominal
 
+from helpers import GUIDE_NOISE
 from rodlift_drake.model.robust import RobustSpec, state_layout
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 SMOOTHED = {"integral": True, "estimation": {"smoothing": 20.0}}
-NOISE = {
-    "seed": 7,
-    "position_m": 0.001,
-    "velocity_m_s": 0.01,
-    "attitude_rad": 0.002,
-    "body_rate_rad_s": 0.01,
-}
+NOISE = GUIDE_NOISE
 
 
 def test_layout_and_switch():
