@@ -24,6 +24,7 @@ from rodlift_drake.bsplines import bspline_reference, samples_reference
 from rodlift_drake.demand import check_demand
 from rodlift_drake.errors import ParameterError, RodliftError, ScenarioError
 from rodlift_drake.model.embedding import hover_state, state_to_internal
+from rodlift_drake.model.estimator import StateEstimator
 from rodlift_drake.model.gains import gains_vector
 from rodlift_drake.model.initial_states import equilibrium_state, rest_state, tilted_axis
 from rodlift_drake.model.plant import flat_output_offset
@@ -83,6 +84,7 @@ class Scenario:
     wind: Wind | None = None  # None: still air
     control: SampledControl | None = None  # None: the continuous controller
     obstacles: Obstacles | None = None  # None: no obstacles
+    estimator: StateEstimator | None = None  # None: the controller reads the measurement
     _resolved: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -164,6 +166,7 @@ class Scenario:
             sensors=self.sensors,
             wind=self.wind,
             control=self.control,
+            estimator=self.estimator,
         )
 
 
@@ -199,6 +202,34 @@ def _control(data: dict[str, Any] | None) -> SampledControl | None:
         hold=data["hold"],
         predict=bool(data["predict"]),
     )
+
+
+def _estimator(res: dict[str, Any]) -> StateEstimator | None:
+    """The estimator section as a ``StateEstimator`` (None when absent): it runs at
+    the sampled controller's samples and predicts with each command held."""
+    data = res.get("estimator")
+    if data is None:
+        return None
+    control = res.get("control")
+    if control is None:
+        raise ScenarioError(
+            "estimator: the state estimator runs at the sampled controller's samples; "
+            "add a control section (control: {rate_hz: ...})"
+        )
+    if control["hold"] != "zero":
+        raise ScenarioError(
+            f"estimator: its prediction holds each command (control.hold: zero), got "
+            f"control.hold: {control['hold']}"
+        )
+    try:
+        return StateEstimator(
+            translation=data["translation"],
+            rod_rotation=data["rod_rotation"],
+            uav_rotation=data["uav_rotation"],
+            **data["noise"],
+        )
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from exc
 
 
 def _check_engine_conditions(res: dict[str, Any]) -> None:
@@ -475,6 +506,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario) -> Scenario:
         wind=_wind(res.get("wind"), x0),
         control=_control(res.get("control")),
         obstacles=obstacles_of(res, 2.0 * float(plant_params.l)),
+        estimator=_estimator(res),
         _resolved=res,
     )
 

@@ -90,6 +90,13 @@ def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
     return [0.25 * k, 4.0 * k]
 
 
+def _sensor_default(name: str):
+    def default(ctx: dict, _siblings: dict) -> float:
+        return float((ctx.get("sensors") or {}).get(name, 0.0))
+
+    return default
+
+
 def _accuracy_default(_ctx: dict, siblings: dict) -> float | None:
     return None if siblings["scheme"] in FIXED_STEP_SCHEMES else 1e-10
 
@@ -872,6 +879,64 @@ SCHEMA = Section(
                     ),
                 },
                 "the sampled-data controller; absent, the continuous controller",
+            )
+        ),
+        "estimator": Optional(
+            Section(
+                {
+                    "translation": Field(
+                        "number",
+                        None,
+                        "process noise of the rod's position and velocity: the spectral "
+                        "density q of the white unmodelled acceleration the channel's "
+                        "steady-state Kalman gain assumes; absent, the channel is not "
+                        "filtered (the estimate takes the measurement)",
+                        "m/s^2/sqrt(Hz)",
+                        above=0.0,
+                    ),
+                    "rod_rotation": Field(
+                        "number",
+                        None,
+                        "process noise of the rod's attitude r and body rate omega (the "
+                        "unmodelled angular acceleration's density); absent, not filtered",
+                        "rad/s^2/sqrt(Hz)",
+                        above=0.0,
+                    ),
+                    "uav_rotation": Field(
+                        "number",
+                        None,
+                        "process noise of the UAV's attitude R and body rate Omega; absent, "
+                        "not filtered",
+                        "rad/s^2/sqrt(Hz)",
+                        above=0.0,
+                    ),
+                    "noise": Section(
+                        {
+                            name: Field(
+                                "number",
+                                _sensor_default(name),
+                                f"the deviation of the {what} measurement the gains are "
+                                "designed for",
+                                unit,
+                                minimum=0.0,
+                                default_doc=f"sensors.{name}, else 0",
+                            )
+                            for name, what, unit in (
+                                ("position_m", "position (p)", "m"),
+                                ("velocity_m_s", "velocity (v)", "m/s"),
+                                ("attitude_rad", "attitude (r, R; per axis)", "rad"),
+                                ("body_rate_rad_s", "body rate (omega, Omega)", "rad/s"),
+                            )
+                        },
+                        "the measurement deviations of the gains' design (a filtered "
+                        "channel needs both of its own positive)",
+                    ),
+                },
+                "a state estimator at the sampled controller's samples (needs a control "
+                "section): the model's prediction from the last estimate under the commands "
+                "held, corrected towards the measurement with each channel's steady-state "
+                "Kalman gain; the controller reads the estimate. Absent, it reads the "
+                "measurement",
             )
         ),
         "obstacles": obstacles_field(

@@ -68,6 +68,8 @@ from rodlift_drake.engines.grid import curve_pieces, log_times, loop_parameters
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
+from rodlift_drake.model.estimator import GAIN_SIZE as ESTIMATOR_GAIN_SIZE
+from rodlift_drake.model.estimator import estimator_function, initial_estimate
 from rodlift_drake.model.forced import drag_function, forced_plant_functions
 from rodlift_drake.model.functions import (
     OPTIONS,
@@ -78,6 +80,7 @@ from rodlift_drake.model.functions import (
     mapped_numeric,
     plant_functions,
     reference_jet_function,
+    robust_constants_function,
     vehicle_functions,
 )
 from rodlift_drake.model.gains import GAIN_SIZE
@@ -186,6 +189,8 @@ class Kind:
     substeps: int
     # a curve reference: its pieces' polynomial degree (None: the paper's family)
     degree: int | None = None
+    # a state estimator in front of the sampled controller (``model.estimator``)
+    estimated: bool = False
 
 
 def substep_length(sc: Scenario) -> float:
@@ -220,6 +225,7 @@ def _kind(sc: Scenario, segment: float, degree: int | None = None) -> Kind:
         bool(ctl is not None and ctl.euler_xi),
         min(unrolled, max(1, int(math.ceil(segment / substep - 1e-9)))),
         degree,
+        sc.estimator is not None,
     )
 
 
@@ -244,6 +250,7 @@ class ConditionedLoop:
         sizes += [ROBUST_SIZE] if k.robust.any else []
         sizes += [VEHICLE_SIZE] if has_vehicle else []
         sizes += [3] if k.windy else []  # rho, C_d A of the UAV and the rod
+        sizes += [ESTIMATOR_GAIN_SIZE] if k.estimated else []
         self.parameter_size = int(sum(sizes))
         self._cuts = np.cumsum([0, *sizes])
         self.sampled = k.slots is not None
@@ -262,6 +269,12 @@ class ConditionedLoop:
             self.layout["buffer"] = slice(at, at + nb)
             self.layout["applied"] = slice(at + nb, at + nb + 2 * self.nc + 1)
             self.size = at + nb + 2 * self.nc + 1
+            if k.estimated:  # the estimate of the last sample, the thrusts measured there
+                self.layout["z_hat"] = slice(self.size, self.size + INTERNAL_SIZE)
+                self.layout["f_hat"] = slice(
+                    self.size + INTERNAL_SIZE, self.size + INTERNAL_SIZE + self.nm
+                )
+                self.size += INTERNAL_SIZE + self.nm
         else:
             self.layout = {"z": slice(0, INTERNAL_SIZE)}
             self.layout["xi"] = slice(INTERNAL_SIZE, INTERNAL_SIZE + self.nxi)
@@ -282,6 +295,7 @@ class ConditionedLoop:
         names += ["robust_gains"] if k.robust.any else []
         names += ["vehicle"] if k.vehicle != "ideal" else []
         names += ["drag"] if k.windy else []
+        names += ["estimator"] if k.estimated else []
         cuts = self._cuts
         return {n: p[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
 
@@ -357,10 +371,61 @@ class ConditionedLoop:
         q = self._parameters(p)
         x = plant_functions(k.problem)["x_of_z"](z, q["plant_params"])
         x_meas = measured_sx(x, noise) if k.noisy else x
+        if k.estimated:  # the controller reads the estimate (``model.estimator``)
+            est = self._estimate_inputs()
+            z_next, x_meas = self._estimate(est, x_meas, xi, motors, q)
         cmd, rate = self._command(x_meas, t, xi, motors, q)
         new = ca.vertcat(cmd, buffer[: (k.slots - 1) * self.nc])
         rate = ca.SX(0, 1) if rate is None else rate
-        return ca.Function("sample", [z, motors, xi, buffer, t, noise, p], [new, rate], OPTIONS)
+        ins, outs = [z, motors, xi, buffer, t, noise, p], [new, rate]
+        if k.estimated:
+            ins, outs = ins + list(est.values()), outs + [z_next, motors]
+        return ca.Function("sample", ins, outs, OPTIONS)
+
+    def _estimate_inputs(self) -> dict[str, ca.SX]:
+        """The estimator's inputs of a sample: the last estimate, the thrusts measured
+        at the last sample, the commands in force (``applied``), the time since the
+        last sample (one period; 0 at the start)."""
+        return {
+            "z_hat": ca.SX.sym("z_hat", INTERNAL_SIZE),
+            "f_hat": ca.SX.sym("f_hat", self.nm),
+            "applied": ca.SX.sym("applied", 2 * self.nc + 1),
+            "elapsed": ca.SX.sym("elapsed"),
+        }
+
+    def _estimate(self, est, x_meas, xi, motors, q):
+        """(z_next, x_hat) of the estimator at a sample: ``model.estimator``'s step
+        from the last estimate, the command in force at the last sample until its
+        time + the delay's remainder (``before``: the one the switch since replaced)
+        and the one in force now, with the constants the controller uses now."""
+        k = self.kind
+        nc, nu = self.nc, self.nu
+        a = est["applied"]
+        now, before = a[:nc], a[nc : 2 * nc]
+        if k.vehicle == "ideal":
+            first, second = before[:nu], now[:nu]
+            vp = ca.DM.zeros(VEHICLE_SIZE)
+        else:
+            c1 = nu + ROTORS + (3 if self.joint else 0)
+            first, second = before[nu:c1], now[nu:c1]
+            vp = q["vehicle"]
+        pc = q["controller_params"]
+        params = robust_constants_function(k.problem, k.robust)(xi, pc) if k.robust.any else pc
+        step = estimator_function(k.problem, k.vehicle)
+        z_next, x_hat = step(
+            est["z_hat"],
+            est["f_hat"],
+            first,
+            second,
+            est["elapsed"],
+            k.remainder,
+            x_meas,
+            params,
+            vp,
+            q["estimator"],
+        )
+        del motors  # the thrusts measured now are stored for the next prediction
+        return z_next, x_hat
 
     def _plant_rate(self, z, motors, command, wind, q):
         """(z', motors') of the plant (and rotors) driven by the command vector."""
@@ -476,33 +541,39 @@ class ConditionedLoop:
         buffer, held_rate = sm[lay["buffer"]], sm[lay["rate"]]
         bsym = ca.MX.sym("buffer", buffer.shape[0])
         rsym = ca.MX.sym("rate", self.nxi)
-        keep = ca.Function(
-            "keep",
-            [
-                ca.MX.sym("z", INTERNAL_SIZE),
-                ca.MX.sym("m", self.nm),
-                ca.MX.sym("xi", self.nxi),
-                bsym,
-                ca.MX.sym("t"),
-                ca.MX.sym("noise", NOISE_PARTS),
-                ca.MX.sym("p", self.parameter_size),
-                rsym,
-            ],
-            [bsym, rsym],
-        )
-        sx_in = [ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(7)]
+        keep_in = [
+            ca.MX.sym("z", INTERNAL_SIZE),
+            ca.MX.sym("m", self.nm),
+            ca.MX.sym("xi", self.nxi),
+            bsym,
+            ca.MX.sym("t"),
+            ca.MX.sym("noise", NOISE_PARTS),
+            ca.MX.sym("p", self.parameter_size),
+        ]
+        keep_out = [bsym, rsym]
+        n_in = 7
+        if k.estimated:  # the estimate and the thrusts of the last sample kept too
+            zsym, fsym = ca.MX.sym("z_hat", INTERNAL_SIZE), ca.MX.sym("f_hat", self.nm)
+            keep_in += [zsym, fsym, ca.MX.sym("applied", 2 * nc + 1), ca.MX.sym("elapsed")]
+            keep_out += [zsym, fsym]
+            n_in = 11
+        keep = ca.Function("keep", [*keep_in, rsym], keep_out)
+        sx_in = [
+            ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(n_in)
+        ]
         r_in = ca.SX.sym("rate", self.nxi)
         sample = ca.Function("sample_or_keep", [*sx_in, r_in], self.sample(*sx_in), OPTIONS)
         switch = ca.Function.conditional("maybe_sample", [keep], sample)
-        new_buffer, new_rate = switch(
-            segm[2], z, motors, xi, buffer, segm[0], segm[4 : 4 + NOISE_PARTS], pm, held_rate
-        )
+        a_old = sm[lay["applied"]]
+        args = [segm[2], z, motors, xi, buffer, segm[0], segm[4 : 4 + NOISE_PARTS], pm]
+        if k.estimated:
+            args += [sm[lay["z_hat"]], sm[lay["f_hat"]], a_old, k.period]
+        new_buffer, new_rate, *estimate = switch(*args, held_rate)
         slots = k.slots
         arriving = new_buffer[(slots - 1) * nc : slots * nc]
-        a_old = sm[lay["applied"]]
         switched = ca.vertcat(arriving, a_old[:nc], segm[0])
         applied = ca.if_else(segm[3], switched, a_old)
-        out = ca.vertcat(z, motors, xi, new_rate, new_buffer, applied)
+        out = ca.vertcat(z, motors, xi, new_rate, new_buffer, applied, *estimate)
         return ca.Function("segment", [sm, segm, pm], [out])
 
 
@@ -550,6 +621,8 @@ def _parameters(sc: Scenario, piece_size: int = 0) -> np.ndarray:
     if sc.wind is not None:
         w = sc.wind
         parts += [np.array([w.air_density, w.drag_uav_m2, w.drag_rod_m2])]
+    if sc.estimator is not None:
+        parts += [sc.estimator.gains(sc.control.period)]
     return np.concatenate(parts)
 
 
@@ -705,7 +778,15 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     s = np.zeros(loop.size)
     s[lay["z"]], s[lay["xi"]], s[lay["motors"]] = z0, xi0, motors0
     if loop.sampled:  # the initialization: u_0 everywhere, u_0 in force before t = d
-        out = loop.sample(z0, motors0, xi0, np.zeros(kind.slots * loop.nc), 0.0, plan.noise0, p)
+        args = [z0, motors0, xi0, np.zeros(kind.slots * loop.nc), 0.0, plan.noise0, p]
+        if kind.estimated:  # the first estimate: the first measurement, nothing predicted
+            x_meas0 = sc.x0 if sc.sensors is None else sc.sensors.measured(np.zeros(1), sc.x0)
+            z_hat0 = initial_estimate(np.asarray(x_meas0).reshape(36))
+            args += [z_hat0, motors0, np.zeros(2 * loop.nc + 1), 0.0]
+        out = loop.sample(*args)
+        if kind.estimated:
+            s[lay["z_hat"]] = np.asarray(out[2]).ravel()
+            s[lay["f_hat"]] = np.asarray(out[3]).ravel()
         cmd = np.asarray(out[0]).ravel()[: loop.nc]
         s[lay["rate"]] = np.asarray(out[1]).ravel()
         s[lay["buffer"]] = np.tile(cmd, kind.slots)
@@ -764,6 +845,10 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     xi = states[lay["xi"]] if sc.robust.any else None
     motors = states[lay["motors"]] if loop.nm else None
     held = _held(loop, states, t_out) if loop.sampled else None
+    if kind.estimated:  # the estimate of the last sample, what the controller read there
+        zh = states[lay["z_hat"]]
+        pc = sc.controller_params.vector()
+        held["x_hat"] = mapped_numeric(loop.x_of_z, zh.shape[1])(zh, pc)[0].reshape(36, -1)
     substeps = kind.substeps * min(done, N)
     stats = {
         "integrator": f"rk4 between breakpoints, {kind.substeps} equal steps per segment",

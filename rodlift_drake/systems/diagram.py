@@ -41,6 +41,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.embedding import hover_state
+from rodlift_drake.model.estimator import StateEstimator
 from rodlift_drake.model.robust import OFF, RobustSpec
 from rodlift_drake.model.sampling import SampledControl
 from rodlift_drake.model.sensors import SensorNoise
@@ -78,6 +79,7 @@ class ClosedLoopConfig:
     sensors: SensorNoise | None = None  # None: the controller reads the exact state
     wind: Wind | None = None  # None: still air
     control: SampledControl | None = None  # None: the continuous controller
+    estimator: StateEstimator | None = None  # None: the controller reads x_meas
 
 
 @dataclass
