@@ -226,6 +226,7 @@ def _estimator(res: dict[str, Any]) -> StateEstimator | None:
             translation=data["translation"],
             rod_rotation=data["rod_rotation"],
             uav_rotation=data["uav_rotation"],
+            coupled=data["coupled"],
             **data["noise"],
         )
     except ValueError as exc:

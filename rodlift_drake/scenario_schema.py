@@ -10,6 +10,8 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+from rodlift_drake.errors import ScenarioError
+from rodlift_drake.model.estimator import DEFAULT_PROCESS
 from rodlift_drake.model.gains import LAWS, LOOP_FIELDS, paper_gains, paper_laws
 from rodlift_drake.model.plant import flat_output_offset
 from rodlift_drake.model.problems import PROBLEMS as PROBLEM_OBJECTS
@@ -91,8 +93,14 @@ def _offset_bounds(ctx: dict, _siblings: dict) -> list[float]:
 
 
 def _sensor_default(name: str):
-    def default(ctx: dict, _siblings: dict) -> float:
-        return float((ctx.get("sensors") or {}).get(name, 0.0))
+    def default(ctx: dict, _siblings: dict) -> float | None:
+        sensors = ctx.get("sensors")
+        if sensors is None or not sensors.get(name, 0.0) > 0.0:
+            raise ScenarioError(
+                f"estimator.noise.{name}: missing; its default is sensors.{name}, which "
+                "is absent or 0 (the gain weighs every measurement by its deviation)"
+            )
+        return float(sensors[name])
 
     return default
 
@@ -886,57 +894,61 @@ SCHEMA = Section(
                 {
                     "translation": Field(
                         "number",
-                        None,
-                        "process noise of the rod's position and velocity: the spectral "
-                        "density q of the white unmodelled acceleration the channel's "
-                        "steady-state Kalman gain assumes; absent, the channel is not "
-                        "filtered (the estimate takes the measurement)",
+                        DEFAULT_PROCESS["translation"],
+                        "process noise of the rod's position and velocity: the density q "
+                        "of the white unmodelled acceleration the gain assumes on v",
                         "m/s^2/sqrt(Hz)",
                         above=0.0,
                     ),
                     "rod_rotation": Field(
                         "number",
-                        None,
-                        "process noise of the rod's attitude r and body rate omega (the "
-                        "unmodelled angular acceleration's density); absent, not filtered",
+                        DEFAULT_PROCESS["rod_rotation"],
+                        "process noise of the rod's attitude and body rate: the density "
+                        "of the unmodelled angular acceleration on omega",
                         "rad/s^2/sqrt(Hz)",
                         above=0.0,
                     ),
                     "uav_rotation": Field(
                         "number",
-                        None,
-                        "process noise of the UAV's attitude R and body rate Omega; absent, "
-                        "not filtered",
+                        DEFAULT_PROCESS["uav_rotation"],
+                        "process noise of the UAV's attitude and body rate (on Omega); "
+                        "small where the model of the UAV's rotation is exact (the "
+                        "rotors' thrusts measured, no torque from the joint or the drag)",
                         "rad/s^2/sqrt(Hz)",
                         above=0.0,
+                    ),
+                    "coupled": Field(
+                        "boolean",
+                        True,
+                        "true: the steady-state Kalman gain of the hover linearization, "
+                        "every measurement correcting every estimate through the joint; "
+                        "false: each channel's own gain (a double integrator per axis)",
                     ),
                     "noise": Section(
                         {
                             name: Field(
                                 "number",
                                 _sensor_default(name),
-                                f"the deviation of the {what} measurement the gains are "
+                                f"the deviation of the {what} measurements the gain is "
                                 "designed for",
                                 unit,
-                                minimum=0.0,
-                                default_doc=f"sensors.{name}, else 0",
+                                above=0.0,
+                                default_doc=f"sensors.{name} (required without it)",
                             )
                             for name, what, unit in (
-                                ("position_m", "position (p)", "m"),
-                                ("velocity_m_s", "velocity (v)", "m/s"),
+                                ("position_m", "position (p, P)", "m"),
+                                ("velocity_m_s", "velocity (v, V)", "m/s"),
                                 ("attitude_rad", "attitude (r, R; per axis)", "rad"),
                                 ("body_rate_rad_s", "body rate (omega, Omega)", "rad/s"),
                             )
                         },
-                        "the measurement deviations of the gains' design (a filtered "
-                        "channel needs both of its own positive)",
+                        "the measurement deviations of the gain's design",
                     ),
                 },
                 "a state estimator at the sampled controller's samples (needs a control "
                 "section): the model's prediction from the last estimate under the commands "
-                "held, corrected towards the measurement with each channel's steady-state "
-                "Kalman gain; the controller reads the estimate. Absent, it reads the "
-                "measurement",
+                "held, corrected towards the measurement with a steady-state Kalman gain; "
+                "the controller reads the estimate. Absent, it reads the measurement",
             )
         ),
         "obstacles": obstacles_field(

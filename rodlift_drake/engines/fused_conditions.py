@@ -69,7 +69,7 @@ from rodlift_drake.errors import ScenarioError
 from rodlift_drake.guards import Guards
 from rodlift_drake.model.embedding import INTERNAL_SIZE, state_to_internal
 from rodlift_drake.model.estimator import GAIN_SIZE as ESTIMATOR_GAIN_SIZE
-from rodlift_drake.model.estimator import estimator_function, initial_estimate
+from rodlift_drake.model.estimator import estimator_function
 from rodlift_drake.model.forced import drag_function, forced_plant_functions
 from rodlift_drake.model.functions import (
     OPTIONS,
@@ -191,6 +191,7 @@ class Kind:
     degree: int | None = None
     # a state estimator in front of the sampled controller (``model.estimator``)
     estimated: bool = False
+    estimator_model: str = "controller"  # the studies' prediction constants
 
 
 def substep_length(sc: Scenario) -> float:
@@ -226,6 +227,7 @@ def _kind(sc: Scenario, segment: float, degree: int | None = None) -> Kind:
         min(unrolled, max(1, int(math.ceil(segment / substep - 1e-9)))),
         degree,
         sc.estimator is not None,
+        sc.estimator.model if sc.estimator is not None else "controller",
     )
 
 
@@ -411,6 +413,8 @@ class ConditionedLoop:
             vp = q["vehicle"]
         pc = q["controller_params"]
         params = robust_constants_function(k.problem, k.robust)(xi, pc) if k.robust.any else pc
+        if k.estimator_model != "controller":  # the studies' other constants
+            params = q["plant_params"] if k.estimator_model == "plant" else pc
         step = estimator_function(k.problem, k.vehicle)
         z_next, x_hat = step(
             est["z_hat"],
@@ -558,9 +562,7 @@ class ConditionedLoop:
             keep_out += [zsym, fsym]
             n_in = 11
         keep = ca.Function("keep", [*keep_in, rsym], keep_out)
-        sx_in = [
-            ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(n_in)
-        ]
+        sx_in = [ca.SX.sym(self.sample.name_in(i), self.sample.sparsity_in(i)) for i in range(n_in)]
         r_in = ca.SX.sym("rate", self.nxi)
         sample = ca.Function("sample_or_keep", [*sx_in, r_in], self.sample(*sx_in), OPTIONS)
         switch = ca.Function.conditional("maybe_sample", [keep], sample)
@@ -613,6 +615,19 @@ def check_supported(sc: Scenario) -> None:
             )
 
 
+def estimator_gain(sc: Scenario) -> np.ndarray:
+    """The gain K (18 x 24) of ``sc``'s estimator (``model.estimator``), designed with
+    the controller's constants and the sample period."""
+    vehicle = sc.vehicle.vector() if sc.vehicle is not None else np.zeros(VEHICLE_SIZE)
+    return sc.estimator.gain(
+        sc.problem,
+        vehicle_kind(sc.vehicle),
+        sc.controller_params.vector(),
+        vehicle,
+        sc.control.period,
+    )
+
+
 def _parameters(sc: Scenario, piece_size: int = 0) -> np.ndarray:
     """The loop's parameters; with a curve (``piece_size``) its piece's place first,
     filled per chunk (``run_conditioned``)."""
@@ -622,7 +637,7 @@ def _parameters(sc: Scenario, piece_size: int = 0) -> np.ndarray:
         w = sc.wind
         parts += [np.array([w.air_density, w.drag_uav_m2, w.drag_rod_m2])]
     if sc.estimator is not None:
-        parts += [sc.estimator.gains(sc.control.period)]
+        parts += [estimator_gain(sc).reshape(-1)]
     return np.concatenate(parts)
 
 
@@ -779,10 +794,8 @@ def run_conditioned(sc: Scenario, progress: bool = False) -> RawRun:
     s[lay["z"]], s[lay["xi"]], s[lay["motors"]] = z0, xi0, motors0
     if loop.sampled:  # the initialization: u_0 everywhere, u_0 in force before t = d
         args = [z0, motors0, xi0, np.zeros(kind.slots * loop.nc), 0.0, plan.noise0, p]
-        if kind.estimated:  # the first estimate: the first measurement, nothing predicted
-            x_meas0 = sc.x0 if sc.sensors is None else sc.sensors.measured(np.zeros(1), sc.x0)
-            z_hat0 = initial_estimate(np.asarray(x_meas0).reshape(36))
-            args += [z_hat0, motors0, np.zeros(2 * loop.nc + 1), 0.0]
+        if kind.estimated:  # the prior: the initial state, corrected by the first measurement
+            args += [z0, motors0, np.zeros(2 * loop.nc + 1), 0.0]
         out = loop.sample(*args)
         if kind.estimated:
             s[lay["z_hat"]] = np.asarray(out[2]).ravel()
