@@ -21,7 +21,8 @@ interpolant through step ends would span the jumps. The engine then ends a step 
 every log time as well (``AdvanceTo`` each of them) and records the state there,
 exact; with a sampled controller also the commands in force
 (``SampledController.held_commands``), after the updates due at that time
-(``AdvancePendingEvents``: the command switched at t_k + d is in force at t_k + d).
+(``AdvancePendingEvents``: the command switched at t_k + d is in force at t_k + d),
+and with a state estimator its estimate of the last sample (``x_hat``).
 """
 
 from __future__ import annotations
@@ -138,6 +139,13 @@ class _ExactLog:
         self.root, self.sampled = root, sampled
         self.controller = loop.controller
         self.controller_context = loop.controller.GetMyContextFromRoot(root) if sampled else None
+        # a state estimator's estimate of the last sample (what the controller read)
+        names = {system.get_name() for system in loop.diagram.GetSystems()}
+        est = "estimator" in names
+        self.estimator = loop.diagram.GetSubsystemByName("estimator") if est else None
+        self.estimator_context = (
+            self.estimator.GetMyContextFromRoot(root) if self.estimator is not None else None
+        )
         self.t: list[float] = []
         self.y: list[np.ndarray] = []
         self.held: list[dict[str, np.ndarray]] = []
@@ -145,6 +153,8 @@ class _ExactLog:
 
     def _now(self) -> tuple:
         held = self.controller.held_commands(self.controller_context) if self.sampled else None
+        if self.estimator is not None:
+            held["z_hat"] = self.estimator.estimate(self.estimator_context)
         return self.root.get_time(), self.root.get_continuous_state_vector().CopyToVector(), held
 
     def step_end(self) -> None:
@@ -233,9 +243,13 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
             at_times.record()
             ends = grid[1:] if grid[-1] >= sc.duration - 1e-12 else [*grid[1:], sc.duration]
             switch = loop.controller.switch_just_after if sc.control is not None else None
+            sample = at_times.estimator.sample_just_after if at_times.estimator else None
             for t_log in ends:
                 # a command switching at the log time up to rounding is in force there
+                # (and a sample's estimate recorded)
                 late = switch(t_log) if switch is not None else None
+                if sample is not None and (later := sample(t_log)) is not None:
+                    late = later if late is None else max(late, later)
                 simulator.AdvanceTo(t_log if late is None else late)
                 if reason:
                     break
@@ -264,6 +278,11 @@ def run_diagram(scenario: Scenario, progress: bool = False) -> RawRun:
     xi = states[:, parts[loop.controller.get_name()]].T if sc.robust.any else None
     lag = parts.get("rotors", slice(0, 0))  # a lagged vehicle's rotor thrusts
     motors = states[:, lag].T if lag.stop > lag.start else None
+    if held is not None and "z_hat" in held:  # the estimate as a state (x_hat)
+        zh = held.pop("z_hat")
+        held["x_hat"] = mapped_numeric(plant_functions(sc.problem)["x_of_z"], zh.shape[1])(
+            zh, sc.controller_params.vector()
+        )[0].reshape(36, -1)
     first, why = guards.first_violation(times, x, wall=False)  # between the step ends
     if why is not None and first < len(times) - 1:
         keep = first + 1

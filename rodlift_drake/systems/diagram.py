@@ -20,6 +20,10 @@ the Diagram is the one above. With ``control`` a SampledController
 (``rodlift_drake.systems.sampling``) replaces the Controller, the InputTransform and,
 with a vehicle, the Allocation and the LagCompensation: it computes all of them at
 the sample times and feeds the held, delayed commands to the plant (or the Rotors).
+With ``estimator`` (which needs ``control``) an Estimator block
+(``rodlift_drake.systems.estimator``) sits between the Sensors (or the plant's x) and
+the SampledController: it reads x_meas, the held commands, the rotors' thrusts and
+the controller's constants, and the controller's blocks read its x_hat.
 
 The plant runs with the true constants; StateTransform, FlatnessReference,
 Controller and InputTransform with the constants the controller believes
@@ -40,7 +44,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, VectorLogSink
 
 from rodlift_drake.errors import InvalidInput, ToolError
-from rodlift_drake.model.embedding import hover_state
+from rodlift_drake.model.embedding import hover_state, state_to_internal
 from rodlift_drake.model.estimator import StateEstimator
 from rodlift_drake.model.robust import OFF, RobustSpec
 from rodlift_drake.model.sampling import SampledControl
@@ -51,6 +55,7 @@ from rodlift_drake.outputs import output_file
 from rodlift_drake.params import Params
 from rodlift_drake.reference import Reference
 from rodlift_drake.systems.controller import Controller, FlatnessReference, StatelessController
+from rodlift_drake.systems.estimator import Estimator
 from rodlift_drake.systems.plant import Plant
 from rodlift_drake.systems.sampling import SampledController
 from rodlift_drake.systems.sensors import Sensors
@@ -124,6 +129,8 @@ def build_closed_loop(
         builder.Connect(drag.GetOutputPort("f_ext"), plant.GetInputPort("f_ext"))
         extra_ports["wind"] = wind.GetOutputPort("wind")
     estimating = config.robust.estimation
+    if config.estimator is not None and config.control is None:
+        raise InvalidInput("estimator: the state estimator needs a sampled controller (control)")
     if config.control is not None:
         if exported_ports:  # linear models are of the continuous loop
             raise InvalidInput("control: the sampled controller has no linearization ports")
@@ -220,6 +227,32 @@ def _build_sampled(
         "controller", SampledController(problem, *law, config.control, config.vehicle)
     )
     ctrl.set_reference(config.reference, problem)
+    est = None
+    if config.estimator is not None:  # x_meas -> Estimator -> x_hat, read by the controller
+        x0 = hover_state(config.plant_params) if config.x0 is None else config.x0
+        z0 = state_to_internal(x0, config.plant_params.l)
+        est = builder.AddNamedSystem(
+            "estimator",
+            Estimator(
+                problem,
+                config.estimator,
+                pc,
+                config.control,
+                z0,
+                config.vehicle,
+                params_input=config.robust.any,
+            ),
+        )
+        builder.Connect(x_port, est.GetInputPort("x_meas"))
+        if config.robust.any:
+            builder.Connect(ctrl.GetOutputPort("params"), est.GetInputPort("params"))
+        if config.vehicle is None:
+            builder.Connect(ctrl.GetOutputPort("u"), est.GetInputPort("u"))
+        else:
+            builder.Connect(ctrl.GetOutputPort("rotor_command"), est.GetInputPort("rotor_command"))
+            if plant.get_input_port(0).size() > 4:
+                builder.Connect(ctrl.GetOutputPort("tau_m"), est.GetInputPort("tau_m"))
+        x_port = est.GetOutputPort("x_hat")
     if estimating:
         builder.Connect(ctrl.GetOutputPort("params"), f.GetInputPort("params"))
     builder.Connect(x_port, f.GetInputPort("x"))
@@ -236,6 +269,8 @@ def _build_sampled(
         if vehicle_kind(config.vehicle) == "compensated":
             builder.Connect(ref.GetOutputPort("jet_rate"), ctrl.GetInputPort("jet_rate"))
             builder.Connect(rotors.GetOutputPort("rotor_thrust"), ctrl.GetInputPort("rotor_thrust"))
+        if est is not None and config.vehicle.has_lag:
+            builder.Connect(rotors.GetOutputPort("rotor_thrust"), est.GetInputPort("rotor_thrust"))
         builder.Connect(ctrl.GetOutputPort("rotor_command"), rotors.GetInputPort("rotor_command"))
         if plant.get_input_port(0).size() > 4:
             builder.Connect(ctrl.GetOutputPort("tau_m"), rotors.GetInputPort("tau_m"))
