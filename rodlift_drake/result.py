@@ -38,6 +38,7 @@ class SimulationResult:
             sc.vehicle is not None,
             sensors=sc.sensors is not None,
             wind=sc.wind is not None,
+            estimator=sc.estimator is not None,
         )
 
     def columns(self) -> tuple[list[str], np.ndarray]:
@@ -87,12 +88,14 @@ def log_labels(
     vehicle: bool = False,
     sensors: bool = False,
     wind: bool = False,
+    estimator: bool = False,
 ) -> dict[str, list[str]]:
     """Column names of every logged quantity, in the public layouts (with ``robust``,
     the controller's state xi and the rod mass it estimates; with a ``vehicle``, the
     allocation's rotor commands and the rotors' actual thrusts, in N; with
     ``sensors`` the state the controller measured, ``meas.p_x``, ...; with ``wind``
-    the wind velocity ``wind_x``, ``wind_y``, ``wind_z``)."""
+    the wind velocity ``wind_x``, ``wind_y``, ``wind_z``; with ``estimator`` the
+    estimate the controller read at the last sample, ``est.p_x``, ...)."""
     x = (
         _xyz("p")
         + _mat("r")
@@ -133,4 +136,5 @@ def log_labels(
         ),
         **({"meas": [f"meas.{c}" for c in x]} if sensors else {}),
         **({"wind": _xyz("wind")} if wind else {}),
+        **({"est": [f"est.{c}" for c in x]} if estimator else {}),
     }

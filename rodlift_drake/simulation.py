@@ -66,8 +66,9 @@ def derived_logs(
     controller uses; with a vehicle the rotor commands, the rotors' thrusts, the
     allocation's give-way flag and the input the plant received. With sensors the
     controller's quantities (u, y, the error, V, W, ...) are those at the measured
-    state x_meas (logged as ``meas``); with wind also the wind, and T includes the
-    drag (``_condition_logs``). With a sampled controller (``control``) ``held`` holds
+    state x_meas (logged as ``meas``), with a state estimator at its estimate of the
+    last sample (``held["x_hat"]``, logged as ``est``); with wind also the wind, and T
+    includes the drag (``_condition_logs``). With a sampled controller (``control``) ``held`` holds
     the commands in force at the samples (``RawRun.held``): u, the rotor commands and
     the give-way flag are those, not the continuous law's at the logged state, and the
     plant's input and T follow from them (``_held_logs``); y, the error, V, W stay the
@@ -85,8 +86,11 @@ def derived_logs(
         robust += [sc.vehicle.vector()]
         robust += [sc.reference.jet_rate_matrix(sc.problem, times)] if kind == "compensated" else []
         names += ("rotor_command", "rotor_thrust", "saturated", "u_applied")
-    # with sensors the controller's side is evaluated at the state it measured
-    seen = x if sc.sensors is None else sc.sensors.measured(times, x)
+    # with sensors the controller's side is evaluated at the state it measured; with
+    # an estimator at its estimate of the last sample (``held["x_hat"]``)
+    measured = x if sc.sensors is None else sc.sensors.measured(times, x)
+    estimated = held is not None and "x_hat" in held
+    seen = held["x_hat"] if estimated else measured
     values = mapped_numeric(outputs, n)(
         seen, jets, sc.gains, sc.controller_params.vector(), sc.plant_params.vector(), *robust
     )
@@ -94,7 +98,9 @@ def derived_logs(
     if held is not None:
         logs.update(_held_logs(sc, held, motors))
     if sc.sensors is not None or sc.wind is not None or held is not None:
-        logs.update(_condition_logs(sc, times, x, seen, logs))
+        logs.update(_condition_logs(sc, times, x, measured, logs))
+    if estimated:
+        logs["est"] = seen
     logs["error"] = logs["y"] - logs["y_star"]
     used = logs.pop("params_used")
     if sc.robust.any:
