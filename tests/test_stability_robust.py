@@ -151,6 +151,31 @@ def test_the_augmented_loop_keeps_the_paper_controllers_poles(problem):
 
 
 @pytest.mark.slow
+def test_problem_2s_unexcited_poles_are_the_pulls_of_its_estimates():
+    """The two slow poles of problem 2's hover are the estimates' own memory, not the
+    tracking loop's: at a hover the regressors of the mass split and of the offset k
+    vanish, so their linearised rows are -sigma and -sigma_k alone (route: the
+    estimator's law read at a zero regressor), whatever the loop. With distinct pulls
+    the spectrum has exactly -sigma and -sigma_k; with none, two zeros (a continuum of
+    equilibria: every k_hat holds a hover the controller cannot tell from the right
+    one); the rest is the paper's. Measured: the pulls' poles exact (0.0 difference),
+    the paper's slowest real part to 1.3e-14 (a defective pair: allowed 1e-7)."""
+    for sigma, sigma_k in ((0.05, 0.2), (0.0, 0.0)):
+        estimation = {"sigma": sigma, "offset_sigma": sigma_k}
+        data = hover_scenario("slung", {"integral": True, "estimation": estimation}, True)
+        report = stability(data, options=NO_FLOQUET)
+        poles = sorted(
+            (complex(*p) for p in report.summary["equilibria"][0]["poles"]),
+            key=lambda q: -q.real,
+        )
+        assert sorted(q.real for q in poles[:2]) == pytest.approx(
+            sorted([-sigma, -sigma_k]), abs=1e-12
+        )
+        assert all(abs(q.imag) < 1e-12 for q in poles[:2])
+        assert max(q.real for q in poles[2:]) == pytest.approx(-np.sqrt(3) / 2, abs=1e-7)
+
+
+@pytest.mark.slow
 def test_floquet_is_skipped_with_a_reason_for_the_robust_loop(tmp_path):
     """A periodic reference with the robust controller: the hover equilibria are
     analysed, the orbits are not, and the output says so (route: the files written)."""
