@@ -1,18 +1,22 @@
-# Flight conditions, problem 2: the success rate under light and moderate Dryden turbulence
-# in a 3 m/s mean wind, with the sensor noise of the issue (1 mm, 1 cm/s, 2 mrad, 0.01
-# rad/s), the continuous controller; 100 random (turbulence seed, noise seed) pairs per
-# level, each seed drawn from 0-999, for the robust controller, paper's mismatch on the
-# carrier_1_7kg vehicle, tracking the paper's reference (30 s) within 1 cm for the tracked
-# point p - jxy/(l m) r e3 over the last 2 s (docs: guides/conditions).
+# Flight conditions, problem 2: the success rate under light and moderate Dryden
+# turbulence in a 3 m/s mean wind, with the sensor noise of the issue (1 mm, 1 cm/s, 2
+# mrad, 0.01 rad/s), the controller sampled at 250 Hz with 2 ms delay (the flight computer
+# of the targets; the continuous controller on 1 kHz noise takes about a minute a case);
+# 100 random (turbulence seed, noise seed) pairs per level, each seed drawn from 0-999,
+# for the robust controller, paper's mismatch on the carrier_1_7kg vehicle, tracking the
+# paper's reference (30 s) within 1 cm for the tracked point p - jxy/(l m) r e3 over the
+# last 2 s (docs: guides/conditions).
 name: conditions_slung_robust_turbulence
 description: >-
-  Robust controller, paper's mismatch (problem 2), carrier_1_7kg (as vehicle_slung_robust.yaml); light and moderate turbulence in a 3 m/s wind along x with the drag of the issue and sensor noise, 100 seeds each;
+  Robust controller, paper's mismatch (problem 2), carrier_1_7kg (as vehicle_slung_robust.yaml); light and moderate turbulence in a 3 m/s wind along x with the drag of the issue and sensor noise, 100 seeds each; the controller at 250 Hz with 2 ms delay;
   30 s of the paper's reference.
 base: ../../vehicle_slung_robust.yaml
 engine: fused
 cases: 100
 seed: 21
 set:
+  control.rate_hz: 250
+  control.delay_s: 0.002
   wind.mean_m_s: [3.0, 0.0, 0.0]
   wind.drag.uav_m2: 0.04
   wind.drag.rod_m2: 0.01
