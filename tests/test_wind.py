@@ -247,29 +247,38 @@ def test_bad_wind_input(wind, key):
 
 
 STEADY_WIND = {"mean_m_s": [3.0, 0.0, 0.0], "drag": {"uav_m2": 0.04, "rod_m2": 0.01}}
+CARRIER_LEAD = {"preset": "carrier_1_7kg", "thrust_feedback": 5.0}
 
 
 @pytest.mark.parametrize(
-    ("problem", "duration", "measured"),
+    ("problem", "duration", "measured", "vehicle"),
     [
-        ("manipulator", 20.0, 4.5e-6),
+        ("manipulator", 20.0, 4.5e-6, None),
+        ("manipulator", 20.0, 1.44e-5, CARRIER_LEAD),
         # the fused conditions engine's fixed steps make this run about a minute
-        pytest.param("slung", 30.0, 7.9e-8, marks=pytest.mark.slow),
+        pytest.param("slung", 30.0, 7.9e-8, None, marks=pytest.mark.slow),
     ],
+    ids=["manipulator", "manipulator-carrier", "slung"],
 )
-def test_the_observers_absorb_a_steady_wind(problem, duration, measured):
+def test_the_observers_absorb_a_steady_wind(problem, duration, measured, vehicle):
     """The robust controller's disturbance observers alone (no estimate) at the hover
     of ``hover_<problem>_nominal.yaml`` in a 3 m/s mean wind with drag on both bodies:
     the tracked point comes to rest on its reference (measured 4.5e-6 m in problem 1
     after 20 s, 7.9e-8 m in problem 2 after 30 s, the last 2 s), and the UAV holds the
     tilt that turns the thrust against the drag, arctan(F / ((m + M) g)) with
     F = rho (C_d A_uav + C_d A_rod) |w|^2 / 2 written out here (0.9469 deg; the
-    summary's UAV attitude error is the angle from the hover's vertical axis)."""
+    summary's UAV attitude error is the angle from the hover's vertical axis). On the
+    1.7 kg carrier with its 30 ms motors, lag compensation and thrust feedback 5 the
+    same (1.44e-5 m): the lead predicts the wrench's rate along the observers' held
+    estimates (along the model alone, the same hover of vehicle_manipulator_robust.yaml
+    rested 2.08 mm off)."""
     from pathlib import Path
 
     path = Path(__file__).parents[1] / "diagrams" / f"hover_{problem}_nominal.yaml"
     data = {**load_scenario(path).resolved, "engine": "fused", "duration": duration}
     data.update(wind=STEADY_WIND, robust={"integral": True})
+    if vehicle is not None:
+        data["vehicle"] = vehicle
     summary = simulate(data).summary
     c = paper(problem)
     force = 0.5 * 1.225 * (0.04 + 0.01) * 3.0**2

@@ -544,12 +544,20 @@ def compensation_function(
     ph = current_constants(problem, robust, extra[0] if extra else None, pc)
     fns = transform_functions(problem)
     rows = ("v", "xi_dot") if robust.any else ("v",)
+    rows += ("held_rates",) if robust.integral else ()
+    y = fns["f"](x, ph)
     v, *xi_dot = controller_function(problem, laws, cascade, rows, robust).call(
-        [fns["f"](x, ph), jet, gv, pc, *extra]
+        [y, jet, gv, pc, *extra]
     )
     u = fns["ubar"](x, v, ph, gv)
     tau_m = clip_joint_torque(u[4:7], vp) if prob.has_joint_torque else None
     x_dot = plant_functions(problem)["X"](x, plant_input(f, tau_m, vp), ph)
+    if robust.integral:
+        # along the observers' held estimates, as the laws' own derivatives: along the
+        # model alone a steady disturbance the observers hold reads as a wrench rate,
+        # and the lead T w' turns it into a steady error of the rotors' wrench
+        held = xi_dot.pop()
+        x_dot = x_dot + _inverse_transform_rate(problem)(y, held, ph)
     rates = ca.vertcat(x_dot, *xi_dot, jet_rate)
     w_dot = ca.jtimes(u[0:4], ca.vertcat(x, xi, jet), rates)
     return ca.Function(
@@ -559,6 +567,18 @@ def compensation_function(
         ["x", "jet", "jet_rate", "gains", "params", *extra_names, "rotor_thrust", "vehicle"],
         ["allocated"],
         OPTIONS,
+    )
+
+
+@functools.cache
+def _inverse_transform_rate(problem: str) -> ca.Function:
+    """(y, y_rate, params) -> the rate of x = h(y) along y_rate (h of (5)/(40))."""
+    y = ca.SX.sym("y", 18)
+    y_rate = ca.SX.sym("y_rate", 18)
+    pv = ca.SX.sym("params", PARAM_SIZE)
+    h = transform_functions(problem)["h"](y, pv)
+    return ca.Function(
+        f"inverse_transform_rate_{problem}", [y, y_rate, pv], [ca.jtimes(h, y, y_rate)]
     )
 
 

@@ -244,4 +244,5 @@ def controller(
         "n_d": tp.goal,
         "r_d": rod.goal,
         "params_used": ph,
+        "held_rates": parts.held_rates(b, "v_cm", "w"),
     }

@@ -233,6 +233,23 @@ class RobustParts:
             if name not in ("z_p", "z_r", "z_h")
         }
 
+    def held_rates(self, y_blocks: dict, velocity: str, rod_rate: str) -> ca.SX:
+        """The rate the observers add to the model's field of y, as a vector of y's
+        ``y_blocks``: each observed signal's estimate held (the position observer's as
+        the laws take it, z_h with the held filter, else d_hat; the rod's d_hat), zero
+        elsewhere and without observers. Along y' + this the observers' estimates do
+        not move (d_hat' = 0): the controller's best estimate of the true rate, which
+        the lag compensation's predicted wrench rate follows (``functions``)."""
+        held = {}
+        if self.position is not None:
+            position = self.position
+            held[velocity] = position.held[0] if position.held else position.estimate()
+        if self.rod is not None:
+            held[rod_rate] = self.rod.estimate()
+        return ca.vertcat(
+            *(held.get(name, ca.SX.zeros(sym.shape[0])) for name, sym in y_blocks.items())
+        )
+
 
 def robust_parts(
     problem: str | Problem,

@@ -296,6 +296,7 @@ def controller(
         "n_d": uav.goal,
         "r_d": tp.goal,
         "params_used": ph,
+        "held_rates": parts.held_rates(b, "v_c", "w"),
         "U3d_dot": U3d_dot,
         "U3d_ddot": tp.flow.d(U3d_dot),  # for diagnostics
     }
