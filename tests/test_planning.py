@@ -259,8 +259,8 @@ def test_the_window_task_planned_and_flown(tmp_path):
     rod's centre of mass ends within 1 cm of the goal; the run's own summary reports
     the same least clearance; the plan's animation, opened in headless Chromium,
     shows the four boxes and lasts the plan. Measured: plan 4.23 s long, planned
-    clearance 0.0555 m; flown clearance 0.0567 m, rotors 2.4 to 6.5 N of [0, 8.5],
-    final error 0.40 mm."""
+    clearance 0.0555 m; flown clearance 0.0557 m, rotors 2.4 to 6.5 N of [0, 8.5],
+    final error 0.22 mm."""
     out = tmp_path / "plan"
     assert main(["plan", str(WINDOW), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "plan.json").read_text())
@@ -274,7 +274,7 @@ def test_the_window_task_planned_and_flown(tmp_path):
     joint = np.stack([log[f"P_{c}"] for c in "xyz"], axis=1)
     axis = np.stack([log[f"r_{i}3"] for i in (1, 2, 3)], axis=1)
     c = body_clearance(joint, axis, task.boxes, task.rod_length, task.rod_radius, task.uav_radius)
-    assert min(c["rod"].min(), c["uav"].min()) > 0.0  # measured 0.0567 m
+    assert min(c["rod"].min(), c["uav"].min()) > 0.0  # measured 0.0557 m
     run = json.loads((flown / "summary.json").read_text())
     assert run["min_clearance_m"] == pytest.approx(min(c["rod"].min(), c["uav"].min()), abs=1e-6)
     from browser_scene import in_view, open_scene

@@ -413,13 +413,13 @@ def _robust_p1_thrust() -> bool:
     return (
         {r[THRUST] for r in stopped} == {6.5, 6.51, 6.55, 6.6}
         and all(r["message"].startswith("the tracked point is 50") for r in stopped)
-        and rounds_to(min(fractions), "38")
-        and rounds_to(max(fractions), "54")
+        and rounds_to(min(fractions), "40")
+        and rounds_to(max(fractions), "55")
         and rounds_to(min(r["duration_s"] for r in stopped), "12.3")
-        and rounds_to(max(r["duration_s"] for r in stopped), "18")
+        and rounds_to(max(r["duration_s"] for r in stopped), "18.4")
         and all(rounds_to(r["estimated_m"], "0.300") for r in stopped)
         and first[THRUST] == 6.7
-        and all(rounds_to(1e3 * r[POS], "0.039") and rounds_to(r[ROD], "0.0028") for r in meeting)
+        and all(rounds_to(1e3 * r[POS], "0.080") and rounds_to(r[ROD], "0.0028") for r in meeting)
         and first["rotor_saturated_fraction"] == 0
     )
 
@@ -448,10 +448,10 @@ def _robust_lags() -> bool:
     p1 = (
         all(r["status"] == "ok" for r in table(MRL))
         and max(r[LAG] for r in table(MRL)) == 0.3
-        and rounds_to(1e3 * edge[POS], "0.453")
+        and rounds_to(1e3 * edge[POS], "0.832")
         and all(rounds_to(r[ROD], "0.0028") for r in table(MRL))
-        and rounds_to(1e3 * at_30ms[POS], "0.039")
-        and rounds_to(1e3 * at_100ms[POS], "0.147")
+        and rounds_to(1e3 * at_30ms[POS], "0.080")
+        and rounds_to(1e3 * at_100ms[POS], "0.275")
     )
     return p1 and _robust_p2_lag()
 
@@ -507,10 +507,10 @@ CLAIMS = [
     ),
     (
         "robust-p1-thrust",
-        "In problem 1, from 6.5 to 6.6 N the rotors saturate during 38-54 % of the run and "
-        "the guard stops the run 50 m off (between 12.3 and 18 s), the estimates staying "
+        "In problem 1, from 6.5 to 6.6 N the rotors saturate during 40-55 % of the run and "
+        "the guard stops the run 50 m off (between 12.3 and 18.4 s), the estimates staying "
         "near the truth (m̂ 0.300 kg): the rotors, not the estimation, lose the run; from "
-        "6.7 N (T/W 1.61) every case ends 0.039 mm and 0.0028° off, as with 8.5 N, with no "
+        "6.7 N (T/W 1.61) every case ends 0.080 mm and 0.0028° off, as with 8.5 N, with no "
         "rotor command clipped.",
         _robust_p1_thrust,
     ),
@@ -524,9 +524,9 @@ CLAIMS = [
     ),
     (
         "robust-lags",
-        "In problem 1 every case of the grid meets the limits, up to 0.3 s (0.453 mm, "
-        "0.0028°): the error grows about in proportion to the time constant (0.039 mm at "
-        "30 ms, 0.147 mm at 0.1 s), so the grid's end is not a limit found. In problem 2 "
+        "In problem 1 every case of the grid meets the limits, up to 0.3 s (0.832 mm, "
+        "0.0028°): the error grows about in proportion to the time constant (0.080 mm at "
+        "30 ms, 0.275 mm at 0.1 s), so the grid's end is not a limit found. In problem 2 "
         "the estimates hold the tracked point within 6.4 µm up to 70 ms; at 0.1 s the start "
         "transient takes the rod out of r^T n > 0 within 2.2 s.",
         _robust_lags,

@@ -181,7 +181,7 @@ def test_shipped_vehicle_scenarios_reproduce_their_results_and_meet_the_targets(
     """The robust controller under the paper's mismatch on the 1.7 kg carrier (30 ms
     motors), against the shipped summary, and the ideal vehicle's targets over the
     last 2 s: problem 1 at most 2 mm and 0.2 deg, problem 2 at most 3.5 mm (measured
-    0.039 mm and 0.0028 deg; 6.3e-6 m); the estimate within 2 % of the true rod mass."""
+    0.080 mm and 0.0028 deg; 6.3e-6 m); the estimate within 2 % of the true rod mass."""
     import json
     from pathlib import Path
 
