@@ -298,12 +298,6 @@ def controller_spec(sc: Scenario) -> FmuSpec:
     check_conditions(sc, "controller")
     curve = _curve_shape(sc)
     vehicle = vehicle_layout(sc)
-    if curve is not None and vehicle is not None:
-        raise ScenarioError(
-            "vehicle: the FMUs with a vehicle take the paper's family as the built-in "
-            "reference (reference.type paper or hover), not a curve; remove the vehicle "
-            "section, or feed the curve through the jet.* inputs"
-        )
     layout = controller_layout_for(sc)
     robust = sc.robust.any
     rows = codegen.controller_dependencies(problem, sc.laws, sc.cascade, sc.robust, vehicle, curve)
@@ -442,12 +436,6 @@ def _vehicle_command0(sc: Scenario, vehicle: VehicleLayout) -> np.ndarray:
     """The controller FMU's rotor commands (and joint torque) at t = 0 from x0, with the
     motors at hover (the plant FMU's input start values)."""
     fb = codegen.controller_feedback(sc.problem, sc.laws, sc.cascade, sc.robust, vehicle)
-    ref = sc.reference.family_vector()
-    if ref is None:
-        raise InvalidInput(
-            "the vehicle's FMUs need the controller's built-in reference (the paper's "
-            "family: reference type paper or hover)"
-        )
     args = [sc.x0, _jet0(sc, jet_order(sc.problem, vehicle)), sc.gains]
     args += [sc.controller_params.vector()]
     args += [sc.xi0(), sc.robust_gains] if sc.robust.any else []

@@ -54,7 +54,13 @@ from rodlift_drake.errors import InvalidInput, ToolError
 from rodlift_drake.model.problems import problem_of_input_size
 from rodlift_drake.outputs import output_directory
 from rodlift_fmu.access import FmuInstance, Port, read_ports
-from rodlift_fmu.variables import input_names, loop_connections, port_scalars, state_names
+from rodlift_fmu.variables import (
+    CurveReference,
+    input_names,
+    loop_connections,
+    port_scalars,
+    state_names,
+)
 
 MASTERS = ("fmpy", "fmpy-me", "libcosim", "ecos")
 #: Relative tolerance of fmpy's CVode in the Model Exchange loop.
@@ -71,7 +77,7 @@ class LoopInfo:
     problem: str
     fmi_version: int
     plant_params: np.ndarray  # the plant FMU's constants m .. g
-    reference: np.ndarray  # the controller FMU's reference family (start values)
+    reference: np.ndarray  # the controller FMU's reference parameters (start values)
     external_reference: bool  # the controller's use_external_reference start value
     x0: np.ndarray  # the plant's initial x (the controller's x start values)
     stop_time: float | None
@@ -80,6 +86,7 @@ class LoopInfo:
     joint: bool = False  # the vehicle's joint motor (problem 1)
     compensated: bool = False  # the controller takes the rotors' thrusts (lag compensation)
     thrust0: np.ndarray | None = None  # the rotors' thrusts at t = 0 (plant start values)
+    curve: CurveReference | None = None  # the built-in curve reference (None: the family)
 
     def connections(self) -> list[tuple[str, str, str]]:
         """(from, to, variable) of the loop (``variables.loop_connections``)."""
@@ -126,10 +133,19 @@ def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
     vehicle = "rotor_command" in pp
     for what, ports, need in (
         ("plant", pp, ("x", "rotor_command" if vehicle else "u", "z", "m")),
-        ("controller", cp, ("x", "u", "reference.omega")),
+        ("controller", cp, ("x", "u", "use_external_reference")),
     ):
         if any(n not in ports for n in need):
             raise InvalidInput(f"{what} FMU: not a rodlift {what} (missing {need})")
+    # the built-in reference: the curve's pieces, or the paper's family
+    curve = CurveReference.from_values(
+        {n: p.start[0] for n, p in cp.items() if n.startswith("reference.") and p.start}
+    )
+    if curve is None and "reference.omega" not in cp:
+        raise InvalidInput(
+            "controller FMU: not a rodlift controller (no built-in reference: neither the "
+            "paper's family reference.* nor a curve's reference.piece_<i>.*)"
+        )
     problem = problem_of_input_size(cp["u"].size).name
     if vehicle != ("rotor_command" in cp):
         raise InvalidInput(
@@ -147,7 +163,10 @@ def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
         thrust0 = np.array(motor.start if motor else pp["rotor_command"].start, dtype=float)
     from rodlift_drake.model.references import REFERENCE_FIELDS
 
-    reference = np.array([cp[f"reference.{n}"].start[0] for n in REFERENCE_FIELDS])
+    if curve is None:
+        reference = np.array([cp[f"reference.{n}"].start[0] for n in REFERENCE_FIELDS])
+    else:
+        reference = curve.vector()
     ext = cp["use_external_reference"].start
     return LoopInfo(
         problem=problem,
@@ -162,6 +181,7 @@ def loop_info(plant_fmu: str | Path, controller_fmu: str | Path) -> LoopInfo:
         joint=joint,
         compensated=vehicle and "rotor_thrust" in cp,
         thrust0=thrust0,
+        curve=curve,
     )
 
 
@@ -674,15 +694,20 @@ def cosimulate_ssp(
 
 
 def reference_jets(loop: LoopInfo, times: np.ndarray) -> np.ndarray:
-    """The controller FMU's built-in reference jet at ``times`` (n_jet x N)."""
-    from rodlift_drake.model.functions import reference_jet_function
+    """The controller FMU's built-in reference jet at ``times`` (n_jet x N, the
+    problem's jet order): the function the FMU compiled (``codegen.controller_reference``,
+    the paper's family or the curve's pieces) on the FMU's reference parameters."""
+    from rodlift_drake.model.problems import problem_of
+    from rodlift_fmu.codegen import controller_reference
 
     if loop.external_reference:
         raise InvalidInput(
             "the controller FMU takes its reference from its jet.* inputs: the run's "
             "reference is not known to the FMUs"
         )
-    fn = reference_jet_function(loop.problem).map(len(times))
+    shape = None if loop.curve is None else (loop.curve.degree, loop.curve.pieces)
+    order = problem_of(loop.problem).jet_order
+    fn = controller_reference(loop.problem, order, shape).map(len(times))
     return np.asarray(fn(np.asarray(times)[None, :], np.tile(loop.reference, (len(times), 1)).T))
 
 
@@ -737,7 +762,8 @@ def summary(result: CosimResult, scalars: dict[str, float]) -> dict[str, Any]:
         **scalars,
         **vehicle_summary(result),
         "metrics_constants": "the plant FMU's constants (start values)",
-        "reference": "the controller FMU's built-in reference (reference.* start values)",
+        "reference": "the controller FMU's built-in reference (reference.* start values: "
+        + ("the paper's family)" if result.loop.curve is None else "a curve's pieces)"),
         "note": "a co-simulation is a sampled-data loop: u is held over each step (and "
         "delayed by one step in Jacobi masters), so it deviates from the continuous loop by "
         "O(step)",

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rodlift_drake.errors import InvalidInput
 from rodlift_drake.model.embedding import INTERNAL_SLICES
 from rodlift_drake.model.gains import GAIN_FIELDS
 from rodlift_drake.model.problems import problem_of
@@ -418,6 +419,57 @@ class CurveReference:
             [s, m, *c] for s, m, c in zip(self.starts, self.middles, self.coefficients, strict=True)
         ]
         return np.array([v for row in rows for v in row] + [self.end], dtype=float)
+
+    def names(self) -> list[str]:
+        """The FMU's parameter names of ``vector``'s entries, in its order."""
+        return curve_parameter_names(self.degree, self.pieces, self.axis)
+
+    @classmethod
+    def from_values(cls, values: dict[str, float]) -> CurveReference | None:
+        """The curve a controller FMU's parameters hold (``values``: name -> value, e.g.
+        its start values), None if it has none (the paper's family). The shape comes
+        from the names: the pieces ``reference.piece_<i>.start``, the degree the
+        coefficients ``c_p_x_<j>`` of piece 0, the axis curve from ``c_d_*``."""
+        pieces = 0
+        while f"reference.piece_{pieces}.start" in values:
+            pieces += 1
+        if pieces == 0:
+            return None
+        degree = -1
+        while f"reference.piece_0.c_p_x_{degree + 1}" in values:
+            degree += 1
+        axis = "reference.piece_0.c_d_x_0" in values
+        names = curve_parameter_names(max(degree, 0), pieces, axis)
+        missing = [n for n in names if n not in values]
+        if missing:
+            raise InvalidInput(
+                f"the controller FMU's curve reference is incomplete: no {missing[:3]}"
+            )
+        vector = [float(values[n]) for n in names]
+        stride = len(vector[:-1]) // pieces
+        rows = [vector[i * stride : (i + 1) * stride] for i in range(pieces)]
+        return cls(
+            degree=degree,
+            axis=axis,
+            starts=tuple(r[0] for r in rows),
+            middles=tuple(r[1] for r in rows),
+            coefficients=tuple(tuple(r[2:]) for r in rows),
+            end=vector[-1],
+        )
+
+
+def curve_parameter_names(degree: int, pieces: int, axis: bool) -> list[str]:
+    """The names of a built-in curve reference's parameters in the order of
+    ``piecewise_jet_function``'s vector: per piece its start, middle and the Taylor
+    coefficients c_p_<x, y, z>_<0..degree> (then, with ``axis``, c_d_...), then
+    ``reference.end``."""
+    blocks = ("p", "d") if axis else ("p",)
+    names = []
+    for i in range(pieces):
+        head = f"reference.piece_{i}"
+        names += [f"{head}.start", f"{head}.middle"]
+        names += [f"{head}.c_{b}_{c}_{j}" for b in blocks for c in XYZ for j in range(degree + 1)]
+    return names + ["reference.end"]
 
 
 def _curve_reference_variables(lay: Layout, curve: CurveReference) -> None:

@@ -269,14 +269,3 @@ def test_closed_loop_of_the_fmus_follows_the_drake_diagram(waypoint_fmus):
     assert devs[0] <= C_TOL * LOOP_STEP
     assert x_gap <= X_TOL
     assert 1.8 <= ratio <= 2.2
-
-
-def test_curve_with_a_vehicle_is_refused():
-    """The FMUs with a vehicle keep the paper's family as the built-in reference: a
-    curve with a vehicle section is refused, naming the section (before any build)."""
-    from rodlift_drake.errors import ScenarioError
-    from rodlift_fmu.build import controller_spec
-
-    data = {**WAYPOINTS, "vehicle": scenario("vehicle_manipulator_robust")["vehicle"]}
-    with pytest.raises(ScenarioError, match=r"^vehicle: .*not a curve"):
-        controller_spec(load_scenario(data))
