@@ -433,8 +433,9 @@ def plant_spec(sc: Scenario, max_step: float = DEFAULT_PLANT_MAX_STEP) -> FmuSpe
 
 
 def _vehicle_command0(sc: Scenario, vehicle: VehicleLayout) -> np.ndarray:
-    """The controller FMU's rotor commands (and joint torque) at t = 0 from x0, with the
-    motors at hover (the plant FMU's input start values)."""
+    """The controller FMU's rotor commands (and joint torque) at t = 0 from x0 and the
+    built-in reference's jet there (the family's or the curve's), with the motors at
+    hover (the plant FMU's input start values)."""
     fb = codegen.controller_feedback(sc.problem, sc.laws, sc.cascade, sc.robust, vehicle)
     args = [sc.x0, _jet0(sc, jet_order(sc.problem, vehicle)), sc.gains]
     args += [sc.controller_params.vector()]

@@ -22,7 +22,9 @@ themselves; the fmpy master runs its two FMUs). Each returns a ``CosimResult``
 sampled every ``log_every`` communication steps. ``metrics(result)`` computes the
 run's error measures with ``rodlift_drake.metrics.summary_metrics`` from nothing but
 the FMUs: the plant FMU's constants and the controller FMU's built-in reference
-(its ``reference.*`` start values). ``write_outputs(result, out)`` writes ``log.csv``
+(its ``reference.*`` start values: the paper's family, or a curve's pieces
+``reference.piece_<i>.*``, ``reference.end``, evaluated by the jet function the FMU
+compiled, ``reference_jets``). ``write_outputs(result, out)`` writes ``log.csv``
 and ``summary.json`` as one set (``rodlift_drake.outputs.output_directory``); the
 command ``rodlift cosim LOOP.ssp --master ... --out DIR`` does all of it.
 ``libcosimpy`` and ``ecospy`` are imported only when their master is used.

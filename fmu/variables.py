@@ -461,7 +461,7 @@ class CurveReference:
 def curve_parameter_names(degree: int, pieces: int, axis: bool) -> list[str]:
     """The names of a built-in curve reference's parameters in the order of
     ``piecewise_jet_function``'s vector: per piece its start, middle and the Taylor
-    coefficients c_p_<x, y, z>_<0..degree> (then, with ``axis``, c_d_...), then
+    coefficients ``c_p_<x, y, z>_<0..degree>`` (then, with ``axis``, ``c_d_...``), then
     ``reference.end``."""
     blocks = ("p", "d") if axis else ("p",)
     names = []

@@ -16,6 +16,11 @@ xi, InputTransform), not the FMU's generated code:
 - a short closed loop: both FMUs in Model Exchange (fmpy's CVode) against the Diagram
   run, and fmpy's Gauss-Seidel co-simulation (its doStep integrates xi by RK4 with the
   curve at the substeps' times) converging to it at first order.
+
+The FMUs are built once for the module at -O0 (the optimisation level does not change
+what the code computes); the builds take 7-16 s, so the whole module is a slow test
+(the fast suite checks the robust FMUs on the family, tests/test_fmu_robust.py, and
+the curve's, tests/test_cosim_curve.py).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from rodlift_drake.systems.diagram import build_closed_loop
 from rodlift_fmu import cosim
 from rodlift_fmu.access import FmuInstance
 from rodlift_fmu.build import curve_reference
+
+pytestmark = pytest.mark.slow  # the FMU builds (module docstring)
 
 DURATION = 2.0
 MISMATCH = {"m": 0.27, "jxy": 0.0056, "jzz": 0.0008}

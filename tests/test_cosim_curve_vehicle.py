@@ -15,12 +15,14 @@ InputTransform, LagCompensation, Allocation, Rotors, Plant):
   and at random states (it gives way), in the hold, at the break and in the pieces;
 - the Model Exchange loop of both FMUs (fmpy's CVode) against the Diagram run (RK5),
   and ``rodlift cosim``'s summary.json against ``simulate``'s, vehicle entries too;
-- slow: ``rodlift export-ssp`` + ``rodlift cosim`` in ecos and fmpy (co-simulation: the
+- ``rodlift export-ssp`` + ``rodlift cosim`` in ecos and fmpy (co-simulation: the
   first-order bound, halving the step halves the deviation), and problem 2's waypoints
   (degree 13, the jet to order 7) with the vehicle, Model Exchange against the Diagram.
 
 The FMUs are built once for the module at -O0 (the optimisation level does not change
-what the code computes).
+what the code computes); the builds take 10-20 s, so the whole module is a slow test
+(the fast suite checks the vehicle's FMUs on the family, tests/test_fmu_vehicle.py, and
+the curve's, tests/test_cosim_curve.py).
 """
 
 from __future__ import annotations
@@ -42,14 +44,14 @@ from rodlift_fmu import cosim
 from rodlift_fmu.access import FmuInstance
 from rodlift_fmu.build import curve_reference
 
-slow = pytest.mark.slow
+pytestmark = pytest.mark.slow  # the FMU builds (module docstring)
 
 DURATION = 3.0
 VEHICLE = {"preset": "carrier_1_7kg"}
 #: the controller FMU against the Diagram's blocks at one point, relative to
-#: max(1, |outputs|): measured 6.5e-13 (at the break t = 1 s: the pieces' Taylor
-#: polynomials against the curve's own evaluation; 2e-14 elsewhere)
-POINT_TOL = 3e-12
+#: max(1, |outputs|): measured 4.1e-13 (the pieces' Taylor polynomials against the
+#: curve's own evaluation)
+POINT_TOL = 1.5e-12
 #: the Model Exchange loop against the Diagram (both integrators at 1e-10) over 3 s:
 #: measured 1.9e-8 (x), 2.3e-8 N (the rotors' thrusts), 2.9e-9 m (the summary's errors)
 ME_TOL = 1e-7
@@ -179,7 +181,6 @@ def test_model_exchange_loop_equals_the_diagram(loop, tmp_path):
     assert run.summary["rotor_saturated_fraction"] == 0.0 == got["rotor_saturated_fraction"]
 
 
-@slow
 @pytest.mark.parametrize("master", ["ecos", "fmpy"])
 def test_ssp_cosim_follows_rodlift_simulate(loop, tmp_path_factory, master):
     """``rodlift export-ssp`` of the scenario file, ``rodlift cosim --master`` ecos
@@ -220,7 +221,6 @@ def test_ssp_cosim_follows_rodlift_simulate(loop, tmp_path_factory, master):
     assert 1.8 <= ratio <= 2.2
 
 
-@slow
 def test_problem_2_curve_with_the_vehicle_model_exchange_equals_the_diagram():
     """Problem 2 through the waypoints of ``diagrams/waypoints_slung.yaml`` (degree 13;
     the lag compensation's lead: p* to the 7th derivative) with the carrier: both FMUs
