@@ -202,6 +202,7 @@ def controller_layout_for(sc: Scenario) -> Layout:
             xi0=tuple(map(float, sc.xi0())),
             gains=tuple(map(float, sc.robust_gains)),
             estimation=sc.robust.estimation,
+            sampled=sc.control is not None,
         )
         if sc.robust.any
         else None
@@ -235,11 +236,11 @@ def check_conditions(sc: Scenario, component: str) -> None:
     naming the key). In a co-simulation the master provides the measurement and
     the connections' delays: the controller FMU computes the command from the x it
     is given at each communication point, held by the master until the next one; it
-    models the sampling (its default step is the controller period) but not the
-    sensor noise (``sensors``), the delay (``control.delay_s``), the first-order hold
-    (``control.hold``) or the predictor (``control.predict``), and with robust parts
-    its doStep integrates xi by RK4, not the flight computer's step of
-    ``rodlift_drake.model.sampling.xi_update_function``. The plant FMU takes a
+    models the sampling (its default step is the controller period; with robust parts
+    each doStep advances xi by the flight computer's step,
+    ``rodlift_drake.model.sampling.xi_update_function``) but not the sensor noise
+    (``sensors``), the delay (``control.delay_s``), the first-order hold
+    (``control.hold``) or the predictor (``control.predict``). The plant FMU takes a
     mean wind's drag (parameters ``wind.*``), not the turbulence, and not with a
     vehicle. What a component does not see (the wind for
     the controller; the sensors and the sampling for the plant) is not refused."""
@@ -268,12 +269,6 @@ def check_conditions(sc: Scenario, component: str) -> None:
                     "control.predict: the controller FMU does not model the delay predictor; "
                     "set predict: false to export"
                 )
-            if sc.robust.any:
-                raise ScenarioError(
-                    "control: the controller FMU integrates the robust controller's state xi "
-                    "by RK4 over its step, not by the flight computer's step of the sampled "
-                    "controller; export without the control section or without robust parts"
-                )
     elif sc.wind is not None:
         if sc.wind.turbulent:
             raise ScenarioError(
@@ -285,6 +280,26 @@ def check_conditions(sc: Scenario, component: str) -> None:
                 "wind: the plant FMU with a vehicle has no external forces; remove the "
                 "wind or the vehicle section to export"
             )
+
+
+#: What a sampled robust controller FMU does with xi (its model description and
+#: documentation say it).
+SAMPLED_XI_TEXT = (
+    "; the robust controller's state xi: each doStep from t over h takes the flight "
+    "computer's step xi <- xi + h (I - h J)^-1 xi'(x, t, xi) (J = d xi'/d xi, "
+    "rodlift_drake.model.sampling.xi_update_function) with the x given at t and the "
+    "reference at t, h the step the master gives (the controller period at the default "
+    "step; another step samples at that rate); Model Exchange is the continuous "
+    "controller (xi continuous states, der(xi.*) the law's rate), as without sampling; "
+    "the directional derivatives are those of the outputs at the communication point "
+    "(in x, the jet, xi and the parameters), not of the step"
+)
+
+
+def sampled_robust(sc: Scenario) -> bool:
+    """Whether the controller FMU of ``sc`` steps xi as the flight computer does (a
+    ``control`` section and robust parts)."""
+    return sc.control is not None and sc.robust.any
 
 
 def controller_step(sc: Scenario) -> float:
@@ -344,7 +359,7 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         f"step defaults to the controller period {sc.control.period:g} s (DefaultExperiment "
         "stepSize), u computed from the x given at each communication point and held by the "
         "master until the next; the master provides the measurement and any delay (no sensor "
-        "noise or delay modelled here)"
+        "noise or delay modelled here)" + (SAMPLED_XI_TEXT if robust else "")
     )
     desc = (
         f"rodlift controller, problem '{problem}' ({laws}, cascade {sc.cascade}{robust_text}"
@@ -357,7 +372,14 @@ def controller_spec(sc: Scenario) -> FmuSpec:
         layout,
         f"rodlift_controller_{problem}",
         codegen.model_functions(
-            "controller", problem, sc.laws, sc.cascade, sc.robust, vehicle, curve=curve
+            "controller",
+            problem,
+            sc.laws,
+            sc.cascade,
+            sc.robust,
+            vehicle,
+            curve=curve,
+            sampled=sampled_robust(sc),
         ),
         {
             "outputs": {k: known_deps[k] for k in outputs},
@@ -457,6 +479,11 @@ def _tag(spec: FmuSpec) -> str:
         "laws": spec.scenario.laws,
         "cascade": spec.scenario.cascade,
         **({"robust": robust_tag(spec.scenario.robust)} if spec.scenario.robust.any else {}),
+        **(
+            {"sampled": True}
+            if spec.component == "controller" and sampled_robust(spec.scenario)
+            else {}
+        ),
         **({"vehicle": v.tag()} if (v := vehicle_layout(spec.scenario)) is not None else {}),
         **({"wind": True} if spec.component == "plant" and spec.scenario.wind else {}),
         **(
@@ -485,6 +512,18 @@ def _documentation(spec: FmuSpec, guid: str, fmi_version: int) -> str:
         "communication step, in max(1, ceil(h / integrator.max_step - 1e-6)) equal "
         "substeps; quaternions renormalised after each substep.</p>"
         if spec.component == "plant"
+        else "<p>Direct feedthrough with the robust controller's state xi: after setting "
+        "the inputs at a communication point, the outputs are u for those inputs, that time "
+        "and that xi. Co-Simulation (the flight computer): DoStep from t over h advances xi "
+        "by one linearly implicit Euler step, xi + h (I - h J)^-1 xi'(x, t, xi) with J = "
+        "d xi'/d xi, the x given at t and the reference at t held "
+        "(rodlift_drake.model.sampling.xi_update_function); h is the step the master "
+        "gives: the controller period at the DefaultExperiment step, another step samples "
+        "at that rate. Model Exchange: the continuous controller, xi continuous states with "
+        "derivatives der(xi.*) (the sampling is the co-simulation's). Directional "
+        "derivatives: of the outputs at the communication point (x, jet, xi, parameters "
+        "known), not of the step.</p>"
+        if sampled_robust(spec.scenario)
         else "<p>Direct feedthrough with the robust controller's state xi: after setting "
         "the inputs at a communication point, the outputs are u for those inputs, that time "
         "and that xi. Model Exchange: xi are continuous states with derivatives der(xi.*). "

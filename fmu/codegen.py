@@ -4,7 +4,9 @@
 Nothing here is retyped: the controller's C is ``reference_jet_function`` (or, for a
 curve reference, ``rodlift_drake.model.references.piecewise_jet_function``) and
 ``feedback_function(..., jet_input=True)``, the plant's is ``plant_functions``
-(``zdot``, ``x_of_z``, ``T``). The directional and adjoint derivatives of the FMUs
+(``zdot``, ``x_of_z``, ``T``); a sampled robust controller's step of xi is
+``rodlift_drake.model.sampling.xi_update_function`` (``controller_xi_update``).
+The directional and adjoint derivatives of the FMUs
 are CasADi's forward and reverse mode of the same expression graphs
 (``forward_function``, ``reverse_function``: exact Jacobian-vector and transposed-
 Jacobian-vector products, no finite differences). Each generated function is renamed
@@ -25,6 +27,7 @@ from rodlift_drake.model.functions import (
     OPTIONS,
     check_laws,
     feedback_function,
+    jet_rate_split,
     plant_functions,
     reference_jet_function,
 )
@@ -32,6 +35,7 @@ from rodlift_drake.model.plant import PhysicalConstants
 from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.references import piecewise_jet_function
 from rodlift_drake.model.robust import OFF, RobustSpec
+from rodlift_drake.model.sampling import xi_update_function
 from rodlift_drake.model.vehicle_functions import VEHICLE_OUTPUTS
 from rodlift_fmu.vehicle import VehicleLayout, jet_order
 from rodlift_fmu.vehicle import controller_function as vehicle_controller_function
@@ -154,6 +158,34 @@ def controller_feedback(
     return ca.Function(f"{fb.name()}_fmu", sym, head, fb.name_in(), names, OPTIONS)
 
 
+def controller_xi_update(
+    problem: str,
+    laws: dict[str, str],
+    cascade: bool,
+    robust: RobustSpec,
+    vehicle: VehicleLayout | None = None,
+) -> ca.Function:
+    """The sampled robust controller FMU's step of xi over a communication step h:
+    (x, jet, gains, params, xi, robust_gains, h) -> xi_next, the flight computer's
+    linearly implicit Euler step ``xi_update_function`` (the same function the
+    engines' sampled loops call), with the FMU's jet (with the lag-compensated
+    vehicle one order higher: the problem's jet is its first part, ``jet_rate_split``)."""
+    fn = xi_update_function(problem, check_laws(problem, laws), cascade, robust)
+    sym = fn.sx_in()
+    order = jet_order(problem, vehicle)
+    jet_in = ca.SX.sym("jet", reference_jet_function(problem, order).size1_out(0))
+    jet = jet_in if order == problem_of(problem).jet_order else jet_rate_split(problem, jet_in)[0]
+    xi_next = fn.call([sym[0], jet, *sym[2:]])[fn.index_out("xi_next")]
+    return ca.Function(
+        f"{fn.name()}_fmu",
+        [sym[0], jet_in, *sym[2:]],
+        [xi_next],
+        fn.name_in(),
+        ["xi_next"],
+        OPTIONS,
+    )
+
+
 def controller_functions(
     problem: str,
     laws: dict[str, str],
@@ -161,16 +193,24 @@ def controller_functions(
     robust: RobustSpec = OFF,
     vehicle: VehicleLayout | None = None,
     curve: CurveShape | None = None,
+    sampled: bool = False,
 ) -> dict[str, ca.Function]:
     """The controller's generated functions: reference jet (``controller_reference``)
     and feedback, and their forward/reverse products (reference w.r.t. its parameters
-    only: time is no known; the feedback w.r.t. every input)."""
+    only: time is no known; the feedback w.r.t. every input); ``sampled`` (robust
+    parts only): also the flight computer's step of xi (``controller_xi_update``)."""
     ref = controller_reference(problem, jet_order(problem, vehicle), curve)
     fb = controller_feedback(problem, laws, cascade, robust, vehicle)
     wrt = list(range(fb.n_in()))
+    step = (
+        {"xi_update": controller_xi_update(problem, laws, cascade, robust, vehicle)}
+        if sampled
+        else {}
+    )
     return {
         "reference": ref,
         "feedback": fb,
+        **step,
         "reference_fwd": forward_function(ref, "reference_fwd", [1]),
         "reference_adj": reverse_function(ref, "reference_adj", [1]),
         "feedback_fwd": forward_function(fb, "feedback_fwd", wrt),
@@ -281,11 +321,13 @@ def model_functions(
     vehicle: VehicleLayout | None = None,
     wind: bool = False,
     curve: CurveShape | None = None,
+    sampled: bool = False,
 ) -> dict[str, ca.Function]:
     """The CasADi functions an FMU of ``component`` compiles, by their short names
-    (``curve``: the controller's built-in curve reference, ``controller_reference``)."""
+    (``curve``: the controller's built-in curve reference, ``controller_reference``;
+    ``sampled``: the robust controller's state stepped by the flight computer's step)."""
     if component == "controller":
-        return controller_functions(problem, laws or {}, cascade, robust, vehicle, curve)
+        return controller_functions(problem, laws or {}, cascade, robust, vehicle, curve, sampled)
     return plant_model_functions(problem, vehicle, wind)
 
 

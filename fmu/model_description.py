@@ -361,6 +361,8 @@ def c_config(
             "RL_FN_FB_FWD": "feedback_fwd",
             "RL_FN_FB_ADJ": "feedback_adj",
         }
+        if layout.offsets.get("RL_SAMPLED"):  # the flight computer's step of xi
+            names["RL_FN_XI"] = "xi_update"
     else:
         names = {
             "RL_FN_ZDOT": "zdot",

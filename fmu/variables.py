@@ -386,13 +386,18 @@ ROBUST_DESCRIPTIONS = {
 @dataclass(frozen=True)
 class RobustLayout:
     """The robust controller's part of the controller FMU: the state xi (labels and
-    start values), the gain vector and whether the estimate is on (an output)."""
+    start values), the gain vector and whether the estimate is on (an output).
+    ``sampled``: a scenario with a ``control`` section, whose flight computer steps xi
+    once per period (``rodlift_drake.model.sampling.xi_update_function``): doStep
+    takes that step over its communication step, and there is no
+    ``integrator.max_step`` (no RK4 substeps)."""
 
     labels: tuple[str, ...]
     xi0: tuple[float, ...]
     gains: tuple[float, ...]
     estimation: bool
     max_step: float = 1e-3
+    sampled: bool = False
 
 
 @dataclass(frozen=True)
@@ -538,23 +543,32 @@ def _state_meaning(label: str) -> str:
 
 def _robust_variables(lay: Layout, robust: RobustLayout) -> None:
     states = []
+    step = (
+        " (Co-Simulation: one linearly implicit Euler step per doStep, over its step)"
+        if robust.sampled
+        else ""
+    )
     for i, (label, start) in enumerate(zip(robust.labels, robust.xi0, strict=True)):
         meaning = _state_meaning(label)
         states.append(
             lay.add(
-                Variable(f"xi.{label}", "state", f"robust controller state: {meaning}", start),
+                Variable(
+                    f"xi.{label}", "state", f"robust controller state: {meaning}{step}", start
+                ),
                 "RL_VR_STATES" if i == 0 else None,
             )
         )
+    rate = " (the continuous law's; Model Exchange integrates it)" if robust.sampled else ""
     for i, st in enumerate(states):
         lay.add(
             Variable(
-                f"der({st.name})", "derivative", f"time derivative of {st.name}",
+                f"der({st.name})", "derivative", f"time derivative of {st.name}{rate}",
                 derivative_of=st.name,
             ),
             "RL_VR_DERIVATIVES" if i == 0 else None,
         )  # fmt: skip
     lay.offsets["RL_N_STATES"] = len(states)
+    lay.offsets["RL_SAMPLED"] = 1 if robust.sampled else 0
 
 
 def _robust_gain_variables(lay: Layout, robust: RobustLayout) -> None:
@@ -581,6 +595,9 @@ def _robust_gain_variables(lay: Layout, robust: RobustLayout) -> None:
             ),
             "RL_VR_ROBUST_GAINS" if i == 0 else None,
         )
+    if robust.sampled:  # the flight computer's step: no substeps
+        lay.offsets["RL_VR_MAX_STEP"] = -1
+        return
     lay.add(
         Variable(
             "integrator.max_step",

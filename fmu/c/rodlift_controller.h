@@ -22,6 +22,11 @@
  * Model Exchange: xi are continuous states, xi' their derivatives. Co-Simulation:
  * doStep integrates xi by classical Runge-Kutta 4 with x held over the step and the
  * reference at each stage's time, in n = max(1, ceil(h / max_step - 1e-6)) substeps.
+ * A sampled controller (RL_SAMPLED, a scenario's control section) is the flight
+ * computer instead: doStep from t over h takes one step of the generated
+ *   RL_FN_XI(x, jet, gains, params, xi, robust_gains, h) -> xi_next
+ * (rodlift_drake.model.sampling.xi_update_function, linearly implicit Euler) with the
+ * x given at t and the reference at t; Model Exchange stays the continuous controller.
  *
  * With the vehicle (RL_VEHICLE, rodlift_fmu.vehicle) the feedback ends in the
  * allocation: its inputs gain the vehicle's parameters and, with the lag
@@ -86,6 +91,10 @@ static int rl_model_setup(RLInstance *c) {
     rl_work_need(&need, a, r, iw, w);
     RL_FN_FB_ADJ_WORK(&a, &r, &iw, &w);
     rl_work_need(&need, a, r, iw, w);
+#if RL_SAMPLED
+    RL_FN_XI_WORK(&a, &r, &iw, &w);
+    rl_work_need(&need, a, r, iw, w);
+#endif
     /* the jet, a jet derivative/adjoint; robust: the outputs of a substep, xi, xt, k1..k4 */
     return rl_work_alloc(c, &need, 2 * RL_N_JET + RL_N_FB_OUT + 6 * RL_N_STATES);
 }
@@ -206,7 +215,35 @@ static int rl_model_check(RLInstance *c) {
     return 0; /* every parameter was checked when it was set */
 }
 
-#if RL_ROBUST
+#if RL_ROBUST && RL_SAMPLED
+/* The flight computer's step of xi from the communication point t over h: xi_next of
+ * the generated xi_update_function at the x given at t, the reference at t and xi,
+ * h the step itself (the controller period at the default step). 0 on success. */
+static int rl_model_step(RLInstance *c, double t, double h) {
+    double *xi = c->scratch + 2 * RL_N_JET + RL_N_FB_OUT;
+    const double *jet = rl_controller_jet_at(c, t, c->scratch);
+    int i;
+    if (jet == NULL) return 1; /* logged */
+    /* (x, jet, gains, params, xi, robust_gains) as the feedback's, then h */
+    rl_fb_inputs(c->arg, c->d.r, jet, c->d.r + RL_VR_STATES);
+    c->arg[6] = &h;
+    c->res[0] = xi;
+    if (RL_FN_XI((const casadi_real **)c->arg, c->res, (casadi_int *)c->iw, c->w, 0) != 0) {
+        rl_error(c, "doStep: the controller state's step could not be evaluated at t = %g", t);
+        return 1;
+    }
+    for (i = 0; i < RL_N_STATES; ++i) {
+        if (!rl_finite(xi[i])) {
+            rl_error(c, "doStep: the controller state %s became non-finite (%g) in the flight "
+                        "computer's step from t = %g over h = %g",
+                     RL_REALS[RL_VR_STATES + i].name, xi[i], t, h);
+            return 1;
+        }
+    }
+    memcpy(c->d.r + RL_VR_STATES, xi, RL_N_STATES * sizeof(double));
+    return 0;
+}
+#elif RL_ROBUST
 /* xi' at (t, xi) with x held; 0 on success */
 static int rl_controller_rate(RLInstance *c, double t, const double *xi, double *xidot) {
     double *o = c->scratch + 2 * RL_N_JET; /* the substep's outputs, discarded */
