@@ -1,7 +1,7 @@
 """The FMUs under a scenario's flight conditions: the controller FMU of a sampled
 controller (``control``) steps at the controller period by default and says so; the
 plant FMU takes a mean wind's drag; what the FMUs do not model is refused naming the
-key.
+key (a sampled robust controller is exported: tests/test_fmu_sampled_robust.py).
 
 Independent route: the Diagram engine's sampled-data loop (SampledController at
 250 Hz without delay, Drake's RK5), against the plant and controller FMUs
@@ -57,7 +57,6 @@ def _scenario(name: str = "paper_manipulator_nominal", **keys):
             {"control": {"rate_hz": 250, "predict": True}},
             "control.predict",
         ),
-        ("controller", "paper_manipulator_robust", {"control": {"rate_hz": 250}}, "control:"),
         (
             "plant",
             "paper_manipulator_nominal",

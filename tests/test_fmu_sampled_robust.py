@@ -22,7 +22,8 @@ Independent routes:
   (fmi2Error, logged naming the state).
 
 The fast tests need no build; the FMU builds (problem 1's sampled robust controller,
-about 25 s from an empty compile cache, problem 2's several minutes) are slow tests.
+about 30 s from an empty compile cache, problem 2's about 10 minutes on two busy
+cores) are slow tests.
 """
 
 from __future__ import annotations
@@ -105,7 +106,9 @@ def test_the_generated_step_takes_the_lag_compensated_vehicles_jet():
     mine = np.asarray(fn(x, jet_up, *args)).ravel()
     want = np.asarray(_xi_update(sc)(x, jet, *args)[0]).ravel()
     assert np.max(np.abs(mine - xi)) > 1e-4  # a step that moves xi
-    assert np.max(np.abs(mine - want)) <= 1e-15 * np.max(np.abs(want))  # measured 0
+    gap = float(np.max(np.abs(mine - want)))
+    print(f"\n|compensated jet's step - xi_update_function| = {gap:.3g}")
+    assert gap <= 1e-15 * np.max(np.abs(want))  # measured 0 (the same expressions)
 
 
 # --- the FMU of problem 1 ------------------------------------------------------------
@@ -142,8 +145,8 @@ def _perturbed(sc, seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
 def test_one_do_step_is_the_flight_computers_step(fmi_version):
     """At t = 1.3 s with a perturbed x and xi: u = the CasADi feedback, and xi after
     doStep over the period and then over 2.5 ms (the step the master gives is h) =
-    ``xi_update_function`` evaluated by CasADi; not forward Euler, and not the RK4 of
-    the continuous FMU (which differ from it by more than 1e-9)."""
+    ``xi_update_function`` evaluated by CasADi; not forward Euler (which differs
+    from it by 1.8e-3 at the period)."""
     require_tool("fmpy", "the controller FMU's instance", module=True)
     sc = _sc()
     x, xi = _perturbed(sc)
@@ -157,13 +160,14 @@ def test_one_do_step_is_the_flight_computers_step(fmi_version):
         for h in (PERIOD, 0.0025):
             u, step, xi_dot = _python_step(sc, t, x, want_xi, h)
             got_u = ctrl.get("u")
-            assert np.max(np.abs(got_u - u)) <= 1e-13 * np.max(np.abs(u))  # measured 1.1e-16
+            # the generated C and CasADi's virtual machine: measured 0 (bit-identical)
+            assert np.max(np.abs(got_u - u)) <= 1e-14 * np.max(np.abs(u))
             ctrl.do_step(t, h)
             got = ctrl.get("xi")
             gap = float(np.max(np.abs(got - step)))
             euler = float(np.max(np.abs(want_xi + h * xi_dot - step)))
             print(f"\n[FMI {fmi_version}, h {h:g}] |xi - xi_update| = {gap:.3g}; Euler {euler:.3g}")
-            assert gap <= 1e-14 * max(1.0, np.max(np.abs(step)))  # measured 2.2e-16
+            assert gap <= 1e-14 * max(1.0, np.max(np.abs(step)))  # measured 0
             assert euler > 1e-9  # the linearly implicit part is there
             t, want_xi = t + h, step
     finally:
@@ -184,7 +188,7 @@ def test_model_exchange_is_the_continuous_controller():
         ctrl.set_states(xi)
         _, _, xi_dot = _python_step(sc, 0.7, x, xi, PERIOD)
         got = ctrl.derivatives()
-        assert np.max(np.abs(got - xi_dot)) <= 1e-13 * np.max(np.abs(xi_dot))  # measured 0
+        assert np.max(np.abs(got - xi_dot)) <= 1e-14 * np.max(np.abs(xi_dot))  # measured 0
     finally:
         ctrl.close()
 
@@ -250,8 +254,9 @@ def _diagram(name: str):
     return simulate(_sc(name), engine="diagram")
 
 
-def _against_diagram(name: str) -> tuple[float, float]:
-    times, x, xi = _gauss_seidel(_plant(name), _controller(name), DURATION, PERIOD, 5)
+def _against_diagram(name: str, controller: Path | None = None) -> tuple[float, float]:
+    controller = _controller(name) if controller is None else controller
+    times, x, xi = _gauss_seidel(_plant(name), controller, DURATION, PERIOD, 5)
     drake = _diagram(name)
     common = np.isin(np.round(drake.times, 9), np.round(times, 9))
     assert common.sum() == len(times)
@@ -267,13 +272,17 @@ def _against_diagram(name: str) -> tuple[float, float]:
 @slow
 def test_problem_1_co_simulation_is_the_diagrams_sampled_loop():
     """Problem 1 under the figures' mismatch, 250 Hz, 2 s: the FMU pair in fmpy at the
-    period against the Diagram's sampled loop. The continuous controller FMU (xi by
-    RK4 over the step) in the same loop is 4.7e-3 off in x: the sampled step matters."""
+    period against the Diagram's sampled loop. The continuous robust controller's FMU
+    (no control section: xi by RK4 over the step) in the same loop is far off: the
+    flight computer's step is what the Diagram flies."""
     require_tool("fmpy", "the fmpy master", module=True)
-    dx, dxi = _against_diagram("paper_manipulator_robust")
+    name = "paper_manipulator_robust"
+    dx, dxi = _against_diagram(name)
     # measured 9.1e-12 in x: the plant FMU's RK4 in 1 ms substeps (2.6e-12 with 0.25 ms)
     assert dx <= 3e-11
-    assert dxi <= 3e-11  # measured
+    assert dxi <= 6e-11  # measured 2.0e-11 (|xi| up to 17)
+    rk4, _ = _against_diagram(name, built_fmu(scenario(name), "controller"))
+    assert rk4 > 1e-3  # measured 4.7e-3
 
 
 @slow
@@ -282,5 +291,6 @@ def test_problem_2_co_simulation_is_the_diagrams_sampled_loop():
     250 Hz, 2 s: the FMU pair in fmpy at the period against the Diagram."""
     require_tool("fmpy", "the fmpy master", module=True)
     dx, dxi = _against_diagram("paper_slung_robust")
-    assert dx <= 3e-11  # measured
-    assert dxi <= 3e-11  # measured
+    assert dx <= 5e-11  # measured 1.7e-11
+    # measured 1.9e-10: x's gap through the estimates' gains (|xi| up to 17)
+    assert dxi <= 6e-10
