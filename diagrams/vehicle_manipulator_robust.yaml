@@ -1,8 +1,8 @@
 # The robust controller on a real carrier: the paper's Sec. 7 scenario (problem 1) with
 # the figure's parameter mismatch (the controller believes m_c = 0.9 m, j_c = 0.8 j),
 # both robust parts on, flown by the 1.7 kg carrier preset (four 8.5 N rotors, a 30 ms
-# motor lag, a 2 N m joint motor). It holds without them (0.66 mm over the last 2 s);
-# two changes to the controller bring it to 0.039 mm, 5.0 times the ideal vehicle's
+# motor lag, a 2 N m joint motor). It holds without them (1.20 mm over the last 2 s);
+# two changes to the controller bring it to 0.080 mm, 10 times the ideal vehicle's
 # with the same gains (0.0079 mm; docs: guides/vehicle, "Motor lag and its
 # compensation"):
 # - thrust_feedback 5: the lag compensation also feeds back the rotors' measured thrust
