@@ -81,8 +81,8 @@ def test_the_sampled_target_with_the_predictor():
     """Problem 1 on the 1.7 kg carrier under the paper's mismatch at 250 Hz with 2 ms
     delay, the delay predictor and the conditions guide's sensor noise, diagram
     engine: within the 5 mm and 0.5 deg target over the last 2 s with z_h at 0.5 1/s
-    (measured 4.68 mm, 4.10 mm mean, 0.087 deg), where the laws that hold the
-    estimate at once miss it (18.1 mm; route: that run)."""
+    (measured 4.78 mm, 4.23 mm mean, 0.087 deg), where the laws that hold the
+    estimate at once miss it (18.45 mm; route: that run)."""
     data = load_scenario(DIAGRAMS / "vehicle_manipulator_robust.yaml").resolved
     data.update(
         engine="diagram",
