@@ -912,8 +912,8 @@ SCHEMA = Section(
                         "number",
                         DEFAULT_PROCESS["uav_rotation"],
                         "process noise of the UAV's attitude and body rate (on Omega); "
-                        "small where the model of the UAV's rotation is exact (the "
-                        "rotors' thrusts measured, no torque from the joint or the drag)",
+                        "the smaller, the more the estimate trusts the model of the UAV's "
+                        "rotation (docs: guides/conditions)",
                         "rad/s^2/sqrt(Hz)",
                         above=0.0,
                     ),

@@ -308,11 +308,10 @@ def _sample_times(times: np.ndarray, period: float) -> np.ndarray:
 def test_exact_model_without_noise():
     """No noise, the controller's constants the plant's (the paper controller on the
     carrier at 250 Hz with 2 ms, 1 s, fused engine): the estimate at every log time
-    that is a sample against the true state there: measured 1.6e-9 (the UAV's body
-    rate at 0.98 s; the positions 1e-11), the prediction's RK4 steps of 1 ms against
-    the engine's of 0.6 ms, which the UAV's small gain corrects slowly; tolerance
-    5e-9. The gain is not the identity: the estimate is the model's prediction
-    corrected by a few per cent of the innovation."""
+    that is a sample against the true state there: measured 8.8e-10 (the UAV's body
+    rate; the positions 6.5e-13), the prediction's RK4 steps of 1 ms against the
+    engine's of 0.6 ms; tolerance 5e-9. The gain is not the identity: the estimate
+    is the model's prediction corrected by a few per cent of the innovation."""
     plant = {"m": 0.3, "jxy": 0.007, "jzz": 0.001}
     sc = _carrier_scenario(
         duration=1.0,
@@ -335,8 +334,9 @@ def test_diagram_against_fused():
     """The robust controller on the carrier under the guide's noise with the estimator,
     0.3 s, the Diagram (RK5 at accuracy 1e-10) against the fused engine: the state,
     xi, the held commands and the logged estimate. Measured 4.6e-11 (x), 6.2e-10 (xi),
-    1.6e-11 (u), 6.3e-11 (the estimate); tolerance 5 times."""
-    sc = _carrier_scenario(duration=0.3, sensors=GUIDE_NOISE, estimator={})
+    1.6e-11 (u), 6.3e-11 (the estimate) with ``uav_rotation: 1e-5``; 4.5e-11, 4.1e-11,
+    1.6e-12, 2.4e-11 with the defaults; tolerance 5 times the larger."""
+    sc = _carrier_scenario(duration=0.3, sensors=GUIDE_NOISE, estimator={"uav_rotation": 1e-5})
     fused = engines.run(sc.replace(engine="fused"), False)
     diagram = engines.run(sc.replace(engine="diagram"), False)
     assert np.array_equal(fused.times, diagram.times)
@@ -358,13 +358,14 @@ def _tail(sc) -> tuple[float, float]:
 def test_target_run(seed, measured):
     """The conditions guide's target: the robust controller under the paper's mismatch
     on the carrier at 250 Hz with 2 ms and the guide's noise, 30 s, fused engine, with
-    the estimator (its defaults) and the offset estimate's gain at 20
-    (``robust.estimation.offset_gamma``): the tracked point within 5 mm over the last
-    2 s. Measured 3.89 mm (seed 7) and 4.43 mm (seed 8); without the estimator
-    30.98 mm and 43.96 mm, with it and the default gain 3.86 mm and 7.15 mm."""
+    the estimator trusting the model of the UAV's rotation (``uav_rotation: 1e-5``)
+    and the offset estimate's gain at 20 (``robust.estimation.offset_gamma``): the
+    tracked point within 5 mm over the last 2 s. Measured 3.89 mm (seed 7) and
+    4.43 mm (seed 8); without the estimator 30.98 mm and 43.96 mm, with it and the
+    default offset gain 3.86 mm and 7.15 mm."""
     sc = _carrier_scenario(
         sensors={**GUIDE_NOISE, "seed": seed},
-        estimator={},
+        estimator={"uav_rotation": 1e-5},
         robust={"estimation": {"offset_gamma": 20.0}},
     )
     tail_max, _ = _tail(sc)

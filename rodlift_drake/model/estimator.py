@@ -73,9 +73,11 @@ PREDICTION_STEPS = 2
 _SMALL_ANGLE = 1e-6
 
 
-#: The default process noise densities (``StateEstimator``): what the carrier's runs
-#: were tuned with (docs: guides/conditions, "A state estimator").
-DEFAULT_PROCESS = {"translation": 0.01, "rod_rotation": 0.003, "uav_rotation": 1e-5}
+#: The default process noise densities (``StateEstimator``), m/s^2/sqrt(Hz) and
+#: rad/s^2/sqrt(Hz): stable in both problems on the carrier (docs: guides/conditions,
+#: "A state estimator", which also shows what a smaller ``uav_rotation`` buys in
+#: problem 2 and what it costs).
+DEFAULT_PROCESS = {"translation": 0.01, "rod_rotation": 0.003, "uav_rotation": 0.01}
 _DEVIATIONS = ("position_m", "velocity_m_s", "attitude_rad", "body_rate_rad_s")
 
 
