@@ -151,8 +151,8 @@ def test_step_against_hand_written(problem, kind):
 def test_hover_linearization_against_differences():
     """A and H of ``hover_linearization`` (CasADi's exact derivatives) against central
     differences (step 1e-6) of the step's prediction and innovation in the same chart,
-    problem 2 on the carrier at 250 Hz: measured 2.0e-9 (A) and 3.0e-10 (H), the
-    differences' own error; tolerance 2e-8."""
+    problem 2 on the carrier at 250 Hz: measured 2.5e-14 (A) and 2.9e-11 (H), the
+    differences' own error; tolerances 1e-13 and 1e-10."""
     from rodlift_drake.model.embedding import internal_to_state
     from rodlift_drake.model.estimator import _error_part, apply_correction, innovation
 
@@ -186,8 +186,8 @@ def test_hover_linearization_against_differences():
         e[i] = eps
         cols_a.append((predicted(e) - predicted(-e)) / (2 * eps))
         cols_h.append(-(nu(e) - nu(-e)) / (2 * eps))
-    assert np.max(np.abs(np.array(cols_a).T - A)) < 2e-8
-    assert np.max(np.abs(np.array(cols_h).T - H)) < 2e-8
+    assert np.max(np.abs(np.array(cols_a).T - A)) < 1e-13
+    assert np.max(np.abs(np.array(cols_h).T - H)) < 1e-10
 
 
 def test_gains_against_the_riccati_recursion():
@@ -195,8 +195,8 @@ def test_gains_against_the_riccati_recursion():
     by hand until it stops moving (P <- A P A^T + Q, K = P H^T (H P H^T + R)^-1,
     P <- (I - K H) P, from P = I): the per-channel 2x2 gain of a double integrator and
     the coupled 18 x 24 gain (its A, H, Q, R rebuilt: Q by Van Loan's exponential of
-    the block matrix written out). Measured 1.1e-13 and 1.3e-11 (the iteration's own
-    convergence); tolerance 1e-9."""
+    the block matrix written out). Measured 8.8e-15 and 9.3e-13 (the iteration's own
+    convergence); tolerances 5e-14 and 5e-12."""
     h = 0.004
     est = StateEstimator(0.01, 0.003, 1e-4, **NOISE)
     K2 = steady_state_gain(0.002, 0.01, 0.003, h)[0]
@@ -211,7 +211,7 @@ def test_gains_against_the_riccati_recursion():
         if np.max(np.abs(P_new - P)) < 1e-22:
             break
         P = P_new
-    assert np.max(np.abs(K - K2)) < 1e-9
+    assert np.max(np.abs(K - K2)) < 5e-14
 
     pv = paper("slung").vector()
     vp = CARRIER.vector()
@@ -233,7 +233,7 @@ def test_gains_against_the_riccati_recursion():
         if np.max(np.abs(P_new - P)) < 1e-24:
             break
         P = P_new
-    assert np.max(np.abs(K - Kc)) < 1e-9, np.max(np.abs(K - Kc))
+    assert np.max(np.abs(K - Kc)) < 5e-12, np.max(np.abs(K - Kc))
 
 
 def test_noise_reduction_against_lyapunov():
