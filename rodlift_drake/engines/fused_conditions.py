@@ -29,6 +29,12 @@ native function and run with no Python call per step:
   ``model.sampling.xi_update_function``): linear between samples, as in the Diagram.
   Before t = d the actuators hold u_0. The sample is evaluated only at sample
   segments (a CasADi ``Switch``: the C code branches).
+- **A state estimator** (``estimator``, with ``control``): at a sample the controller
+  reads, instead of x_meas, the estimate of ``model.estimator.estimator_function``
+  (the same step as the Diagram's Estimator block): the last sample's estimate
+  (kept in the loop state with the rotors' thrusts measured there) predicted under
+  the commands of the ``applied`` state (the one the switch replaced until t + r,
+  then the one in force) and corrected towards x_meas; the gain K is a parameter.
 - **Wind**: the drag -1/2 rho C_d A |v_rel| v_rel on each body
   (``model.forced.drag_function``) with the wind sample in force over the segment
   (``model.wind.Wind.sample``: the same seeded sequence as the Diagram's) into the
