@@ -18,6 +18,7 @@ from rodlift_drake.scenario_schema import SCHEMA
 from rodlift_drake.schema import Dotted, reference_rows
 
 ROWS = reference_rows(SCHEMA)
+ESTIMATOR_NOISE = ("position_m", "velocity_m_s", "attitude_rad", "body_rate_rad_s")
 
 
 def test_every_key_has_a_type_a_default_and_a_meaning():
@@ -46,6 +47,9 @@ def test_each_documented_key_loads_and_neighbours_are_refused(problem, tmp_path)
                 continue  # problem 2 has no joint motor (refused: test_vehicle)
             top = key.split(".")[0]  # vehicle, sensors, wind
             data[top] = {"joint": {}} if key.startswith("vehicle.joint") else {}
+            if top == "estimator":  # it needs a sampled controller and its deviations
+                data["control"] = {}
+                data["estimator"] = {"noise": dict.fromkeys(ESTIMATOR_NOISE, 0.01)}
         elif variant:  # a key of one `type` of a variant section
             data[section.split(".")[0]] = {"type": variant.removeprefix("type ")}
             if variant == "type full":  # its one key is required
