@@ -91,6 +91,14 @@ SCENARIOS = tuple(CASES)
 NOTES = """
 ## Why the vehicle runs cost more
 
+(The instruction counts and CVODES settings below were measured with the earlier
+robust controller, its bounded integrals and thrust scale; the table above is the
+current one. The robust problem-1 loop is now 8,385 instructions with the lead against
+3,148 without. With it the step cap no longer saves time on the shipped
+vehicle_manipulator_robust, 13,249 right-hand sides against 14,165 without the cap but
+0.26 s against 0.21 s in the median run, and it still keeps the run 20 times closer to
+its reference, 1.1e-12 against 2.1e-11; the ideal run: 4.6e-12.)
+
 wall ratio = (right-hand sides ratio) x (run time per right-hand side ratio), the
 columns above (the column "one compiled rhs", a few microseconds timed alone on a
 loaded machine, is noisy; the run time per right-hand side is the steadier measure).
