@@ -43,7 +43,7 @@ set:
   sensors.velocity_m_s: 0.01
   sensors.attitude_rad: 0.002
   sensors.body_rate_rad_s: 0.01
-cases: 25
+cases: 100
 seed: 21
 engine: fused
 vary:
@@ -2060,7 +2060,7 @@ success:
     max: 0.01
   rod_attitude_error_tail_max_deg:
     max: 1.0
-total_cases: 50
+total_cases: 200
 versions:
   python: 3.11.7
   rodlift-drake: 0.1.0
