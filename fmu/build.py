@@ -238,14 +238,21 @@ def check_conditions(sc: Scenario, component: str) -> None:
     is given at each communication point, held by the master until the next one; it
     models the sampling (its default step is the controller period; with robust parts
     each doStep advances xi by the flight computer's step,
-    ``rodlift_drake.model.sampling.xi_update_function``) but not the sensor noise
-    (``sensors``), the delay (``control.delay_s``), the first-order hold
-    (``control.hold``) or the predictor (``control.predict``). The plant FMU takes a
-    mean wind's drag (parameters ``wind.*``), not the turbulence, and not with a
-    vehicle. What a component does not see (the wind for
+    ``rodlift_drake.model.sampling.xi_update_function``) but not the state estimator
+    (``estimator``), the sensor noise (``sensors``), the delay (``control.delay_s``),
+    the first-order hold (``control.hold``) or the predictor (``control.predict``).
+    The plant FMU takes a mean wind's drag (parameters ``wind.*``), not the
+    turbulence, and not with a vehicle. What a component does not see (the wind for
     the controller; the sensors and the sampling for the plant) is not refused."""
     control = sc.control
     if component == "controller":
+        if sc.estimator is not None:
+            raise ScenarioError(
+                "estimator: the controller FMU does not carry the state estimator; in a "
+                "co-simulation the master provides the x the controller reads (an "
+                "estimator block between the plant's x and the controller's); remove the "
+                "section to export"
+            )
         if sc.sensors is not None:
             raise ScenarioError(
                 "sensors: the controller FMU does not model sensor noise; in a co-simulation "

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import require_tool
+from helpers import GUIDE_NOISE, require_tool
 from rodlift_drake.errors import ScenarioError
 from rodlift_drake.scenario import load_scenario
 from rodlift_drake.simulation import simulate
@@ -39,6 +39,12 @@ def _scenario(name: str = "paper_manipulator_nominal", **keys):
     ("component", "name", "keys", "named"),
     [
         ("controller", "paper_manipulator_nominal", {"sensors": SENSORS}, "sensors"),
+        (
+            "controller",
+            "paper_manipulator_nominal",
+            {"control": {"rate_hz": 250}, "sensors": GUIDE_NOISE, "estimator": {}},
+            "estimator",
+        ),
         (
             "controller",
             "paper_manipulator_nominal",
