@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_robust import _perturbed_run, nominal
+from test_robust import _perturbed_run, dV_dt_errors, nominal
 
 from helpers import GUIDE_NOISE
 from rodlift_drake.model.robust import RobustSpec, state_layout
@@ -50,12 +50,7 @@ def test_W_and_the_certificate_with_z_h_moving():
     dV/dt by central differences, O(h^2) (measured 1.6e-5 at 2 ms, 4.0e-6 at 1 ms)."""
     _, W, stated, _ = _perturbed_run("manipulator", HELD, 1e-2)
     worst = np.abs(stated - W).max() / max(1.0, np.abs(W).max())
-    errors = []
-    for h in (2e-3, 1e-3):
-        V, W2, _, moved = _perturbed_run("manipulator", HELD, h)
-        dV = (V[2:] - V[:-2]) / (2 * h)
-        errors.append(float((np.abs(dV - W2[1:-1]) / np.maximum(1.0, np.abs(W2[1:-1]))).max()))
-        assert moved > 1e-4
+    errors = dV_dt_errors("manipulator", HELD)
     print(f"\n[held, W] stated {worst:.3g} rel; |dV/dt - W| {errors[0]:.3g}, {errors[1]:.3g}")
     assert worst < 3e-15
     assert errors[1] < 1.5e-5 and errors[0] / errors[1] > 3.0

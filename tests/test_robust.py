@@ -122,6 +122,18 @@ def _perturbed_run(problem: str, robust: dict, h: float, seed: int = 3, **extra)
     return V, W, stated, float(np.ptp(sol.y[nz:], axis=1).min())
 
 
+def dV_dt_errors(problem: str, robust: dict, steps=(2e-3, 1e-3)) -> list[float]:
+    """The largest relative difference between central differences of V (step h) and W
+    along ``_perturbed_run``, for each h of ``steps``; asserts every robust state moved."""
+    errors = []
+    for h in steps:
+        V, W, _, moved = _perturbed_run(problem, robust, h)
+        dV = (V[2:] - V[:-2]) / (2 * h)
+        errors.append(float((np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))).max()))
+        assert moved > 1e-4  # every robust state moved (the smallest range)
+    return errors
+
+
 @pytest.mark.parametrize("problem", ["manipulator", SLUNG])
 def test_W_is_dV_dt_with_every_robust_state_moving(problem):
     """The logged W is the exact dV/dt of the closed loop whose plant has the
@@ -130,12 +142,7 @@ def test_W_is_dV_dt_with_every_robust_state_moving(problem):
     along a SciPy integration against W. The difference is the stencil's O(h^2)
     error: it falls about four-fold when h halves (measured problem 1: 3.9e-4 at
     h = 2 ms, 9.8e-5 at 1 ms; problem 2: 4.4e-5 and 1.1e-5)."""
-    errors = []
-    for h in (2e-3, 1e-3):
-        V, W, _, moved = _perturbed_run(problem, BOTH, h)
-        dV = (V[2:] - V[:-2]) / (2 * h)
-        errors.append(float((np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))).max()))
-        assert moved > 1e-4  # every robust state moved (the smallest range)
+    errors = dV_dt_errors(problem, BOTH)
     print(f"\n[W, robust states moving] |dV/dt - W| {errors[0]:.3g} (2 ms), {errors[1]:.3g} (1 ms)")
     assert errors[1] < 4e-4
     assert errors[0] / errors[1] > 3.0  # the differences' O(h^2) error, not a wrong W

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_robust import _perturbed_run, nominal
+from test_robust import dV_dt_errors, nominal
 
 from helpers import GUIDE_NOISE
 from rodlift_drake.model.robust import RobustSpec, state_layout
@@ -54,12 +54,7 @@ def test_W_is_dV_dt_with_the_stage_moving():
     """Problem 1 with the stage's states moved off their start with the others:
     central differences of V along a SciPy integration against W, their O(h^2)
     error falling four-fold when h halves (measured 1.5e-3 at 2 ms, 3.8e-4 at 1 ms)."""
-    errors = []
-    for h in (2e-3, 1e-3):
-        V, W, _, moved = _perturbed_run("manipulator", SMOOTHED, h)
-        dV = (V[2:] - V[:-2]) / (2 * h)
-        errors.append(float((np.abs(dV - W[1:-1]) / np.maximum(1.0, np.abs(W[1:-1]))).max()))
-        assert moved > 1e-4
+    errors = dV_dt_errors("manipulator", SMOOTHED)
     print(f"\n[smoothing, W] |dV/dt - W| {errors[0]:.3g} (2 ms), {errors[1]:.3g} (1 ms)")
     assert errors[1] < 1e-3 and errors[0] / errors[1] > 3.0
 

@@ -95,7 +95,7 @@ from rodlift_drake.model.problems import problem_of
 from rodlift_drake.model.references import REFERENCE_SIZE, polynomial_jet_function
 from rodlift_drake.model.robust import ROBUST_SIZE, RobustSpec
 from rodlift_drake.model.robust import state_size as robust_state_size
-from rodlift_drake.model.sampling import xi_update_function
+from rodlift_drake.model.sampling import rk4_step, xi_update_function
 from rodlift_drake.model.sensors import measure
 from rodlift_drake.model.vehicle import (
     ROTORS,
@@ -508,12 +508,7 @@ class ConditionedLoop:
             t0m = segm[0] - segm[1]
             ym = sm
             for i in range(m):
-                ti = t0m + i * hm
-                k1 = rhs(ym, ti, segm, pm)
-                k2 = rhs(ym + 0.5 * hm * k1, ti + 0.5 * hm, segm, pm)
-                k3 = rhs(ym + 0.5 * hm * k2, ti + 0.5 * hm, segm, pm)
-                k4 = rhs(ym + hm * k3, ti + hm, segm, pm)
-                ym = ym + hm / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+                ym = rk4_step(lambda y, t: rhs(y, t, segm, pm), ym, t0m + i * hm, hm)
             return ca.Function("segment", [sm, segm, pm], [ym])
         # --- sampled: the plant under the command in force, then the events at t_end
         nc = self.nc
@@ -532,12 +527,7 @@ class ConditionedLoop:
             return ca.vertcat(zd, md)
 
         for i in range(m):
-            ti = t0 + i * h
-            k1 = rate(zm, ti)
-            k2 = rate(zm + 0.5 * h * k1, ti + 0.5 * h)
-            k3 = rate(zm + 0.5 * h * k2, ti + 0.5 * h)
-            k4 = rate(zm + h * k3, ti + h)
-            zm = zm + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            zm = rk4_step(rate, zm, t0 + i * h, h)
         xi = s[lay["xi"]] + dt * s[lay["rate"]]
         flow = ca.Function("flow", [s, seg, p], [ca.vertcat(zm, xi)], OPTIONS)
         # MX: the sample is evaluated only where the flag says (a Switch branches)

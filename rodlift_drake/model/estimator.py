@@ -55,6 +55,7 @@ from scipy.linalg import solve_discrete_are
 from rodlift_drake.model.embedding import INTERNAL_SIZE, INTERNAL_SLICES
 from rodlift_drake.model.geometry import mat3, quat_rate, quat_to_rotation
 from rodlift_drake.model.plant import STATE_SLICES
+from rodlift_drake.model.sampling import rk4_step
 
 #: The channels, each a (quantity, rate) pair of one body: the rod's position and
 #: velocity, the rod's attitude and body rate, the UAV's attitude and body rate.
@@ -311,18 +312,17 @@ def estimator_function(problem: str, kind: str) -> ca.Function:
             return zdot(z, vfs["plant_input"](rotor, tau_m, vp), pv), ca.SX(0, 1)
         return zdot(z, vfs["plant_input"](f, tau_m, vp), pv), vfs["motors"](f, rotor, vp)
 
-    z, f = z0, f0
+    y = ca.vertcat(z0, f0)
     a = ca.fmin(elapsed, remainder)
     for length, cmd in ((a, first), (elapsed - a, second)):
         dt = length / PREDICTION_STEPS
+
+        def rate(y, _t, cmd=cmd):
+            return ca.vertcat(*rates(y[:INTERNAL_SIZE], y[INTERNAL_SIZE:], cmd))
+
         for _ in range(PREDICTION_STEPS):
-            k1z, k1f = rates(z, f, cmd)
-            k2z, k2f = rates(z + 0.5 * dt * k1z, f + 0.5 * dt * k1f, cmd)
-            k3z, k3f = rates(z + 0.5 * dt * k2z, f + 0.5 * dt * k2f, cmd)
-            k4z, k4f = rates(z + dt * k3z, f + dt * k3f, cmd)
-            z = z + dt / 6.0 * (k1z + 2 * k2z + 2 * k3z + k4z)
-            f = f + dt / 6.0 * (k1f + 2 * k2f + 2 * k3f + k4f)
-    z_next = correct(z, x_meas, gains, pv)
+            y = rk4_step(rate, y, 0.0, dt)
+    z_next = correct(y[:INTERNAL_SIZE], x_meas, gains, pv)
     x_hat = plant_functions(problem)["x_of_z"](z_next, pv)
     return ca.Function(
         f"estimator_{problem}_{kind}",

@@ -71,6 +71,10 @@ class Observer:
     def estimate(self) -> ca.SX:
         return self.bandwidth * (self.signal - self.chi)
 
+    def held_estimate(self) -> ca.SX:
+        """The disturbance the laws take as held: z_h with the held filter, else d_hat."""
+        return self.estimate() if self.held is None else self.held[0]
+
     def held_rate(self) -> ca.SX:
         """z_h' = L_h (d_hat - z_h): the slow part of the estimate, which the laws take
         as the held disturbance (``thrust_propelled``)."""
@@ -451,14 +455,12 @@ def thrust_propelled(
         # off by -d_hat: under a steady disturbance both feed a rate into n_d that
         # n cannot follow, and the attitude rests away from n_d (docs: theory/robust).
         own[observer.name] = observer.rate(known[names[1]])
-        if observer.held is None:
-            held = observer.estimate()
-        else:
+        held = observer.held_estimate()
+        if observer.held is not None:
             # Held through a filter: the laws' v' carries z_h, the slow part of d_hat,
             # and chi' its true rate, so that along them d_hat' = L (z_h - d_hat): a
             # steady disturbance is held exactly, one that comes and goes with the
             # samples (the hold's, the delay's) is read as decaying.
-            held = observer.held[0]
             own["z_h"] = observer.held_rate()
         known = {**known, names[1]: known[names[1]] + held}
     flow = flow.with_rates(**own, **known)

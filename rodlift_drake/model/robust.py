@@ -242,10 +242,9 @@ class RobustParts:
         the lag compensation's predicted wrench rate follows (``functions``)."""
         held = {}
         if self.position is not None:
-            position = self.position
-            held[velocity] = position.held[0] if position.held else position.estimate()
+            held[velocity] = self.position.held_estimate()
         if self.rod is not None:
-            held[rod_rate] = self.rod.estimate()
+            held[rod_rate] = self.rod.held_estimate()
         return ca.vertcat(
             *(held.get(name, ca.SX.zeros(sym.shape[0])) for name, sym in y_blocks.items())
         )

@@ -28,7 +28,9 @@ for which forward Euler needs h gamma |Phi|^2 < 2 (the step's factor
 1 / (1 + h gamma |Phi|^2) stays in (0, 1]); its filters (rate -lambda) and the cubic
 leaks outside their bands likewise.
 
-Also the timing the held noise and turbulence samples share (``held_sample_index``).
+Also the timing the held noise and turbulence samples share (``held_sample_index``),
+and the classical Runge-Kutta 4 step the sampled loops integrate with between their
+events (``rk4_step``).
 """
 
 from __future__ import annotations
@@ -148,3 +150,13 @@ def xi_update_function(
 
 
 __all__ = ["HOLDS", "SampledControl", "held_sample_index", "xi_update_function"]
+
+
+def rk4_step(rate, y, t, h):
+    """One classical Runge-Kutta 4 step of y' = rate(y, t) from t over h (numpy arrays or
+    CasADi expressions alike)."""
+    k1 = rate(y, t)
+    k2 = rate(y + 0.5 * h * k1, t + 0.5 * h)
+    k3 = rate(y + 0.5 * h * k2, t + 0.5 * h)
+    k4 = rate(y + h * k3, t + h)
+    return y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
